@@ -1,0 +1,989 @@
+"""Bed sectors: the random rough bed of fixed spheres that a saltating sphere collides with.
+
+The bed model is Kharlamova, Kharlamov, Chára & Vlasák, "Modelling of bed in process of particle saltation in
+channel" (``reference/bed-model-paper.txt``), with Sekine & Kikkawa's (1992) cubic packing as a second bed type. A
+*sector* is a small patch of bed built only where the particle is about to collide (MODEL.md §1):
+
+1. its centre is the anticipated collision point ``(x_c, z_c)``;
+2. around it, 19 spheres of diameter ``d_b`` on a hexagonal lattice in x–z (centre, ring of 6, ring of 12);
+   ``rings`` generalises the 2 rings of the paper;
+3. the lattice is shifted uniformly within one lattice cell and turned by a uniform angle about the vertical;
+4. the sector level ``y0 ~ U(-0.2 d_b, 0.2 d_b)``;
+5. each sphere level ``y ~ N(y0, sigma^2)`` truncated to ``[y0 - 3 sigma, y0 + 3 sigma]``.
+
+When the particle leaves the footprint while still in the bed zone, the sector is *extended*: the base hexagon
+(square for the cubic bed) is moved by two lattice steps along the lattice direction nearest to the horizontal
+velocity, and the sites it adds (10 for ``rings=2``) get spheres. Old spheres keep their indices.
+
+Conventions
+-----------
+x streamwise, y vertical up, z lateral; SI units (m, rad). A lattice index ``(i, j)`` is the unrotated in-plane
+offset ``i*e1 + j*e2`` in units of ``d_b``:
+
+- hexagonal: ``e1 = (1, 0)``, ``e2 = (1/2, sqrt(3)/2)``; neighbour distance ``d_b``, cell ``d_b x (sqrt(3)/2) d_b``;
+- cubic (Sekine & Kikkawa 1992): ``e1 = (1, 0)``, ``e2 = (0, 1)``; cell ``d_b x d_b``.
+
+A sector frame is ``(ox, oz, theta)`` plus ``y0`` and ``d_b``. Site ``(i, j)`` has its centre at
+
+    (x, z) = (ox, oz) + d_b * R(theta) @ (u, w),      R(theta) = [[cos theta, -sin theta], [sin theta, cos theta]]
+
+with ``(u, w) = i*e1 + j*e2``. So ``theta`` turns the lattice from +x towards +z (counter-clockwise in a plot with
+x to the right and z up; seen from +y in the right-handed frame this is a clockwise turn, i.e. a rotation by
+``-theta`` about +y). The sign is immaterial for the statistics, since ``theta`` is uniform on ``[0, 2 pi)``.
+
+The shift (paper step 3)
+------------------------
+The paper shifts the sector centre "in the rectangle ``(1 x sqrt(3)/2) d_b``" so that "there is uniform probability
+to find a bed particle in any point of the x–z plane". That holds only if the rectangle is a cell *of the rotated
+lattice*: the shift is drawn in the lattice frame, ``(su, sw)`` uniform in ``[-1/2, 1/2) x [-c/2, c/2)`` (times
+``d_b``; ``c = sqrt(3)/2`` hexagonal, ``1`` cubic), and turned with the lattice, ``(shift_x, shift_z) = d_b R(theta)
+(su, sw)``. A shift drawn in the global, unturned rectangle and then turned about the shifted centre makes the
+sphere-centre density near the collision point vary by about +-30 % (tested in ``tests/test_bed.py``).
+
+Random draws
+------------
+All randomness comes from one ``numpy.random.Generator`` argument ``rng``, in a fixed order:
+
+- :func:`draw_frame`: four ``rng.random()`` calls, in this order: ``su``, ``sw``, ``theta``, ``y0`` (always four,
+  even when ``y0_half_range`` is 0, so the stream never depends on the parameter values);
+- :func:`draw_levels`: for each sphere in index order, ``rng.standard_normal()`` until ``|g| <= 3``; nothing is
+  drawn when ``sigma == 0``;
+- :func:`draw_sector` = :func:`draw_frame`, then :func:`draw_levels` for the sites in :func:`base_sites` order;
+- :func:`extend_arrays` = :func:`draw_levels` for the new sites, in :func:`extension_sites` order.
+
+The kernels (decorated with :func:`salt_core._jit.kernel`) take only floats, ints, arrays and the generator, run
+compiled (numba) or as plain Python, and give the same numbers both ways. The Python-level functions
+(:func:`build_sector`, :func:`extend_sector`, :func:`bed_zone`) validate their arguments and wrap the kernels.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from salt_core._jit import kernel
+
+__all__ = [
+    "HEXAGONAL",
+    "CUBIC",
+    "BED_KINDS",
+    "base_sites",
+    "site_xz",
+    "nearest_site",
+    "draw_frame",
+    "draw_levels",
+    "lattice_directions",
+    "lattice_steps",
+    "nearest_direction",
+    "extension_sites",
+    "new_sites",
+    "sites_near",
+    "site_index",
+    "sites_cover",
+    "site_centres",
+    "draw_sector",
+    "extend_arrays",
+    "Sector",
+    "build_sector",
+    "extend_sector",
+    "bed_zone",
+    "paper_bed_zone",
+]
+
+HEXAGONAL = 0
+CUBIC = 1
+BED_KINDS = {"hexagonal": HEXAGONAL, "cubic": CUBIC}
+
+# Row spacing of the hexagonal lattice, in units of d_b (the paper's a = sqrt(3)/2).
+_HEX_A = np.sqrt(3.0) / 2.0
+_TWO_PI = 2.0 * np.pi
+# Truncation of the sphere-level normal law, in standard deviations (paper step 5).
+_TRUNC = 3.0
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Lattice geometry
+# ----------------------------------------------------------------------------------------------------------------
+
+
+@kernel
+def _ring_of(kind, i, j):
+    """Ring number of lattice index (i, j): hexagonal max(|i|, |j|, |i+j|), cubic max(|i|, |j|)."""
+    r = max(abs(i), abs(j))
+    if kind == HEXAGONAL:
+        r = max(r, abs(i + j))
+    return r
+
+
+@kernel
+def base_sites(kind, rings):
+    """Lattice indices of the base hexagon (hexagonal) or square (cubic) of a sector.
+
+    Parameters
+    ----------
+    kind : int
+        ``HEXAGONAL`` or ``CUBIC``.
+    rings : int
+        Number of rings around the centre site (>= 0; the paper's sector is ``rings=2``).
+
+    Returns
+    -------
+    sites : ndarray of int64, shape (n, 2)
+        ``(i, j)`` per site, the centre first, then ring by ring (within a ring by increasing ``i``, then ``j``).
+        Hexagonal: all ``max(|i|, |j|, |i+j|) <= rings``, ``n = 1 + 3 rings (rings + 1)`` (19 for 2 rings).
+        Cubic: all ``max(|i|, |j|) <= rings``, ``n = (2 rings + 1)**2`` (25 for 2 rings).
+    """
+    if kind == HEXAGONAL:
+        n = 1 + 3 * rings * (rings + 1)
+    else:
+        n = (2 * rings + 1) * (2 * rings + 1)
+    out = np.empty((n, 2), dtype=np.int64)
+    k = 0
+    for r in range(rings + 1):
+        for i in range(-r, r + 1):
+            for j in range(-r, r + 1):
+                if _ring_of(kind, i, j) == r:
+                    out[k, 0] = i
+                    out[k, 1] = j
+                    k += 1
+    return out
+
+
+@kernel
+def _lattice_uw(kind, i, j):
+    """Unrotated in-plane offset (u, w) of lattice index (i, j), in units of d_b."""
+    if kind == HEXAGONAL:
+        return i + 0.5 * j, _HEX_A * j
+    return 1.0 * i, 1.0 * j
+
+
+@kernel
+def site_xz(kind, d_b, ox, oz, theta, i, j):
+    """Centre (x, z) of lattice site (i, j) of a sector frame.
+
+    Parameters
+    ----------
+    kind : int
+        ``HEXAGONAL`` or ``CUBIC``.
+    d_b : float
+        Bed-sphere diameter = lattice spacing [m].
+    ox, oz : float
+        Frame origin, the centre of site (0, 0) [m].
+    theta : float
+        Lattice rotation [rad], ``R(theta) = [[cos, -sin], [sin, cos]]`` acting on (x, z).
+    i, j : int
+        Lattice index.
+
+    Returns
+    -------
+    x, z : float
+        Site centre [m].
+    """
+    u, w = _lattice_uw(kind, i, j)
+    c = np.cos(theta)
+    s = np.sin(theta)
+    return ox + d_b * (c * u - s * w), oz + d_b * (s * u + c * w)
+
+
+@kernel
+def _to_lattice_frame(d_b, ox, oz, theta, x, z):
+    """Point (x, z) [m] as the unrotated offset (u, w) from the origin, in units of d_b (inverse of site_xz)."""
+    dx = (x - ox) / d_b
+    dz = (z - oz) / d_b
+    c = np.cos(theta)
+    s = np.sin(theta)
+    return c * dx + s * dz, -s * dx + c * dz
+
+
+@kernel
+def nearest_site(kind, d_b, ox, oz, theta, x, z):
+    """Lattice index of the site whose centre is nearest to the point (x, z).
+
+    The lattice coordinates of the point are rounded and the 3 x 3 block of indices around the rounded value is
+    searched exactly (the nearest site is always among the corners of the lattice cell containing the point).
+
+    Parameters
+    ----------
+    kind, d_b, ox, oz, theta
+        Sector frame, as in :func:`site_xz`.
+    x, z : float
+        Point [m].
+
+    Returns
+    -------
+    i, j : int
+        Index of the nearest site (ties go to the first in the search order, lower ``i`` then lower ``j``).
+    """
+    u, w = _to_lattice_frame(d_b, ox, oz, theta, x, z)
+    if kind == HEXAGONAL:
+        b = w / _HEX_A
+        a = u - 0.5 * b
+    else:
+        a = u
+        b = w
+    i0 = int(np.floor(a + 0.5))
+    j0 = int(np.floor(b + 0.5))
+    best_i = i0
+    best_j = j0
+    best = np.inf
+    for di in range(-1, 2):
+        for dj in range(-1, 2):
+            su, sw = _lattice_uw(kind, i0 + di, j0 + dj)
+            d2 = (su - u) * (su - u) + (sw - w) * (sw - w)
+            if d2 < best:
+                best = d2
+                best_i = i0 + di
+                best_j = j0 + dj
+    return best_i, best_j
+
+
+@kernel
+def lattice_steps(kind):
+    """Lattice directions as index steps (di, dj).
+
+    Parameters
+    ----------
+    kind : int
+        ``HEXAGONAL`` or ``CUBIC``.
+
+    Returns
+    -------
+    steps : ndarray of int64, shape (6, 2) hexagonal or (4, 2) cubic
+        Hexagonal: ``e1, e2, e2-e1, -e1, -e2, e1-e2`` (unrotated angles 0, 60, ..., 300 deg).
+        Cubic: ``e1, e2, -e1, -e2`` (0, 90, 180, 270 deg).
+    """
+    if kind == HEXAGONAL:
+        out = np.empty((6, 2), dtype=np.int64)
+        out[0, 0], out[0, 1] = 1, 0
+        out[1, 0], out[1, 1] = 0, 1
+        out[2, 0], out[2, 1] = -1, 1
+        out[3, 0], out[3, 1] = -1, 0
+        out[4, 0], out[4, 1] = 0, -1
+        out[5, 0], out[5, 1] = 1, -1
+    else:
+        out = np.empty((4, 2), dtype=np.int64)
+        out[0, 0], out[0, 1] = 1, 0
+        out[1, 0], out[1, 1] = 0, 1
+        out[2, 0], out[2, 1] = -1, 0
+        out[3, 0], out[3, 1] = 0, -1
+    return out
+
+
+@kernel
+def lattice_directions(kind):
+    """Unit lattice vectors (unrotated, in the x–z plane), in the order of :func:`lattice_steps`.
+
+    Parameters
+    ----------
+    kind : int
+        ``HEXAGONAL`` or ``CUBIC``.
+
+    Returns
+    -------
+    directions : ndarray of float64, shape (6, 2) hexagonal or (4, 2) cubic
+        ``(u, w)`` per direction, unit length (the offset of the neighbour one step away, in units of d_b).
+    """
+    steps = lattice_steps(kind)
+    out = np.empty((steps.shape[0], 2), dtype=np.float64)
+    for k in range(steps.shape[0]):
+        u, w = _lattice_uw(kind, steps[k, 0], steps[k, 1])
+        out[k, 0] = u
+        out[k, 1] = w
+    return out
+
+
+@kernel
+def nearest_direction(kind, theta, vx, vz):
+    """Index of the (rotated) lattice direction most nearly along the horizontal velocity.
+
+    Parameters
+    ----------
+    kind : int
+        ``HEXAGONAL`` or ``CUBIC``.
+    theta : float
+        Lattice rotation [rad].
+    vx, vz : float
+        Horizontal velocity [m/s] (any horizontal vector; only its direction matters).
+
+    Returns
+    -------
+    k : int
+        Row of :func:`lattice_steps` with the largest dot product with ``(vx, vz)``; ties (and a zero velocity) go
+        to the lowest index.
+    """
+    # Turn the velocity into the lattice frame instead of turning every direction.
+    c = np.cos(theta)
+    s = np.sin(theta)
+    vu = c * vx + s * vz
+    vw = -s * vx + c * vz
+    dirs = lattice_directions(kind)
+    best_k = 0
+    best = -np.inf
+    for k in range(dirs.shape[0]):
+        dot = dirs[k, 0] * vu + dirs[k, 1] * vw
+        if dot > best:
+            best = dot
+            best_k = k
+    return best_k
+
+
+@kernel
+def extension_sites(kind, rings, ci, cj, di, dj):
+    """Sites of the base hexagon (square) re-centred two lattice steps from the footprint centre.
+
+    Parameters
+    ----------
+    kind : int
+        ``HEXAGONAL`` or ``CUBIC``.
+    rings : int
+        Rings of the base hexagon (square).
+    ci, cj : int
+        Current footprint centre (lattice index).
+    di, dj : int
+        Lattice step (a row of :func:`lattice_steps`).
+
+    Returns
+    -------
+    sites : ndarray of int64, shape (n, 2)
+        :func:`base_sites` translated to ``(ci + 2 di, cj + 2 dj)``, same order. Relative to the base hexagon
+        (square) at ``(ci, cj)`` exactly ``2 (2 rings + 1)`` of them are new (10 for ``rings=2``); pass them
+        through :func:`new_sites` to drop the ones the sector already has.
+    """
+    out = base_sites(kind, rings)
+    ni = ci + 2 * di
+    nj = cj + 2 * dj
+    for k in range(out.shape[0]):
+        out[k, 0] += ni
+        out[k, 1] += nj
+    return out
+
+
+@kernel
+def new_sites(existing_sites, candidate_sites):
+    """Candidate sites that are not among the existing ones (nor repeated among the candidates).
+
+    Parameters
+    ----------
+    existing_sites : ndarray of int64, shape (n, 2)
+    candidate_sites : ndarray of int64, shape (m, 2)
+
+    Returns
+    -------
+    sites : ndarray of int64, shape (k, 2)
+        The new candidates, in candidate order. O(n m + m^2): meant for sector sizes (tens to hundreds).
+    """
+    m = candidate_sites.shape[0]
+    keep = np.zeros(m, dtype=np.bool_)
+    count = 0
+    for a in range(m):
+        ia = candidate_sites[a, 0]
+        ja = candidate_sites[a, 1]
+        found = False
+        for b in range(existing_sites.shape[0]):
+            if existing_sites[b, 0] == ia and existing_sites[b, 1] == ja:
+                found = True
+                break
+        if not found:
+            for b in range(a):
+                if keep[b] and candidate_sites[b, 0] == ia and candidate_sites[b, 1] == ja:
+                    found = True
+                    break
+        if not found:
+            keep[a] = True
+            count += 1
+    out = np.empty((count, 2), dtype=np.int64)
+    k = 0
+    for a in range(m):
+        if keep[a]:
+            out[k, 0] = candidate_sites[a, 0]
+            out[k, 1] = candidate_sites[a, 1]
+            k += 1
+    return out
+
+
+@kernel
+def sites_near(kind, d_b, ox, oz, theta, x, z, radius):
+    """All lattice indices whose site centre lies within horizontal distance ``radius`` of (x, z).
+
+    Exhaustive over the index box that can contain such sites (whether or not the sector holds them).
+
+    Parameters
+    ----------
+    kind, d_b, ox, oz, theta
+        Sector frame, as in :func:`site_xz`.
+    x, z : float
+        Point [m].
+    radius : float
+        Horizontal distance [m] (inclusive); a negative radius gives no sites.
+
+    Returns
+    -------
+    sites : ndarray of int64, shape (k, 2)
+        Ordered by ``j``, then ``i``.
+    """
+    u, w = _to_lattice_frame(d_b, ox, oz, theta, x, z)
+    rr = radius / d_b
+    if kind == HEXAGONAL:
+        row = _HEX_A
+        skew = 0.5
+    else:
+        row = 1.0
+        skew = 0.0
+    # One index of margin on every side, so rounding can never drop a site on the circle.
+    j_lo = int(np.floor((w - rr) / row)) - 1
+    j_hi = int(np.ceil((w + rr) / row)) + 1
+    ni = int(np.ceil(2.0 * rr)) + 4
+    nj = j_hi - j_lo + 1
+    if nj < 1 or rr < 0.0:
+        return np.empty((0, 2), dtype=np.int64)
+    out = np.empty((nj * ni, 2), dtype=np.int64)
+    r2 = radius * radius
+    k = 0
+    for j in range(j_lo, j_hi + 1):
+        i_lo = int(np.floor(u - rr - skew * j)) - 1
+        for i in range(i_lo, i_lo + ni):
+            sx, sz = site_xz(kind, d_b, ox, oz, theta, i, j)
+            if (sx - x) * (sx - x) + (sz - z) * (sz - z) <= r2:
+                out[k, 0] = i
+                out[k, 1] = j
+                k += 1
+    return out[:k].copy()
+
+
+@kernel
+def site_index(sites, i, j):
+    """Row of ``sites`` holding lattice index (i, j), or -1.
+
+    Parameters
+    ----------
+    sites : ndarray of int64, shape (n, 2)
+    i, j : int
+
+    Returns
+    -------
+    k : int
+        Sphere index, -1 when absent.
+    """
+    for k in range(sites.shape[0]):
+        if sites[k, 0] == i and sites[k, 1] == j:
+            return k
+    return -1
+
+
+@kernel
+def sites_cover(kind, d_b, ox, oz, theta, sites, x, z, radius):
+    """Whether every lattice site within ``radius`` of (x, z) is present in ``sites``.
+
+    With ``radius = (d_s + d_b)/2`` this says that the sector holds every sphere the particle at (x, z) could touch.
+
+    Parameters
+    ----------
+    kind, d_b, ox, oz, theta
+        Sector frame, as in :func:`site_xz`.
+    sites : ndarray of int64, shape (n, 2)
+        The sector's sites.
+    x, z : float
+        Point [m].
+    radius : float
+        Horizontal distance [m].
+
+    Returns
+    -------
+    covered : bool
+    """
+    near = sites_near(kind, d_b, ox, oz, theta, x, z, radius)
+    for k in range(near.shape[0]):
+        if site_index(sites, near[k, 0], near[k, 1]) < 0:
+            return False
+    return True
+
+
+@kernel
+def site_centres(kind, d_b, ox, oz, theta, sites, levels):
+    """Sphere centres of the given sites.
+
+    Parameters
+    ----------
+    kind, d_b, ox, oz, theta
+        Sector frame, as in :func:`site_xz`.
+    sites : ndarray of int64, shape (n, 2)
+    levels : ndarray of float64, shape (n,)
+        Centre levels y [m].
+
+    Returns
+    -------
+    centres : ndarray of float64, shape (n, 3)
+        ``(x, y, z)`` per sphere [m].
+    """
+    n = sites.shape[0]
+    out = np.empty((n, 3), dtype=np.float64)
+    for k in range(n):
+        sx, sz = site_xz(kind, d_b, ox, oz, theta, sites[k, 0], sites[k, 1])
+        out[k, 0] = sx
+        out[k, 1] = levels[k]
+        out[k, 2] = sz
+    return out
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Random draws
+# ----------------------------------------------------------------------------------------------------------------
+
+
+@kernel
+def draw_frame(rng, kind, d_b, x_c, z_c, y0_half_range):
+    """Draw a sector frame around the anticipated collision point (paper steps 1, 3, 4).
+
+    Draws, in this order, four ``rng.random()`` numbers ``r1..r4``:
+
+    - shift in the lattice frame ``su = d_b (r1 - 1/2)`` in ``[-d_b/2, d_b/2)``, ``sw = c d_b (r2 - 1/2)`` in
+      ``[-c d_b/2, c d_b/2)`` with ``c = sqrt(3)/2`` (hexagonal) or 1 (cubic): uniform over one lattice cell;
+    - ``theta = 2 pi r3`` in ``[0, 2 pi)``;
+    - ``y0 = y0_half_range (2 r4 - 1)`` in ``[-y0_half_range, y0_half_range)``.
+
+    The shift is turned with the lattice, ``(shift_x, shift_z) = R(theta) (su, sw)``: this is what makes the
+    sphere-centre density uniform over x–z (see the module notes).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    kind : int
+        ``HEXAGONAL`` or ``CUBIC``.
+    d_b : float
+        Bed-sphere diameter [m].
+    x_c, z_c : float
+        Anticipated collision point, the sector centre before the shift [m].
+    y0_half_range : float
+        Half-width of the sector-level range [m] (the paper: ``0.2 d_b``).
+
+    Returns
+    -------
+    ox, oz : float
+        Frame origin ``(x_c + shift_x, z_c + shift_z)``, the centre of site (0, 0) [m].
+    theta : float
+        Lattice rotation [rad].
+    y0 : float
+        Sector level [m].
+    shift_x, shift_z : float
+        The shift in global x–z components [m].
+    """
+    if kind == HEXAGONAL:
+        cell = _HEX_A
+    else:
+        cell = 1.0
+    su = d_b * (rng.random() - 0.5)
+    sw = cell * d_b * (rng.random() - 0.5)
+    theta = _TWO_PI * rng.random()
+    if theta >= _TWO_PI:  # cannot happen in float64, kept so that [0, 2 pi) holds by construction
+        theta = 0.0
+    y0 = y0_half_range * (2.0 * rng.random() - 1.0)
+    c = np.cos(theta)
+    s = np.sin(theta)
+    shift_x = c * su - s * sw
+    shift_z = s * su + c * sw
+    return x_c + shift_x, z_c + shift_z, theta, y0, shift_x, shift_z
+
+
+@kernel
+def draw_levels(rng, y0, sigma, out):
+    """Fill ``out`` with centre levels ``y ~ N(y0, sigma^2)`` truncated to ``[y0 - 3 sigma, y0 + 3 sigma]``.
+
+    Rejection sampling: for each element in order, ``g = rng.standard_normal()`` until ``|g| <= 3``, then
+    ``y = y0 + sigma g`` (acceptance 99.73 %). ``sigma == 0`` fills ``y0`` and draws nothing.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    y0 : float
+        Sector level [m].
+    sigma : float
+        Standard deviation of the untruncated law [m], >= 0.
+    out : ndarray of float64, shape (n,)
+        Filled in place [m].
+    """
+    if sigma == 0.0:
+        for k in range(out.shape[0]):
+            out[k] = y0
+        return
+    for k in range(out.shape[0]):
+        g = rng.standard_normal()
+        while abs(g) > _TRUNC:
+            g = rng.standard_normal()
+        out[k] = y0 + sigma * g
+
+
+@kernel
+def draw_sector(rng, kind, d_b, sigma, x_c, z_c, rings, y0_half_range):
+    """Draw a whole sector (paper steps 1–5) as arrays: :func:`draw_frame`, then :func:`draw_levels`.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    kind : int
+        ``HEXAGONAL`` or ``CUBIC``.
+    d_b : float
+        Bed-sphere diameter [m].
+    sigma : float
+        Standard deviation of the sphere levels [m].
+    x_c, z_c : float
+        Anticipated collision point [m].
+    rings : int
+        Rings of the base hexagon (square).
+    y0_half_range : float
+        Half-width of the sector-level range [m].
+
+    Returns
+    -------
+    ox, oz, theta, y0, shift_x, shift_z : float
+        As returned by :func:`draw_frame`.
+    sites : ndarray of int64, shape (n, 2)
+        :func:`base_sites`; the footprint centre is (0, 0).
+    centres : ndarray of float64, shape (n, 3)
+        ``(x, y, z)`` per sphere [m].
+    """
+    ox, oz, theta, y0, shift_x, shift_z = draw_frame(rng, kind, d_b, x_c, z_c, y0_half_range)
+    sites = base_sites(kind, rings)
+    levels = np.empty(sites.shape[0], dtype=np.float64)
+    draw_levels(rng, y0, sigma, levels)
+    centres = site_centres(kind, d_b, ox, oz, theta, sites, levels)
+    return ox, oz, theta, y0, shift_x, shift_z, sites, centres
+
+
+@kernel
+def extend_arrays(rng, kind, d_b, sigma, ox, oz, theta, y0, rings, sites, centres, fi, fj, vx, vz):
+    """Extend a sector along the lattice direction nearest to the horizontal velocity.
+
+    The footprint centre moves two lattice steps; the sites of the moved base hexagon (square) that the sector does
+    not hold yet are appended, with levels drawn for them only. Old rows are unchanged (sphere indices stay valid).
+    Moving back over ground already covered appends nothing.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    kind, d_b, ox, oz, theta
+        Sector frame, as in :func:`site_xz`.
+    sigma : float
+        Standard deviation of the sphere levels [m].
+    y0 : float
+        Sector level [m].
+    rings : int
+        Rings of the base hexagon (square).
+    sites : ndarray of int64, shape (n, 2)
+    centres : ndarray of float64, shape (n, 3)
+    fi, fj : int
+        Current footprint centre (lattice index).
+    vx, vz : float
+        Horizontal velocity [m/s].
+
+    Returns
+    -------
+    sites : ndarray of int64, shape (n + k, 2)
+    centres : ndarray of float64, shape (n + k, 3)
+    fi, fj : int
+        New footprint centre.
+    """
+    steps = lattice_steps(kind)
+    d = nearest_direction(kind, theta, vx, vz)
+    di = steps[d, 0]
+    dj = steps[d, 1]
+    added = new_sites(sites, extension_sites(kind, rings, fi, fj, di, dj))
+    levels = np.empty(added.shape[0], dtype=np.float64)
+    draw_levels(rng, y0, sigma, levels)
+    added_centres = site_centres(kind, d_b, ox, oz, theta, added, levels)
+    n = sites.shape[0]
+    k = added.shape[0]
+    out_sites = np.empty((n + k, 2), dtype=np.int64)
+    out_centres = np.empty((n + k, 3), dtype=np.float64)
+    out_sites[:n] = sites
+    out_sites[n:] = added
+    out_centres[:n] = centres
+    out_centres[n:] = added_centres
+    return out_sites, out_centres, fi + 2 * di, fj + 2 * dj
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# Python level: validation and the Sector record
+# ----------------------------------------------------------------------------------------------------------------
+
+
+def _kind_code(kind):
+    """Bed kind as its integer code, from the code itself or its name."""
+    allowed = "'hexagonal', 'cubic' (or the codes HEXAGONAL=0, CUBIC=1)"
+    if isinstance(kind, str):
+        code = BED_KINDS.get(kind.strip().lower())
+        if code is None:
+            raise ValueError(f"`kind` must be one of {allowed} (got {kind!r})")
+        return code
+    if isinstance(kind, (int, np.integer)) and not isinstance(kind, (bool, np.bool_)):
+        if int(kind) in BED_KINDS.values():
+            return int(kind)
+    raise ValueError(f"`kind` must be one of {allowed} (got {kind!r})")
+
+
+def _positive(name, value, unit="m"):
+    value = _finite(name, value, unit)
+    if not value > 0.0:
+        raise ValueError(f"`{name}` must be > 0 {unit} (got {value:g} {unit})")
+    return value
+
+
+def _non_negative(name, value, unit="m"):
+    value = _finite(name, value, unit)
+    if not value >= 0.0:
+        raise ValueError(f"`{name}` must be >= 0 {unit} (got {value:g} {unit})")
+    return value
+
+
+def _finite(name, value, unit="m"):
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise TypeError(f"`{name}` must be a real number in {unit} (got {value!r})") from None
+    if not np.isfinite(value):
+        raise ValueError(f"`{name}` must be finite (got {value} {unit})")
+    return value
+
+
+def _rings(rings):
+    if isinstance(rings, (bool, np.bool_)) or not isinstance(rings, (int, np.integer)) or rings < 1:
+        raise ValueError(f"`rings` must be an integer >= 1 (got {rings!r})")
+    return int(rings)
+
+
+def _generator(rng):
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(
+            f"`rng` must be a numpy.random.Generator (got {type(rng).__name__}); "
+            "make one with numpy.random.default_rng(seed)"
+        )
+    return rng
+
+
+def _frozen(array):
+    array = np.ascontiguousarray(array)
+    array.setflags(write=False)
+    return array
+
+
+def _writable(array):
+    # Kernels get writable copies: numba types read-only arrays apart, which would compile every kernel twice.
+    return np.array(array)
+
+
+@dataclass(frozen=True, eq=False)
+class Sector:
+    """A bed sector: lattice frame, spheres and footprint (immutable; :func:`extend_sector` returns a new one).
+
+    Equality is identity (the fields hold arrays); compare fields explicitly. The arrays are read-only.
+
+    Attributes
+    ----------
+    kind : int
+        ``HEXAGONAL`` (0) or ``CUBIC`` (1).
+    d_b : float
+        Bed-sphere diameter [m].
+    sigma : float
+        Standard deviation of the sphere levels [m].
+    centre_x, centre_z : float
+        Anticipated collision point the sector was built at [m].
+    shift_x, shift_z : float
+        Random shift, global x–z components [m] (uniform over one cell of the turned lattice).
+    origin_x, origin_z : float
+        Frame origin = centre + shift, the centre of lattice site (0, 0) [m].
+    theta : float
+        Lattice rotation [rad], in [0, 2 pi).
+    y0 : float
+        Sector level [m].
+    rings : int
+        Rings of the base hexagon (square).
+    sites : ndarray of int64, shape (n, 2)
+        Lattice index per sphere; row k is sphere k.
+    centres : ndarray of float64, shape (n, 3)
+        Sphere centres ``(x, y, z)`` [m].
+    footprint : tuple of int
+        Lattice index ``(ci, cj)`` of the centre of the last base hexagon (square) added.
+    extensions : int
+        Number of extensions so far.
+    """
+
+    kind: int
+    d_b: float
+    sigma: float
+    centre_x: float
+    centre_z: float
+    shift_x: float
+    shift_z: float
+    origin_x: float
+    origin_z: float
+    theta: float
+    y0: float
+    rings: int
+    sites: np.ndarray
+    centres: np.ndarray
+    footprint: tuple
+    extensions: int
+
+    @property
+    def n_spheres(self):
+        """Number of spheres."""
+        return int(self.sites.shape[0])
+
+    @property
+    def kind_name(self):
+        """``'hexagonal'`` or ``'cubic'``."""
+        return {code: name for name, code in BED_KINDS.items()}[self.kind]
+
+    def covers(self, x, z, radius):
+        """Whether every lattice site within horizontal distance ``radius`` [m] of (x, z) [m] has its sphere."""
+        x = _finite("x", x)
+        z = _finite("z", z)
+        radius = _non_negative("radius", radius)
+        return bool(
+            sites_cover(
+                self.kind, self.d_b, self.origin_x, self.origin_z, self.theta, _writable(self.sites),
+                x, z, radius,
+            )
+        )
+
+    def index_of(self, i, j):
+        """Sphere index of lattice site (i, j), or -1 when the sector does not hold it."""
+        return int(site_index(_writable(self.sites), int(i), int(j)))
+
+
+def build_sector(rng, kind, d_b, sigma, x_c, z_c, *, rings=2, y0_half_range=None):
+    """Build a bed sector at the anticipated collision point (paper steps 1–5).
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The only source of randomness; draw order in :func:`draw_frame` and :func:`draw_levels`.
+    kind : int or str
+        ``HEXAGONAL``/``'hexagonal'`` (the paper) or ``CUBIC``/``'cubic'`` (Sekine & Kikkawa 1992).
+    d_b : float
+        Bed-sphere diameter [m], > 0.
+    sigma : float
+        Standard deviation of the sphere levels [m], >= 0 (the paper: ``d_b/3``).
+    x_c, z_c : float
+        Anticipated collision point [m].
+    rings : int, optional
+        Rings of the base hexagon (square), >= 1; 2 gives the paper's 19 spheres.
+    y0_half_range : float, optional
+        Half-width of the uniform sector level [m], >= 0; default ``0.2 d_b``.
+
+    Returns
+    -------
+    Sector
+    """
+    rng = _generator(rng)
+    kind = _kind_code(kind)
+    d_b = _positive("d_b", d_b)
+    sigma = _non_negative("sigma", sigma)
+    x_c = _finite("x_c", x_c)
+    z_c = _finite("z_c", z_c)
+    rings = _rings(rings)
+    y0_half_range = 0.2 * d_b if y0_half_range is None else _non_negative("y0_half_range", y0_half_range)
+    ox, oz, theta, y0, shift_x, shift_z, sites, centres = draw_sector(
+        rng, kind, d_b, sigma, x_c, z_c, rings, y0_half_range
+    )
+    return Sector(
+        kind=kind, d_b=d_b, sigma=sigma, centre_x=x_c, centre_z=z_c,
+        shift_x=float(shift_x), shift_z=float(shift_z), origin_x=float(ox), origin_z=float(oz),
+        theta=float(theta), y0=float(y0), rings=rings,
+        sites=_frozen(sites), centres=_frozen(centres), footprint=(0, 0), extensions=0,
+    )
+
+
+def extend_sector(sector, rng, vx, vz):
+    """Extend a sector in the lattice direction nearest to the horizontal velocity.
+
+    Parameters
+    ----------
+    sector : Sector
+    rng : numpy.random.Generator
+        Draws the levels of the new spheres only.
+    vx, vz : float
+        Horizontal velocity of the particle [m/s], not both zero.
+
+    Returns
+    -------
+    Sector
+        A new sector: the old spheres first, unchanged and in the same order, then the new ones (10 for the
+        paper's 19-sphere hexagon when moving onto new ground; none when moving back over covered ground);
+        ``footprint`` moved two lattice steps, ``extensions`` + 1.
+    """
+    if not isinstance(sector, Sector):
+        raise TypeError(f"`sector` must be a Sector (got {type(sector).__name__})")
+    rng = _generator(rng)
+    vx = _finite("vx", vx, "m/s")
+    vz = _finite("vz", vz, "m/s")
+    if vx == 0.0 and vz == 0.0:
+        raise ValueError(
+            "`vx`, `vz` must not both be 0 m/s: the extension follows the direction of the horizontal velocity"
+        )
+    sites, centres, fi, fj = extend_arrays(
+        rng, sector.kind, sector.d_b, sector.sigma, sector.origin_x, sector.origin_z, sector.theta, sector.y0,
+        sector.rings, _writable(sector.sites), _writable(sector.centres), sector.footprint[0], sector.footprint[1],
+        vx, vz,
+    )
+    return Sector(
+        kind=sector.kind, d_b=sector.d_b, sigma=sector.sigma, centre_x=sector.centre_x, centre_z=sector.centre_z,
+        shift_x=sector.shift_x, shift_z=sector.shift_z, origin_x=sector.origin_x, origin_z=sector.origin_z,
+        theta=sector.theta, y0=sector.y0, rings=sector.rings,
+        sites=_frozen(sites), centres=_frozen(centres), footprint=(int(fi), int(fj)),
+        extensions=sector.extensions + 1,
+    )
+
+
+def paper_bed_zone(d_s, d_b):
+    """The paper's bed zone ``(-d_b - (d_s + d_b)/2, d_b + (d_s + d_b)/2)`` for the particle centre.
+
+    Parameters
+    ----------
+    d_s : float
+        Saltating-sphere diameter [m], > 0.
+    d_b : float
+        Bed-sphere diameter [m], > 0.
+
+    Returns
+    -------
+    y_low, y_high : float
+        Bounds of the particle-centre level [m].
+    """
+    d_s = _positive("d_s", d_s)
+    d_b = _positive("d_b", d_b)
+    contact = 0.5 * (d_s + d_b)
+    return -d_b - contact, d_b + contact
+
+
+def bed_zone(d_s, d_b, sigma=None, y0_half_range=None):
+    """Bed zone for the particle centre: the paper's, with the top raised so no contact lies above it.
+
+    The highest possible sphere centre is ``y0_half_range + 3 sigma`` (1.2 d_b with the defaults), above the
+    paper's ``d_b``; a particle touching it from straight above has its centre ``(d_s + d_b)/2`` higher. So
+
+        y_high = max(d_b + (d_s + d_b)/2, y0_half_range + 3 sigma + (d_s + d_b)/2).
+
+    The bottom is the paper's, ``-d_b - (d_s + d_b)/2``.
+
+    Parameters
+    ----------
+    d_s : float
+        Saltating-sphere diameter [m], > 0.
+    d_b : float
+        Bed-sphere diameter [m], > 0.
+    sigma : float, optional
+        Standard deviation of the sphere levels [m], >= 0; default ``d_b/3`` (Sekine & Kikkawa 1992).
+    y0_half_range : float, optional
+        Half-width of the sector level [m], >= 0; default ``0.2 d_b``.
+
+    Returns
+    -------
+    y_low, y_high : float
+        Bounds of the particle-centre level [m].
+    """
+    y_low, y_top = paper_bed_zone(d_s, d_b)
+    d_s = float(d_s)
+    d_b = float(d_b)
+    sigma = d_b / 3.0 if sigma is None else _non_negative("sigma", sigma)
+    y0_half_range = 0.2 * d_b if y0_half_range is None else _non_negative("y0_half_range", y0_half_range)
+    highest_contact = y0_half_range + _TRUNC * sigma + 0.5 * (d_s + d_b)
+    return y_low, max(y_top, highest_contact)

@@ -1,0 +1,103 @@
+"""Dormand–Prince 5(4) stepper with 4th-order dense output, for the 9-component saltation state.
+
+The method is the tableau of Dormand & Prince (1980) with the continuous extension used by SciPy's RK45
+(Shampine 1986), kept here as data. A step is a pure function of (mode, y, f0, h): it fills the stage array ``K``
+(7 x 9; K[6] is f at the new point, first-same-as-last) and the new state, and returns the scaled RMS error norm.
+Events are located by root-finding on :func:`dense_state` between the two ends of an accepted step.
+"""
+
+import math
+
+import numpy as np
+
+from salt_core._jit import kernel
+from salt_core.motion import rhs
+
+ORDER = 5
+ERROR_ORDER = 4
+
+A = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1 / 5, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3 / 40, 9 / 40, 0.0, 0.0, 0.0, 0.0],
+    [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0, 0.0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0, 0.0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656, 0.0],
+])
+B = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84, 0.0])
+# difference between the 5th- and the embedded 4th-order weights
+E = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+# dense output: y(t0 + s h) = y0 + h sum_i K_i sum_j P[i, j] s^(j+1)
+P = np.array([
+    [1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432],
+    [0.0, 0.0, 0.0, 0.0],
+    [0.0, 131558114200 / 32700410799, -68118460800 / 10900136933, 87487479700 / 32700410799],
+    [0.0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072],
+    [0.0, 127303824393 / 49829197408, -318862633887 / 49829197408, 701980252875 / 199316789632],
+    [0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844],
+    [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
+])
+
+N_STATE = 9
+
+
+@kernel
+def dp5_step(mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work):
+    """One Dormand–Prince step of size ``h`` from ``y`` (f0 = f(y)). Returns the scaled RMS error norm.
+
+    ``K`` (7, 9) receives the stages (K[6] = f(y_new)), ``y_new`` (9,) the 5th-order solution; ``work`` (9,) is
+    scratch. The error is scaled per component by atol[i] + rtol max(|y_i|, |y_new_i|).
+    """
+    n = N_STATE
+    for i in range(n):
+        K[0, i] = f0[i]
+    for s in range(1, 6):
+        for i in range(n):
+            acc = 0.0
+            for j in range(s):
+                acc += A[s, j] * K[j, i]
+            work[i] = y[i] + h * acc
+        rhs(mode, work, model, ctx, K[s])
+    for i in range(n):
+        acc = 0.0
+        for j in range(6):
+            acc += B[j] * K[j, i]
+        y_new[i] = y[i] + h * acc
+    rhs(mode, y_new, model, ctx, K[6])
+    err2 = 0.0
+    for i in range(n):
+        acc = 0.0
+        for j in range(7):
+            acc += E[j] * K[j, i]
+        scale = atol[i] + rtol * max(abs(y[i]), abs(y_new[i]))
+        q = h * acc / scale
+        err2 += q * q
+    return math.sqrt(err2 / n)
+
+
+@kernel
+def dense_component(y0, h, K, s, i):
+    """Component ``i`` of the dense output at the fraction ``s`` in [0, 1] of the step."""
+    s2 = s * s
+    s3 = s2 * s
+    s4 = s3 * s
+    acc = 0.0
+    for j in range(7):
+        acc += K[j, i] * (P[j, 0] * s + P[j, 1] * s2 + P[j, 2] * s3 + P[j, 3] * s4)
+    return y0[i] + h * acc
+
+
+@kernel
+def dense_state(y0, h, K, s, out):
+    """The whole state at the fraction ``s`` of the step, into ``out``."""
+    for i in range(N_STATE):
+        out[i] = dense_component(y0, h, K, s, i)
+
+
+@kernel
+def next_step_size(h, err):
+    """Standard step-size update with safety factor 0.9, growth limited to [0.2, 5]."""
+    if err == 0.0:
+        return 5.0 * h
+    factor = 0.9 * err ** (-1.0 / ORDER)
+    return h * min(5.0, max(0.2, factor))

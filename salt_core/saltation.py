@@ -1,0 +1,248 @@
+"""Python shell of the saltation loop: parameters in, a :class:`Trajectory` out.
+
+:func:`simulate` packs the parameters, sizes the record buffers, runs the compiled
+:func:`salt_core.trajectory.run_trajectory` and wraps the records. The status of a run is a name from
+:data:`STATUS_MESSAGES`; a trajectory never ends by an exception.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from salt_core import bed as _bed
+from salt_core import trajectory as _tr
+from salt_core.dynamics import pack_model
+from salt_core.forces import DRAG_LAWS
+from salt_core.params import SaltationParams
+
+STATUS_NAMES = {_tr.RUNNING: "running", _tr.STUCK: "stuck", _tr.SUSPENDED: "suspended",
+                _tr.PASSED_THROUGH: "passed_through", _tr.MAX_JUMPS: "max_jumps", _tr.TIME_LIMIT: "time_limit",
+                _tr.FAILED: "failed"}
+STATUS_MESSAGES = {
+    "stuck": "the particle came to rest among the bed spheres",
+    "suspended": "no return to the bed in the second half of the time limit",
+    "passed_through": "the particle fell below the bed zone (it slipped between the bed spheres)",
+    "max_jumps": "the requested number of jumps was reached",
+    "time_limit": "the time limit was reached while the particle was still interacting with the bed",
+    "failed": "the computation failed",
+}
+FAIL_MESSAGES = {
+    _tr.FAIL_NONE: "",
+    _tr.FAIL_COLLISION_CAP: "more collisions in one bed entry than numerics.max_collisions",
+    _tr.FAIL_EXTENSION_CAP: "more sector extensions in one bed entry than numerics.max_extensions",
+    _tr.FAIL_BUFFER: "a record buffer is full",
+    _tr.FAIL_STEP_UNDERFLOW: "the step size fell below the round-off limit",
+    _tr.FAIL_NONFINITE: "the state became non-finite",
+}
+
+JUMP_COLUMNS = ("t_start", "t_end", "x_start", "x_end", "length", "lateral_shift", "duration", "height",
+                "mean_velocity", "impact_angle", "rebound_angle", "takeoff_collisions", "sector")
+COLLISION_COLUMNS = ("t", "sector", "sphere", "nx", "ny", "nz", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz",
+                     "vx_after", "vy_after", "vz_after", "wx_after", "wy_after", "wz_after", "simultaneous",
+                     "restitution", "mode")
+SECTOR_COLUMNS = ("t_entry", "centre_x", "centre_z", "shift_x", "shift_z", "origin_x", "origin_z", "theta", "y0",
+                  "first_sphere", "n_spheres", "extensions", "collisions", "outcome", "footprint_i",
+                  "footprint_j", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
+ENTRY_OUTCOMES = {_tr.ENTRY_OPEN: "open", _tr.ENTRY_LEFT: "left_zone", _tr.ENTRY_STUCK: "stuck",
+                  _tr.ENTRY_PASSED: "passed_through", _tr.ENTRY_ENDED: "run_ended"}
+
+
+def model_vector(params: SaltationParams) -> np.ndarray:
+    """The packed force-model vector of :mod:`salt_core.dynamics` for these parameters."""
+    f = params.forces
+    return pack_model(d=params.particle.diameter, rho_s=params.particle.density, rho_f=params.fluid.density,
+                      nu=params.fluid.kinematic_viscosity, gravity=params.gravity_vector, u_star=params.flow.u_star,
+                      y_ref=params.y_ref, y_r=params.y_r, kappa=params.flow.kappa, drag_law=DRAG_LAWS[f.drag_law],
+                      c_l=f.lift_coefficient, c_m=f.added_mass_coefficient, drag=f.drag, shear_lift=f.shear_lift,
+                      magnus=f.magnus, added_mass=f.added_mass, fluid_accel=f.fluid_accel,
+                      spin_torque=f.spin_torque)
+
+
+def bed_zone(params: SaltationParams) -> tuple[float, float]:
+    """(y_low, y_high) of the particle centre [m]: the paper's zone, its top raised above the highest sphere."""
+    return _bed.bed_zone(params.particle.diameter, params.bed.diameter, params.sigma,
+                         params.bed.y0_half_range_rel * params.bed.diameter)
+
+
+def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=math.inf) -> np.ndarray:
+    """The packed configuration vector of :func:`salt_core.trajectory.run_trajectory`."""
+    cfg = np.zeros(_tr.N_CFG)
+    d_s = params.particle.diameter
+    g = params.flow.gravity
+    y_low, y_high = bed_zone(params)
+    cfg[_tr.P_KIND] = _bed.BED_KINDS[params.bed.kind]
+    cfg[_tr.P_DB] = params.bed.diameter
+    cfg[_tr.P_SIGMA] = params.sigma
+    cfg[_tr.P_Y0H] = params.bed.y0_half_range_rel * params.bed.diameter
+    cfg[_tr.P_RINGS] = params.bed.rings
+    cfg[_tr.P_Y_LOW] = y_low
+    cfg[_tr.P_Y_HIGH] = y_high
+    cfg[_tr.P_E] = params.contact.restitution
+    cfg[_tr.P_MU] = params.contact.friction
+    cfg[_tr.P_BETA0] = params.contact.beta0
+    cfg[_tr.P_WET] = float(params.contact.wet)
+    cfg[_tr.P_MU_F] = params.fluid.density * params.fluid.kinematic_viscosity
+    cfg[_tr.P_RTOL] = params.numerics.rtol
+    cfg[_tr.P_T0] = t0
+    cfg[_tr.P_T_MAX] = t0 + params.numerics.t_max
+    cfg[_tr.P_MAX_JUMPS] = params.numerics.max_jumps
+    cfg[_tr.P_MAX_COLL] = params.numerics.max_collisions
+    cfg[_tr.P_MAX_EXT] = params.numerics.max_extensions
+    cfg[_tr.P_V_REST] = params.numerics.rest_speed_rel * math.sqrt(g * d_s)
+    cfg[_tr.P_COLLAPSE_DT] = params.numerics.collapse_gap_rel * math.sqrt(d_s / g)
+    cfg[_tr.P_RECORD_PATH] = float(record_path)
+    cfg[_tr.P_H_MAX] = h_max
+    return cfg
+
+
+def absolute_tolerances(params: SaltationParams) -> np.ndarray:
+    """Per-component absolute tolerances: lengths in d_s, velocities in sqrt(g d_s), spins in sqrt(g/d_s)."""
+    d_s = params.particle.diameter
+    g = params.flow.gravity
+    at = params.numerics.atol_rel
+    return np.array([at * d_s] * 3 + [at * math.sqrt(g * d_s)] * 3 + [at * math.sqrt(g / d_s)] * 3)
+
+
+def initial_state(params: SaltationParams) -> np.ndarray:
+    """Release state: at ``start.height_rel`` d_s above the mean sphere top, moving at a fraction of the flow."""
+    from salt_core.flow import log_law_velocity
+    d_s = params.particle.diameter
+    y = 0.5 * params.bed.diameter + params.start.height_rel * d_s + 0.5 * d_s
+    u = log_law_velocity(y, params.flow.u_star, params.y_ref, params.y_r, params.flow.kappa)
+    return np.array([0.0, y, 0.0, params.start.velocity_rel * u, 0.0, 0.0, 0.0, 0.0, 0.0])
+
+
+@dataclass
+class Trajectory:
+    """The records of one trajectory. Arrays are views into the kernel's buffers, trimmed to their counts."""
+    status: str
+    reason: str
+    t_end: float
+    final_state: np.ndarray
+    jumps: np.ndarray          # (n_jumps, len(JUMP_COLUMNS))
+    collisions: np.ndarray     # (n_collisions, len(COLLISION_COLUMNS))
+    sectors: np.ndarray        # (n_sectors, len(SECTOR_COLUMNS))
+    spheres: np.ndarray        # (n_spheres, 6): sector, i, j, x, y, z
+    path: np.ndarray           # (n_points, 4): t, x, y, z at step ends and events
+    counters: dict = field(default_factory=dict)
+    params: SaltationParams | None = None
+
+    @property
+    def message(self) -> str:
+        text = STATUS_MESSAGES[self.status]
+        return f"{text}: {self.reason}" if self.reason else text
+
+    def jump(self, name: str) -> np.ndarray:
+        """One column of the jump records by name (see :data:`JUMP_COLUMNS`)."""
+        return self.jumps[:, JUMP_COLUMNS.index(name)]
+
+    def collision(self, name: str) -> np.ndarray:
+        return self.collisions[:, COLLISION_COLUMNS.index(name)]
+
+    def sector_spheres(self, index: int) -> np.ndarray:
+        """Centres (n, 3) of the spheres of the sector built at bed entry ``index``, extensions included."""
+        rows = self.spheres[self.spheres[:, 0] == index]
+        return rows[:, 3:6]
+
+    def sector(self, index: int) -> _bed.Sector:
+        """The bed entry's sector as a :class:`salt_core.bed.Sector`, exactly as the run built and extended it."""
+        p = self.params
+        row = self.sectors[index]
+        rows = self.spheres[self.spheres[:, 0] == index]
+        col = SECTOR_COLUMNS.index
+        sites = rows[:, 1:3].astype(np.int64)
+        centres = rows[:, 3:6].copy()
+        sites.setflags(write=False)
+        centres.setflags(write=False)
+        return _bed.Sector(kind=_bed.BED_KINDS[p.bed.kind], d_b=p.bed.diameter, sigma=p.sigma,
+                           centre_x=float(row[col("centre_x")]), centre_z=float(row[col("centre_z")]),
+                           shift_x=float(row[col("shift_x")]), shift_z=float(row[col("shift_z")]),
+                           origin_x=float(row[col("origin_x")]), origin_z=float(row[col("origin_z")]),
+                           theta=float(row[col("theta")]), y0=float(row[col("y0")]), rings=p.bed.rings,
+                           sites=sites, centres=centres,
+                           footprint=(int(row[col("footprint_i")]), int(row[col("footprint_j")])),
+                           extensions=int(row[col("extensions")]))
+
+    def entry_state(self, index: int) -> np.ndarray:
+        """Particle state (9,) at the zone entry of bed entry ``index``."""
+        return self.sectors[index, _tr.SECT_STATE0:_tr.SECT_STATE0 + 9].copy()
+
+
+def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_max=math.inf) -> Trajectory:
+    """Run one trajectory.
+
+    Parameters
+    ----------
+    params : SaltationParams
+    rng : numpy.random.Generator or int
+        The only source of randomness (the bed sectors); an int seeds ``numpy.random.default_rng``.
+    state0 : array_like (9,), optional
+        x, y, z [m], v [m/s], omega [rad/s]; default :func:`initial_state`.
+    record_path : bool
+        Keep the path (t, x, y, z) at every step end and event, for figures.
+    h_max : float
+        Largest step [s] (for tests of the event guards; the default leaves the choice to the error control).
+    """
+    if not isinstance(params, SaltationParams):
+        raise TypeError(f"`params` must be a SaltationParams (got {type(params).__name__})")
+    rng = np.random.default_rng(rng) if not isinstance(rng, np.random.Generator) else rng
+    y0 = initial_state(params) if state0 is None else np.asarray(state0, dtype=float).copy()
+    if y0.shape != (9,) or not np.isfinite(y0).all():
+        raise ValueError(f"`state0` must be 9 finite numbers (x, y, z [m], v [m/s], omega [rad/s]) (got {y0!r})")
+    num = params.numerics
+    n_base = len(_bed.base_sites(_bed.BED_KINDS[params.bed.kind], params.bed.rings))
+    cap_sect = 4 * num.max_jumps + 64
+    cap_sph = cap_sect * n_base + 10 * (2 * params.bed.rings + 1) * (num.max_extensions + 8 * num.max_jumps + 64)
+    coll = np.empty((32 * num.max_jumps + 2 * num.max_collisions + 64, _tr.N_COLL))
+    jumps = np.empty((num.max_jumps + 1, _tr.N_JUMP))
+    sects = np.empty((cap_sect, _tr.N_SECT))
+    sph = np.empty((cap_sph, _tr.N_SPH))
+    path = np.empty((400 * num.max_jumps + 2000 if record_path else 0, 4))
+    info = np.zeros(_tr.N_INFO, dtype=np.int64)
+    final = np.empty(10)
+    _tr.run_trajectory(y0, model_vector(params), config_vector(params, record_path=record_path, h_max=h_max),
+                       absolute_tolerances(params), rng, coll, jumps, sects, sph, path, info, final)
+    counters = {name: int(info[i]) for name, i in (
+        ("collisions", _tr.I_N_COLL), ("jumps", _tr.I_N_JUMPS), ("sectors", _tr.I_N_SECT),
+        ("spheres", _tr.I_N_SPH), ("steps", _tr.I_N_STEPS), ("rejected_steps", _tr.I_N_REJECTED),
+        ("rhs_evaluations", _tr.I_N_RHS), ("extensions", _tr.I_N_EXT))}
+    return Trajectory(status=STATUS_NAMES[int(info[_tr.I_STATUS])], reason=FAIL_MESSAGES[int(info[_tr.I_REASON])],
+                      t_end=float(final[0]), final_state=final[1:].copy(),
+                      jumps=jumps[:info[_tr.I_N_JUMPS]], collisions=coll[:info[_tr.I_N_COLL]],
+                      sectors=sects[:info[_tr.I_N_SECT]], spheres=sph[:info[_tr.I_N_SPH]],
+                      path=path[:info[_tr.I_N_PATH]], counters=counters, params=params)
+
+
+@dataclass(frozen=True)
+class BedEntry:
+    """One bed-zone entry of a run: its sector (with extensions), the particle's state at entry, the outcome."""
+    index: int
+    sector: _bed.Sector
+    t0: float
+    state0: np.ndarray
+    outcome: str
+    collisions: np.ndarray     # the analytic collisions of this entry (rows of COLLISION_COLUMNS)
+
+
+def bed_entries(params: SaltationParams, rng, n: int, *, with_collision_only=True) -> list[BedEntry]:
+    """The first ``n`` bed entries of saltation runs (new trajectories are started until ``n`` are collected)."""
+    rng = np.random.default_rng(rng) if not isinstance(rng, np.random.Generator) else rng
+    if not (isinstance(n, int) and n >= 1):
+        raise ValueError(f"`entries` must be an integer >= 1 (got {n!r})")
+    out: list[BedEntry] = []
+    for _ in range(10 * n + 10):
+        run = simulate(params, rng, record_path=False)
+        sector_col = COLLISION_COLUMNS.index("sector")
+        for i in range(len(run.sectors)):
+            coll = run.collisions[run.collisions[:, sector_col] == i]
+            if with_collision_only and len(coll) == 0:
+                continue
+            outcome = ENTRY_OUTCOMES[int(run.sectors[i, _tr.SECT_OUTCOME])]
+            out.append(BedEntry(index=len(out), sector=run.sector(i), t0=float(run.sectors[i, _tr.SECT_T]),
+                                state0=run.entry_state(i), outcome=outcome, collisions=coll.copy()))
+            if len(out) == n:
+                return out
+    return out

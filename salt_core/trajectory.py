@@ -1,0 +1,850 @@
+"""The saltation loop as one compiled kernel: fly, enter the bed zone, build a sector, collide, extend, leave or stick.
+
+Everything a trajectory does happens inside :func:`run_trajectory`, so a jump costs no Python overhead. The kernel
+knows no units and no files: it reads packed vectors and writes into preallocated record arrays whose column
+layouts are the ``COLL_*``, ``JUMP_*``, ``SECT_*`` and ``SPH_*`` constants below. :mod:`salt_core.saltation` is the
+Python shell that packs parameters, sizes the buffers and turns the records into a result object.
+
+Events are located by root-finding (Illinois) on the stepper's dense output: entry into and exit from the bed zone,
+falling below it (passed through), the flight apex, contact with any candidate sphere, and, in enduring contact,
+lift-off and the roll/slide transitions. In the bed zone each step is limited to a travel of ``TRAVEL_FRACTION`` of
+the contact distance, and the gap to every candidate sphere is sampled on the dense output with a minimum search
+between samples, so that a grazing contact is not missed however long the integrator would like its steps to be.
+Candidates come from the lattice (the sites around the particle, looked up in a small hash grid), never from a scan
+of the whole sector.
+"""
+
+import math
+
+import numpy as np
+
+from salt_core._jit import kernel
+from salt_core import bed as _bed
+from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
+from salt_core.integrate import dense_state, dp5_step, next_step_size
+from salt_core.motion import (C_CX, C_CY, C_CZ, C_MU, C_RC, MODE_FREE, MODE_ROLL, MODE_SLIDE, N_CTX, contact_forces,
+                              external_force_torque, mass_properties, project_onto_contact, rhs)
+
+# ---- status codes (the message table lives in salt_core.saltation) ------------------------------------------
+RUNNING, STUCK, SUSPENDED, PASSED_THROUGH, MAX_JUMPS, TIME_LIMIT, FAILED = 0, 1, 2, 3, 4, 5, 6
+# reasons for FAILED
+FAIL_NONE, FAIL_COLLISION_CAP, FAIL_EXTENSION_CAP, FAIL_BUFFER, FAIL_STEP_UNDERFLOW, FAIL_NONFINITE = range(6)
+
+# ---- configuration vector -----------------------------------------------------------------------------------
+(P_KIND, P_DB, P_SIGMA, P_Y0H, P_RINGS, P_Y_LOW, P_Y_HIGH, P_E, P_MU, P_BETA0, P_WET, P_MU_F, P_RTOL, P_T0,
+ P_T_MAX, P_MAX_JUMPS, P_MAX_COLL, P_MAX_EXT, P_V_REST, P_COLLAPSE_DT, P_RECORD_PATH, P_H_MAX) = range(22)
+N_CFG = 22
+
+# ---- record layouts -----------------------------------------------------------------------------------------
+(COLL_T, COLL_SECTOR, COLL_SPHERE, COLL_NX, COLL_NY, COLL_NZ, COLL_X, COLL_Y, COLL_Z,
+ COLL_VX, COLL_VY, COLL_VZ, COLL_WX, COLL_WY, COLL_WZ,
+ COLL_VX1, COLL_VY1, COLL_VZ1, COLL_WX1, COLL_WY1, COLL_WZ1, COLL_NSIM, COLL_E, COLL_MODE) = range(24)
+N_COLL = 24
+(JUMP_T0, JUMP_T1, JUMP_X0, JUMP_X1, JUMP_LENGTH, JUMP_DZ, JUMP_DURATION, JUMP_HEIGHT, JUMP_U,
+ JUMP_IMPACT_ANGLE, JUMP_REBOUND_ANGLE, JUMP_TAKEOFF_COLLISIONS, JUMP_SECTOR) = range(13)
+N_JUMP = 13
+(SECT_T, SECT_CX, SECT_CZ, SECT_SHIFT_X, SECT_SHIFT_Z, SECT_OX, SECT_OZ, SECT_THETA, SECT_Y0, SECT_FIRST_SPHERE,
+ SECT_N_SPHERES, SECT_EXTENSIONS, SECT_COLLISIONS, SECT_OUTCOME, SECT_FI, SECT_FJ) = range(16)
+SECT_STATE0 = 16   # 9 columns: the particle state at zone entry
+N_SECT = 25
+SPH_SECTOR, SPH_I, SPH_J, SPH_X, SPH_Y, SPH_Z = range(6)
+N_SPH = 6
+# entry outcomes
+ENTRY_OPEN, ENTRY_LEFT, ENTRY_STUCK, ENTRY_PASSED, ENTRY_ENDED = 0, 1, 2, 3, 4
+# ---- counters in the info vector ----------------------------------------------------------------------------
+(I_STATUS, I_REASON, I_N_COLL, I_N_JUMPS, I_N_SECT, I_N_SPH, I_N_PATH, I_N_STEPS, I_N_REJECTED, I_N_RHS,
+ I_N_EXT) = range(11)
+N_INFO = 11
+
+TRAVEL_FRACTION = 0.25   # in the bed zone a step moves at most this fraction of the contact distance
+GRID = 64                # hash grid of lattice sites (a site 64 steps away may reuse a cell: it is out of reach)
+TOUCH_TOL = 1e-9         # relative gap under which spheres touch at one instant (simultaneous contacts)
+EV_NONE, EV_ENTRY, EV_EXIT, EV_BOTTOM, EV_APEX, EV_CONTACT, EV_LIFT, EV_SLIP, EV_GRIP = 0, 1, 2, 3, 4, 5, 6, 7, 8
+
+
+@kernel
+def _gap_and_rate(y, cx, cy, cz, rc):
+    """Gap |r - c| - R_c [m] and its rate d/dt [m/s] for the state ``y``."""
+    dx = y[0] - cx
+    dy = y[1] - cy
+    dz = y[2] - cz
+    r = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return r - rc, (dx * y[3] + dy * y[4] + dz * y[5]) / r
+
+
+@kernel
+def _scalar_event(ev, mode, y, model, ctx, cfg, slip):
+    """Value of a scalar event function at state ``y`` (roots are the events)."""
+    if ev == EV_ENTRY or ev == EV_EXIT:
+        return y[1] - cfg[P_Y_HIGH]
+    if ev == EV_BOTTOM:
+        return y[1] - cfg[P_Y_LOW]
+    if ev == EV_APEX:
+        return y[4]
+    normal, fx, fy, fz, nx, ny, nz, f_roll = contact_forces(mode, y, model, ctx)
+    if ev == EV_LIFT:
+        return normal
+    if ev == EV_SLIP:
+        return ctx[C_MU] * normal - f_roll
+    # EV_GRIP: slip velocity of the contact point along the initial slip direction
+    a = 0.5 * model[0]
+    ucx = y[3] - a * (y[7] * nz - y[8] * ny)
+    ucy = y[4] - a * (y[8] * nx - y[6] * nz)
+    ucz = y[5] - a * (y[6] * ny - y[7] * nx)
+    return ucx * slip[0] + ucy * slip[1] + ucz * slip[2]
+
+
+@kernel
+def _locate_scalar(ev, mode, y0, h, K, sa, sb, ga, model, ctx, cfg, slip, tmp):
+    """Illinois root of a scalar event in [sa, sb] with g(sa) = ga and a sign change; returns the fraction just past it."""
+    dense_state(y0, h, K, sb, tmp)
+    gb = _scalar_event(ev, mode, tmp, model, ctx, cfg, slip)
+    side = 0
+    for _ in range(80):
+        if gb == ga:
+            break
+        s = sb - gb * (sb - sa) / (gb - ga)
+        if not (sa < s < sb):
+            s = 0.5 * (sa + sb)
+        dense_state(y0, h, K, s, tmp)
+        g = _scalar_event(ev, mode, tmp, model, ctx, cfg, slip)
+        if (g > 0.0) == (ga > 0.0):
+            sa, ga = s, g
+            if side == -1:
+                gb *= 0.5
+            side = -1
+        else:
+            sb, gb = s, g
+            if side == 1:
+                ga *= 0.5
+            side = 1
+        if sb - sa < 1e-15:
+            break
+    # the far side of the root: the next step starts past the event, so it cannot fire again at the restart
+    return sb
+
+
+@kernel
+def _locate_gap(y0, h, K, sa, sb, cx, cy, cz, rc, tmp):
+    """Root of the gap to one sphere in [sa, sb] (gap >= 0 at sa, < 0 at sb); returns the fraction just before."""
+    dense_state(y0, h, K, sa, tmp)
+    ga, ra = _gap_and_rate(tmp, cx, cy, cz, rc)
+    dense_state(y0, h, K, sb, tmp)
+    gb, rb = _gap_and_rate(tmp, cx, cy, cz, rc)
+    side = 0
+    for _ in range(100):
+        if sb - sa < 1e-16 or gb == ga:
+            break
+        s = sb - gb * (sb - sa) / (gb - ga)
+        if not (sa < s < sb):
+            s = 0.5 * (sa + sb)
+        dense_state(y0, h, K, s, tmp)
+        g, r = _gap_and_rate(tmp, cx, cy, cz, rc)
+        if g >= 0.0:
+            sa, ga = s, g
+            if side == -1:
+                gb *= 0.5
+            side = -1
+        else:
+            sb, gb = s, g
+            if side == 1:
+                ga *= 0.5
+            side = 1
+        if ga < 1e-15 * rc:
+            break
+    return sa
+
+
+@kernel
+def _first_gap_root(y0, h, K, cx, cy, cz, rc, tmp):
+    """First fraction in [0, 1] of the step at which the gap to one sphere closes while approaching, or 2.0.
+
+    The gap is sampled at five points with its rate; between two samples it closes either by a sign change, or by
+    a minimum below zero between a falling and a rising sample (a grazing path), found by bisection on the rate.
+    """
+    n_seg = 4
+    dense_state(y0, h, K, 0.0, tmp)
+    ga, ra = _gap_and_rate(tmp, cx, cy, cz, rc)
+    if ga <= 0.0 and ra < 0.0:
+        return 0.0     # touching and approaching at the start of the step: a contact now
+    if ga < 0.0:
+        ga = 0.0       # a contact just resolved (separating): not a new one
+    sa = 0.0
+    for seg in range(1, n_seg + 1):
+        sb = seg / n_seg
+        dense_state(y0, h, K, sb, tmp)
+        gb, rb = _gap_and_rate(tmp, cx, cy, cz, rc)
+        if gb < 0.0:
+            return _locate_gap(y0, h, K, sa, sb, cx, cy, cz, rc, tmp)
+        if ra < 0.0 and rb > 0.0:
+            # minimum inside: bisection on the rate
+            lo = sa
+            hi = sb
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                dense_state(y0, h, K, mid, tmp)
+                gm, rm = _gap_and_rate(tmp, cx, cy, cz, rc)
+                if gm < 0.0:
+                    return _locate_gap(y0, h, K, sa, mid, cx, cy, cz, rc, tmp)
+                if rm < 0.0:
+                    lo = mid
+                else:
+                    hi = mid
+                if hi - lo < 1e-14:
+                    break
+        sa = sb
+        ga = gb
+        ra = rb
+    return 2.0
+
+
+@kernel
+def _grid_slot(i, j):
+    return i % GRID, j % GRID
+
+
+@kernel
+def _lookup(grid, sites, i, j):
+    """Sphere index of lattice site (i, j) in the current sector, or -1."""
+    gi, gj = _grid_slot(i, j)
+    k = grid[gi, gj]
+    if k >= 0 and sites[k, 0] == i and sites[k, 1] == j:
+        return k
+    return -1
+
+
+@kernel
+def _site_box(kind, d_b, ox, oz, theta, x, z, radius):
+    """Index box (i_lo, i_hi, j_lo, j_hi) that holds every site within ``radius`` of (x, z)."""
+    ci, cj = _bed.nearest_site(kind, d_b, ox, oz, theta, x, z)
+    w = int(math.ceil(radius / (0.8660254037844386 * d_b))) + 2
+    return ci - w, ci + w, cj - w, cj + w
+
+
+@kernel
+def _covered(kind, d_b, ox, oz, theta, grid, sites, x, z, radius):
+    """Whether every lattice site within ``radius`` of (x, z) is in the sector."""
+    i_lo, i_hi, j_lo, j_hi = _site_box(kind, d_b, ox, oz, theta, x, z, radius)
+    r2 = radius * radius
+    for i in range(i_lo, i_hi + 1):
+        for j in range(j_lo, j_hi + 1):
+            sx, sz = _bed.site_xz(kind, d_b, ox, oz, theta, i, j)
+            if (sx - x) * (sx - x) + (sz - z) * (sz - z) <= r2:
+                if _lookup(grid, sites, i, j) < 0:
+                    return False
+    return True
+
+
+@kernel
+def _candidates(kind, d_b, ox, oz, theta, grid, sites, centres, x, z, radius, out):
+    """Sphere indices of the sector within horizontal ``radius`` of (x, z), into ``out``; returns the count."""
+    i_lo, i_hi, j_lo, j_hi = _site_box(kind, d_b, ox, oz, theta, x, z, radius)
+    r2 = radius * radius
+    n = 0
+    for i in range(i_lo, i_hi + 1):
+        for j in range(j_lo, j_hi + 1):
+            k = _lookup(grid, sites, i, j)
+            if k >= 0:
+                dx = centres[k, 0] - x
+                dz = centres[k, 2] - z
+                if dx * dx + dz * dz <= r2 and n < out.shape[0]:
+                    out[n] = k
+                    n += 1
+    return n
+
+
+@kernel
+def _held(y, model, normals, k, mu):
+    """Whether a particle at rest at ``y`` touching ``k`` spheres is held against the external force.
+
+    Quasi-static: the normal forces N_i >= 0 that best balance the external force at rest F (least squares over
+    the active sets of at most three contacts) must leave a residual that friction can carry, |r| <= mu sum N_i.
+    A single contact holds only an exactly balanced particle (no rolling resistance).
+    """
+    rest = y.copy()
+    for i in range(3, 9):
+        rest[i] = 0.0
+    fx, fy, fz, tx, ty, tz = external_force_torque(rest, model)
+    fmag = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if fmag == 0.0:
+        return True
+    best_res = 1e300
+    best_sum = 0.0
+    kk = min(k, 3)
+    # enumerate non-empty subsets of the first kk contacts
+    for mask in range(1, 1 << kk):
+        idx = np.empty(3, dtype=np.int64)
+        m = 0
+        for i in range(kk):
+            if mask & (1 << i):
+                idx[m] = i
+                m += 1
+        # normal equations G N = -n.F
+        g = np.zeros((3, 3))
+        b = np.zeros(3)
+        for p in range(m):
+            for q in range(m):
+                g[p, q] = (normals[idx[p], 0] * normals[idx[q], 0] + normals[idx[p], 1] * normals[idx[q], 1]
+                           + normals[idx[p], 2] * normals[idx[q], 2])
+            b[p] = -(normals[idx[p], 0] * fx + normals[idx[p], 1] * fy + normals[idx[p], 2] * fz)
+        for p in range(m, 3):
+            g[p, p] = 1.0
+        if abs(np.linalg.det(g)) < 1e-12:
+            continue
+        sol = np.linalg.solve(g, b)
+        ok = True
+        for p in range(m):
+            if sol[p] < 0.0:
+                ok = False
+        if not ok:
+            continue
+        rx, ry, rz = fx, fy, fz
+        total = 0.0
+        for p in range(m):
+            rx += sol[p] * normals[idx[p], 0]
+            ry += sol[p] * normals[idx[p], 1]
+            rz += sol[p] * normals[idx[p], 2]
+            total += sol[p]
+        res = math.sqrt(rx * rx + ry * ry + rz * rz)
+        if res < best_res:
+            best_res = res
+            best_sum = total
+    if k == 1:
+        return best_res <= 1e-9 * fmag
+    return best_res <= mu * best_sum + 1e-9 * fmag
+
+
+@kernel
+def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path, info, final):
+    """Run one trajectory from ``state0`` until it ends; fill the record arrays and ``info``; return the status."""
+    kind = int(cfg[P_KIND])
+    d_b = cfg[P_DB]
+    sigma = cfg[P_SIGMA]
+    y0h = cfg[P_Y0H]
+    rings = int(cfg[P_RINGS])
+    y_low = cfg[P_Y_LOW]
+    y_high = cfg[P_Y_HIGH]
+    e_dry = cfg[P_E]
+    mu = cfg[P_MU]
+    beta0 = cfg[P_BETA0]
+    wet = cfg[P_WET] != 0.0
+    rtol = cfg[P_RTOL]
+    t_max = cfg[P_T_MAX]
+    max_jumps = int(cfg[P_MAX_JUMPS])
+    max_coll = int(cfg[P_MAX_COLL])
+    max_ext = int(cfg[P_MAX_EXT])
+    v_rest = cfg[P_V_REST]
+    collapse_dt = cfg[P_COLLAPSE_DT]
+    record_path = cfg[P_RECORD_PATH] != 0.0
+    d_s = model[0]
+    a = 0.5 * d_s
+    rc = 0.5 * (d_s + d_b)
+    m, m_f, big_m, inertia = mass_properties(model)
+    h_max = cfg[P_H_MAX]
+
+    for i in range(info.shape[0]):
+        info[i] = 0
+    y = state0.copy()
+    y_new = np.empty(9)
+    tmp = np.empty(9)
+    work = np.empty(9)
+    f0 = np.empty(9)
+    K = np.empty((7, 9))
+    ctx = np.zeros(N_CTX)
+    ctx[C_RC] = rc
+    ctx[C_MU] = mu
+    slip = np.zeros(3)
+    cand = np.empty(256, dtype=np.int64)
+    normals = np.empty((8, 3))
+    touch = np.empty(8, dtype=np.int64)
+    v_in = np.empty(3)
+    w_in = np.empty(3)
+    v_out = np.empty(3)
+    w_out = np.empty(3)
+    grid = -np.ones((GRID, GRID), dtype=np.int64)
+
+    sites = np.empty((0, 2), dtype=np.int64)
+    centres = np.empty((0, 3))
+    ox = oz = theta = y0 = 0.0
+    fi = fj = 0
+    sector = -1
+    n_ext_entry = 0
+    entry_coll = 0
+
+    t = cfg[P_T0]
+    mode = MODE_FREE
+    contact_k = -1
+    status = RUNNING
+    reason = FAIL_NONE
+    n_coll = 0
+    n_jumps = 0
+    n_sect = 0
+    n_sph = 0
+    n_path = 0
+    n_steps = 0
+    n_rej = 0
+    n_rhs = 0
+    n_ext_total = 0
+    # jump bookkeeping: the last collision of the previous entry is the take-off of the next jump
+    have_takeoff = False
+    left_zone = False
+    to_t = to_x = to_z = to_vx = to_vy = to_vz = 0.0
+    to_entry_coll = 0
+    max_y = y[1]
+    last_coll_t = -1e300
+    t_last_bed = -1e300
+
+    in_zone = y[1] < y_high
+    build_now = in_zone
+    rhs(mode, y, model, ctx, f0)
+    n_rhs += 1
+    h = 1e-3 * math.sqrt(d_s / 9.81)
+    if h > h_max:
+        h = h_max
+
+    while status == RUNNING:
+        if not (np.isfinite(y).all()):
+            status = FAILED
+            reason = FAIL_NONFINITE
+            break
+        # ---- a new sector at the anticipated collision point ----------------------------------------------
+        if build_now:
+            build_now = False
+            # constant-acceleration extrapolation of the path to the contact level of a sphere at y = 0
+            tau = 0.0
+            ay = f0[4]
+            dy = y[1] - rc
+            if dy > 0.0:
+                if abs(ay) > 1e-300:
+                    disc = y[4] * y[4] - 2.0 * ay * dy
+                    if disc >= 0.0:
+                        r1 = (-y[4] - math.sqrt(disc)) / ay
+                        r2 = (-y[4] + math.sqrt(disc)) / ay
+                        tau = 1e300
+                        if r1 > 0.0:
+                            tau = r1
+                        if 0.0 < r2 < tau:
+                            tau = r2
+                        if tau == 1e300:
+                            tau = 0.0
+                elif y[4] < 0.0:
+                    tau = -dy / y[4]
+            x_c = y[0] + y[3] * tau + 0.5 * f0[3] * tau * tau
+            z_c = y[2] + y[5] * tau + 0.5 * f0[5] * tau * tau
+            ox, oz, theta, y0, shx, shz, sites, centres = _bed.draw_sector(rng, kind, d_b, sigma, x_c, z_c,
+                                                                          rings, y0h)
+            fi = 0
+            fj = 0
+            for k in range(sites.shape[0]):
+                gi, gj = _grid_slot(sites[k, 0], sites[k, 1])
+                grid[gi, gj] = k
+            if n_sect >= sects.shape[0] or n_sph + sites.shape[0] > sph.shape[0]:
+                status = FAILED
+                reason = FAIL_BUFFER
+                break
+            sector = n_sect
+            row = sects[sector]
+            row[SECT_T] = t
+            row[SECT_CX] = x_c
+            row[SECT_CZ] = z_c
+            row[SECT_SHIFT_X] = shx
+            row[SECT_SHIFT_Z] = shz
+            row[SECT_OX] = ox
+            row[SECT_OZ] = oz
+            row[SECT_THETA] = theta
+            row[SECT_Y0] = y0
+            row[SECT_FIRST_SPHERE] = n_sph
+            row[SECT_N_SPHERES] = sites.shape[0]
+            row[SECT_EXTENSIONS] = 0
+            row[SECT_COLLISIONS] = 0
+            row[SECT_OUTCOME] = ENTRY_OPEN
+            row[SECT_FI] = 0
+            row[SECT_FJ] = 0
+            for i in range(9):
+                row[SECT_STATE0 + i] = y[i]
+            for k in range(sites.shape[0]):
+                sph[n_sph, SPH_SECTOR] = sector
+                sph[n_sph, SPH_I] = sites[k, 0]
+                sph[n_sph, SPH_J] = sites[k, 1]
+                sph[n_sph, SPH_X] = centres[k, 0]
+                sph[n_sph, SPH_Y] = centres[k, 1]
+                sph[n_sph, SPH_Z] = centres[k, 2]
+                n_sph += 1
+            n_sect += 1
+            n_ext_entry = 0
+            entry_coll = 0
+
+        # ---- limits ----------------------------------------------------------------------------------------
+        if t >= t_max:
+            status = SUSPENDED if t_last_bed < 0.5 * (t_max + cfg[P_T0]) else TIME_LIMIT
+            break
+        if h > t_max - t:
+            h = t_max - t
+        speed = math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
+        n_cand = 0
+        if in_zone:
+            travel = TRAVEL_FRACTION * rc
+            if speed * h > travel:
+                h = travel / speed
+            # extend the sector while it does not hold every sphere the particle can reach in this step
+            while not _covered(kind, d_b, ox, oz, theta, grid, sites, y[0], y[2], rc + 1.5 * travel):
+                if n_ext_entry >= max_ext:
+                    status = FAILED
+                    reason = FAIL_EXTENSION_CAP
+                    break
+                # direction of motion: from the footprint centre to the particle's look-ahead point
+                fx_c, fz_c = _bed.site_xz(kind, d_b, ox, oz, theta, fi, fj)
+                look = rc / max(speed, 1e-12)
+                dirx = y[0] + y[3] * look - fx_c
+                dirz = y[2] + y[5] * look - fz_c
+                n_old = sites.shape[0]
+                sites, centres, fi, fj = _bed.extend_arrays(rng, kind, d_b, sigma, ox, oz, theta, y0, rings,
+                                                            sites, centres, fi, fj, dirx, dirz)
+                if n_sph + sites.shape[0] - n_old > sph.shape[0]:
+                    status = FAILED
+                    reason = FAIL_BUFFER
+                    break
+                for k in range(n_old, sites.shape[0]):
+                    gi, gj = _grid_slot(sites[k, 0], sites[k, 1])
+                    grid[gi, gj] = k
+                    sph[n_sph, SPH_SECTOR] = sector
+                    sph[n_sph, SPH_I] = sites[k, 0]
+                    sph[n_sph, SPH_J] = sites[k, 1]
+                    sph[n_sph, SPH_X] = centres[k, 0]
+                    sph[n_sph, SPH_Y] = centres[k, 1]
+                    sph[n_sph, SPH_Z] = centres[k, 2]
+                    n_sph += 1
+                n_ext_entry += 1
+                n_ext_total += 1
+                sects[sector, SECT_N_SPHERES] = sites.shape[0]
+                sects[sector, SECT_EXTENSIONS] = n_ext_entry
+                sects[sector, SECT_FI] = fi
+                sects[sector, SECT_FJ] = fj
+            if status != RUNNING:
+                break
+            n_cand = _candidates(kind, d_b, ox, oz, theta, grid, sites, centres, y[0], y[2],
+                                 rc + 1.5 * travel, cand)
+
+        # ---- one step ----------------------------------------------------------------------------------------
+        ctx_mode = mode
+        err = dp5_step(ctx_mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work)
+        n_rhs += 6
+        if not (err <= 1.0):  # also catches NaN
+            n_rej += 1
+            h = next_step_size(h, err) if err == err else 0.2 * h
+            if h < 1e-14 * max(1.0, abs(t)):
+                status = FAILED
+                reason = FAIL_STEP_UNDERFLOW
+            continue
+        n_steps += 1
+
+        # ---- events in the step --------------------------------------------------------------------------
+        s_ev = 2.0
+        ev = EV_NONE
+        ev_k = -1
+        if mode == MODE_FREE:
+            if not in_zone:
+                if y_new[1] < y_high:
+                    s = _locate_scalar(EV_ENTRY, mode, y, h, K, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
+                                       slip, tmp)
+                    s_ev, ev = s, EV_ENTRY
+            else:
+                if y_new[1] > y_high and y[1] <= y_high:
+                    s = _locate_scalar(EV_EXIT, mode, y, h, K, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
+                                       slip, tmp)
+                    s_ev, ev = s, EV_EXIT
+                if y_new[1] < y_low:
+                    s = _locate_scalar(EV_BOTTOM, mode, y, h, K, 0.0, 1.0, y[1] - y_low, model, ctx, cfg,
+                                       slip, tmp)
+                    if s < s_ev:
+                        s_ev, ev = s, EV_BOTTOM
+            if y[4] > 0.0 and y_new[4] <= 0.0:
+                s = _locate_scalar(EV_APEX, mode, y, h, K, 0.0, 1.0, y[4], model, ctx, cfg, slip, tmp)
+                if s < s_ev:
+                    s_ev, ev = s, EV_APEX
+        else:
+            g0 = _scalar_event(EV_LIFT, mode, y, model, ctx, cfg, slip)
+            g1 = _scalar_event(EV_LIFT, mode, y_new, model, ctx, cfg, slip)
+            if g0 > 0.0 and g1 <= 0.0:
+                s = _locate_scalar(EV_LIFT, mode, y, h, K, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
+                s_ev, ev = s, EV_LIFT
+            sub = EV_SLIP if mode == MODE_ROLL else EV_GRIP
+            g0 = _scalar_event(sub, mode, y, model, ctx, cfg, slip)
+            g1 = _scalar_event(sub, mode, y_new, model, ctx, cfg, slip)
+            if g0 > 0.0 and g1 <= 0.0:
+                s = _locate_scalar(sub, mode, y, h, K, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
+                if s < s_ev:
+                    s_ev, ev = s, sub
+        if in_zone:
+            vmax = max(speed, math.sqrt(y_new[3] ** 2 + y_new[4] ** 2 + y_new[5] ** 2))
+            reach = 1.5 * h * vmax + 1e-12 * rc
+            for c in range(n_cand):
+                k = cand[c]
+                if mode != MODE_FREE and k == contact_k:
+                    continue
+                g_a, r_a = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
+                g_b, r_b = _gap_and_rate(y_new, centres[k, 0], centres[k, 1], centres[k, 2], rc)
+                if g_a > reach and g_b > reach:
+                    continue
+                s = _first_gap_root(y, h, K, centres[k, 0], centres[k, 1], centres[k, 2], rc, tmp)
+                if s < s_ev:
+                    s_ev, ev, ev_k = s, EV_CONTACT, k
+
+        if ev == EV_NONE:
+            t += h
+            for i in range(9):
+                y[i] = y_new[i]
+            if mode != MODE_FREE:
+                project_onto_contact(mode, y, model, ctx)
+                rhs(mode, y, model, ctx, f0)
+                n_rhs += 1
+            else:
+                for i in range(9):
+                    f0[i] = K[6, i]
+            if y[1] > max_y:
+                max_y = y[1]
+            h = next_step_size(h, err)
+            if h > h_max:
+                h = h_max
+        else:
+            dense_state(y, h, K, s_ev, tmp)
+            t += s_ev * h
+            for i in range(9):
+                y[i] = tmp[i]
+            h = max(next_step_size(h, err), 1e-6 * h)
+            if h > h_max:
+                h = h_max
+            if y[1] > max_y:
+                max_y = y[1]
+            if ev == EV_ENTRY:
+                in_zone = True
+                build_now = True
+            elif ev == EV_EXIT:
+                in_zone = False
+                for k in range(sites.shape[0]):
+                    gi, gj = _grid_slot(sites[k, 0], sites[k, 1])
+                    grid[gi, gj] = -1
+                sects[sector, SECT_OUTCOME] = ENTRY_LEFT
+                sects[sector, SECT_COLLISIONS] = entry_coll
+                if entry_coll > 0:
+                    left_zone = True
+            elif ev == EV_BOTTOM:
+                status = PASSED_THROUGH
+                sects[sector, SECT_OUTCOME] = ENTRY_PASSED
+                sects[sector, SECT_COLLISIONS] = entry_coll
+            elif ev == EV_LIFT:
+                mode = MODE_FREE
+                contact_k = -1
+            elif ev == EV_SLIP:
+                mode = MODE_SLIDE
+                normal, frx, fry, frz, nx, ny, nz, f_roll = contact_forces(MODE_ROLL, y, model, ctx)
+                # the contact point starts to slip against the friction rolling would have needed
+                slip[0] = -frx / max(f_roll, 1e-300)
+                slip[1] = -fry / max(f_roll, 1e-300)
+                slip[2] = -frz / max(f_roll, 1e-300)
+            elif ev == EV_GRIP:
+                mode = MODE_ROLL
+                project_onto_contact(mode, y, model, ctx)
+            elif ev == EV_CONTACT:
+                # ---- every sphere touching at this instant, resolved together -------------------------------
+                n_t = 0
+                for c in range(n_cand):
+                    k = cand[c]
+                    g, r = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
+                    if g <= TOUCH_TOL * rc and n_t < 8:
+                        if k == ev_k or r <= 0.0 or (mode != MODE_FREE and k == contact_k):
+                            touch[n_t] = k
+                            dx = y[0] - centres[k, 0]
+                            dy_ = y[1] - centres[k, 1]
+                            dz = y[2] - centres[k, 2]
+                            rr = math.sqrt(dx * dx + dy_ * dy_ + dz * dz)
+                            normals[n_t, 0] = dx / rr
+                            normals[n_t, 1] = dy_ / rr
+                            normals[n_t, 2] = dz / rr
+                            n_t += 1
+                for i in range(3):
+                    v_in[i] = y[3 + i]
+                    w_in[i] = y[6 + i]
+                e = e_dry
+                if wet:
+                    un = 0.0
+                    for p in range(n_t):
+                        un = max(un, -(v_in[0] * normals[p, 0] + v_in[1] * normals[p, 1] + v_in[2] * normals[p, 2]))
+                    mu_f = cfg[P_MU_F]
+                    e = wet_restitution(e_dry, impact_stokes(model[1], un, d_s, mu_f))
+                # a non-converged multi-contact sweep returns the frictionless plastic impulse: dissipative,
+                # order-independent and non-penetrating, so the run goes on
+                iters, flag = resolve_contacts(v_in, w_in, normals, n_t, a, e, mu, beta0, 1e-12, 2000, v_out, w_out)
+                for i in range(3):
+                    y[3 + i] = v_out[i]
+                    y[6 + i] = w_out[i]
+                # records
+                if n_coll + n_t > coll.shape[0]:
+                    status = FAILED
+                    reason = FAIL_BUFFER
+                    break
+                for p in range(n_t):
+                    row = coll[n_coll]
+                    row[COLL_T] = t
+                    row[COLL_SECTOR] = sector
+                    row[COLL_SPHERE] = touch[p]
+                    row[COLL_NX] = normals[p, 0]
+                    row[COLL_NY] = normals[p, 1]
+                    row[COLL_NZ] = normals[p, 2]
+                    row[COLL_X] = y[0]
+                    row[COLL_Y] = y[1]
+                    row[COLL_Z] = y[2]
+                    for i in range(3):
+                        row[COLL_VX + i] = v_in[i]
+                        row[COLL_WX + i] = w_in[i]
+                        row[COLL_VX1 + i] = v_out[i]
+                        row[COLL_WX1 + i] = w_out[i]
+                    row[COLL_NSIM] = n_t
+                    row[COLL_E] = e
+                    row[COLL_MODE] = mode
+                    n_coll += 1
+                # a jump ends at the first collision after the particle left the zone
+                if entry_coll == 0 and left_zone and have_takeoff:
+                    if n_jumps < jumps.shape[0]:
+                        jr = jumps[n_jumps]
+                        jr[JUMP_T0] = to_t
+                        jr[JUMP_T1] = t
+                        jr[JUMP_X0] = to_x
+                        jr[JUMP_X1] = y[0]
+                        jr[JUMP_LENGTH] = y[0] - to_x
+                        jr[JUMP_DZ] = y[2] - to_z
+                        jr[JUMP_DURATION] = t - to_t
+                        jr[JUMP_HEIGHT] = max_y - 0.5 * d_s - 0.5 * d_b
+                        jr[JUMP_U] = (y[0] - to_x) / (t - to_t)
+                        jr[JUMP_IMPACT_ANGLE] = math.degrees(math.atan2(-v_in[1], math.hypot(v_in[0], v_in[2])))
+                        jr[JUMP_REBOUND_ANGLE] = math.degrees(math.atan2(to_vy, math.hypot(to_vx, to_vz)))
+                        jr[JUMP_TAKEOFF_COLLISIONS] = to_entry_coll
+                        jr[JUMP_SECTOR] = sector
+                    n_jumps += 1
+                    if n_jumps >= max_jumps:
+                        status = MAX_JUMPS
+                left_zone = False
+                entry_coll += 1
+                sects[sector, SECT_COLLISIONS] = entry_coll
+                if entry_coll > max_coll and status == RUNNING:
+                    status = FAILED
+                    reason = FAIL_COLLISION_CAP
+                have_takeoff = True
+                to_t = t
+                to_x = y[0]
+                to_z = y[2]
+                to_vx = y[3]
+                to_vy = y[4]
+                to_vz = y[5]
+                to_entry_coll = entry_coll
+                max_y = y[1]
+                dt_prev = t - last_coll_t
+                last_coll_t = t
+                t_last_bed = t
+                # ---- enduring contact, rest, or free flight ---------------------------------------------------
+                if status == RUNNING:
+                    speed = math.sqrt(y[3] ** 2 + y[4] ** 2 + y[5] ** 2)
+                    spin_speed = a * math.sqrt(y[6] ** 2 + y[7] ** 2 + y[8] ** 2)
+                    if n_t >= 2 and speed + spin_speed < v_rest and _held(y, model, normals, n_t, mu):
+                        status = STUCK
+                    else:
+                        rhs(MODE_FREE, y, model, ctx, work)
+                        n_rhs += 1
+                        best = -1
+                        best_normal = 0.0
+                        for p in range(n_t):
+                            vn = y[3] * normals[p, 0] + y[4] * normals[p, 1] + y[5] * normals[p, 2]
+                            an = work[3] * normals[p, 0] + work[4] * normals[p, 1] + work[5] * normals[p, 2]
+                            if an < 0.0 and (vn < v_rest or dt_prev < collapse_dt):
+                                k = touch[p]
+                                ctx[C_CX] = centres[k, 0]
+                                ctx[C_CY] = centres[k, 1]
+                                ctx[C_CZ] = centres[k, 2]
+                                for i in range(9):
+                                    tmp[i] = y[i]
+                                project_onto_contact(MODE_SLIDE, tmp, model, ctx)
+                                normal, frx, fry, frz, nx, ny, nz, f_roll = contact_forces(MODE_ROLL, tmp, model,
+                                                                                           ctx)
+                                if normal > best_normal:
+                                    best_normal = normal
+                                    best = p
+                        if best >= 0:
+                            k = touch[best]
+                            contact_k = k
+                            ctx[C_CX] = centres[k, 0]
+                            ctx[C_CY] = centres[k, 1]
+                            ctx[C_CZ] = centres[k, 2]
+                            project_onto_contact(MODE_SLIDE, y, model, ctx)
+                            normal, frx, fry, frz, nx, ny, nz, f_roll = contact_forces(MODE_ROLL, y, model, ctx)
+                            # slip velocity of the contact point decides: rolling if it is ~0 and friction suffices
+                            ucx = y[3] - a * (y[7] * nz - y[8] * ny)
+                            ucy = y[4] - a * (y[8] * nx - y[6] * nz)
+                            ucz = y[5] - a * (y[6] * ny - y[7] * nx)
+                            uc = math.sqrt(ucx * ucx + ucy * ucy + ucz * ucz)
+                            if uc <= v_rest and f_roll <= mu * normal:
+                                mode = MODE_ROLL
+                                project_onto_contact(MODE_ROLL, y, model, ctx)
+                            else:
+                                mode = MODE_SLIDE
+                                if uc > 0.0:
+                                    slip[0] = ucx / uc
+                                    slip[1] = ucy / uc
+                                    slip[2] = ucz / uc
+                                else:
+                                    slip[0] = -frx / max(f_roll, 1e-300)
+                                    slip[1] = -fry / max(f_roll, 1e-300)
+                                    slip[2] = -frz / max(f_roll, 1e-300)
+                        else:
+                            mode = MODE_FREE
+                            contact_k = -1
+                if status == STUCK:
+                    sects[sector, SECT_OUTCOME] = ENTRY_STUCK
+            rhs(mode, y, model, ctx, f0)
+            n_rhs += 1
+
+        if record_path and n_path < path.shape[0]:
+            path[n_path, 0] = t
+            path[n_path, 1] = y[0]
+            path[n_path, 2] = y[1]
+            path[n_path, 3] = y[2]
+            n_path += 1
+        # ---- rest in enduring contact --------------------------------------------------------------------
+        if status == RUNNING and mode != MODE_FREE:
+            speed = math.sqrt(y[3] ** 2 + y[4] ** 2 + y[5] ** 2)
+            if speed < v_rest:
+                n_t = 0
+                n_c2 = _candidates(kind, d_b, ox, oz, theta, grid, sites, centres, y[0], y[2], rc * 1.01, cand)
+                for c in range(n_c2):
+                    k = cand[c]
+                    g, r = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
+                    if (g <= 1e-6 * rc or k == contact_k) and n_t < 8:
+                        dx = y[0] - centres[k, 0]
+                        dy_ = y[1] - centres[k, 1]
+                        dz = y[2] - centres[k, 2]
+                        rr = math.sqrt(dx * dx + dy_ * dy_ + dz * dz)
+                        normals[n_t, 0] = dx / rr
+                        normals[n_t, 1] = dy_ / rr
+                        normals[n_t, 2] = dz / rr
+                        n_t += 1
+                if _held(y, model, normals, n_t, mu):
+                    status = STUCK
+                    sects[sector, SECT_OUTCOME] = ENTRY_STUCK
+
+    if status != RUNNING and sector >= 0 and sects[sector, SECT_OUTCOME] == ENTRY_OPEN:
+        sects[sector, SECT_OUTCOME] = ENTRY_ENDED
+        sects[sector, SECT_COLLISIONS] = entry_coll
+    info[I_STATUS] = status
+    info[I_REASON] = reason
+    info[I_N_COLL] = n_coll
+    info[I_N_JUMPS] = min(n_jumps, jumps.shape[0])
+    info[I_N_SECT] = n_sect
+    info[I_N_SPH] = n_sph
+    info[I_N_PATH] = n_path
+    info[I_N_STEPS] = n_steps
+    info[I_N_REJECTED] = n_rej
+    info[I_N_RHS] = n_rhs
+    info[I_N_EXT] = n_ext_total
+    final[0] = t
+    for i in range(9):
+        final[1 + i] = y[i]
+    return status

@@ -1,0 +1,135 @@
+"""From a salt_core bed entry to a YADE scene, and scene files on disk.
+
+A bed entry is what the analytic run saw between entering and leaving the bed zone: the final sector (with its
+extensions), the particle's state at zone entry and the run's parameters. The scene holds the sector's spheres at
+exactly their positions, with salt_core's indices, plus a *margin*: the lattice sites within ``margin_rings``
+neighbour distances of the sector that it does not hold, with levels drawn like the sector's (same y0, σ, truncated
+normal) from a generator seeded by ``margin_seed``, so that the export is deterministic and a DEM particle that
+deviates from the analytic path does not fall off the sector's edge. Margin spheres are numbered after the sector's
+and flagged ``margin=True``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .spec import FORMAT, UNITS, BedSphere, ContactLaw, SceneSpec, StopRules
+
+__all__ = ["margin_sites", "bed_spheres", "scene_from_entry", "scene_from_bed_entry", "write_scenes",
+           "read_scenes", "DEFAULT_TC", "DEFAULT_DT_FRACTION"]
+
+#: Default contact time [s] and time step tc/DEFAULT_DT_FRACTION of exported saltation scenes.
+DEFAULT_TC = 1e-4
+DEFAULT_DT_FRACTION = 50
+
+
+def margin_sites(sector, rings: int = 1) -> np.ndarray:
+    """Lattice sites (int (k, 2)) within ``rings + 1/2`` neighbour distances of a sector site, not in the sector.
+
+    ``rings = 1`` adds one ring of neighbours (for the cubic bed the diagonal neighbours too). Sorted by (j, i).
+    """
+    from salt_core import bed as sb
+
+    if rings < 0:
+        raise ValueError(f"`margin_rings` must be >= 0 (got {rings})")
+    if rings == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    have = {(int(i), int(j)) for i, j in sector.sites}
+    radius = (rings + 0.5) * sector.d_b
+    found = set()
+    for x, _, z in sector.centres:
+        for i, j in sb.sites_near(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta,
+                                  float(x), float(z), radius):
+            if (int(i), int(j)) not in have:
+                found.add((int(i), int(j)))
+    return np.array(sorted(found, key=lambda s: (s[1], s[0])), dtype=np.int64).reshape(-1, 2)
+
+
+def bed_spheres(sector, *, margin_rings: int = 1, margin_seed=0) -> tuple:
+    """The sector's spheres (exact centres, indices 0..n−1) followed by the margin ring (flagged)."""
+    from salt_core import bed as sb
+
+    spheres = [BedSphere(index=k, centre=tuple(float(c) for c in sector.centres[k]), d=float(sector.d_b),
+                         site=tuple(int(s) for s in sector.sites[k]))
+               for k in range(sector.centres.shape[0])]
+    extra = margin_sites(sector, margin_rings)
+    levels = np.empty(extra.shape[0])
+    sb.draw_levels(np.random.default_rng(margin_seed), float(sector.y0), float(sector.sigma), levels)
+    n = len(spheres)
+    for k, (i, j) in enumerate(extra):
+        x, z = sb.site_xz(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta, int(i), int(j))
+        spheres.append(BedSphere(index=n + k, centre=(float(x), float(levels[k]), float(z)), d=float(sector.d_b),
+                                 site=(int(i), int(j)), margin=True))
+    return tuple(spheres)
+
+
+def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, t0=0.0, tc=DEFAULT_TC,
+                     dt=None, t_max=0.5, margin_rings=1, margin_seed=0, law="viscel", stop=None,
+                     sample_dt=0.0, contact_inertia="m") -> SceneSpec:
+    """A SceneSpec from the fields of a bed entry.
+
+    Parameters
+    ----------
+    name : scene label.
+    sector : salt_core.bed.Sector, final (with its extensions).
+    state0 : (x, y, z, vx, vy, vz, wx, wy, wz) at zone entry [m, m/s, rad/s]; t0 its time [s].
+    model : salt_core.dynamics model vector (its gravity is the scene's).
+    contact : (e, mu, beta0), or a ContactLaw (then ``tc`` and ``law`` are ignored).
+    d_s, rho_s : particle diameter [m] and density [kg/m³]; zone : (y_low, y_high) [m].
+    tc : contact time [s]; dt : time step [s], default tc/50; t_max : simulated time limit [s].
+    margin_rings, margin_seed : margin ring width (lattice neighbour rings) and its level generator's seed.
+    law : "viscel" or "hertz"; stop : StopRules; sample_dt : trajectory sampling interval [s] (0: none).
+    contact_inertia : "m" or "M", see SceneSpec (matters only with added mass on).
+    """
+    from salt_core import dynamics as dy
+
+    if not isinstance(contact, ContactLaw):
+        e, mu, beta0 = (float(c) for c in contact)
+        contact = ContactLaw(kind=law, e=e, mu=mu, beta0=beta0, tc=tc)
+    model = tuple(float(v) for v in model)
+    gravity = (model[dy.M_GX], model[dy.M_GY], model[dy.M_GZ])
+    return SceneSpec(
+        name=name, d_s=float(d_s), rho_s=float(rho_s), state0=tuple(float(s) for s in state0),
+        bed=bed_spheres(sector, margin_rings=margin_rings, margin_seed=margin_seed), gravity=gravity,
+        model=model, contact=contact, dt=contact.tc / DEFAULT_DT_FRACTION if dt is None else float(dt),
+        t_max=float(t_max), t0=float(t0), zone=tuple(float(z) for z in zone),
+        stop=stop if stop is not None else StopRules(), sample_dt=sample_dt, contact_inertia=contact_inertia,
+    )
+
+
+def scene_from_bed_entry(entry, params, *, name, margin_seed=0, **options) -> SceneSpec:
+    """:func:`scene_from_entry` for a ``salt_core.saltation.BedEntry`` (its ``sector``, ``t0``, ``state0``) of a
+    run with ``params`` (salt_core.params.SaltationParams: model vector, contact, particle, bed zone)."""
+    from salt_core import saltation
+
+    if params.contact.wet:
+        raise ValueError("yade-export cannot reproduce `contact.wet` = true (e depending on the impact Stokes "
+                         "number): the DEM contact has one restitution; export a run with wet = false")
+    return scene_from_entry(
+        name=name, sector=entry.sector, state0=entry.state0, model=saltation.model_vector(params),
+        contact=(params.contact.restitution, params.contact.friction, params.contact.beta0),
+        d_s=params.particle.diameter, rho_s=params.particle.density, zone=saltation.bed_zone(params),
+        t0=entry.t0, margin_seed=margin_seed, **options)
+
+
+def write_scenes(specs, path, *, about: dict | None = None) -> None:
+    """Write SceneSpecs to ``path`` (scenes.json): a header (format, units, ``about``) and one object per scene."""
+    doc = {"format": FORMAT, "units": UNITS,
+           "about": about or {},
+           "scenes": [s.to_json() for s in specs]}
+    path = Path(path)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    os.replace(tmp, path)
+
+
+def read_scenes(path) -> list:
+    """SceneSpecs from a file written by :func:`write_scenes`."""
+    doc = json.loads(Path(path).read_text())
+    if doc.get("format") != FORMAT:
+        raise ValueError(f"{path}: not a scene file (format {doc.get('format')!r}, expected {FORMAT!r})")
+    return [SceneSpec.from_json(s) for s in doc["scenes"]]

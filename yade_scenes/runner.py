@@ -1,0 +1,246 @@
+"""Launch YADE on batches of scenes and read the results back.
+
+YADE runs as a subprocess of Debian's python3 (the project's Python cannot ``import yade``), in a clean environment
+(no PYTHONPATH, PYTHONHOME, VIRTUAL_ENV; PYTHONNOUSERSITE=1; OMP_NUM_THREADS=1). Each process runs a contiguous
+chunk of the scenes (start-up costs 1–2 s, a scene under a millisecond to build). The scene script appends a
+``start`` line before and a ``result`` line after each scene, so when a process dies (abort, segfault) or a scene
+exceeds ``timeout`` wall seconds, that scene is recorded as ``failed`` with the process's stderr and a new process
+continues with the next scene.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from .spec import FORMAT, UNITS
+
+__all__ = ["SceneResult", "YadeNotFoundError", "find_yade", "clean_environment", "run_scenes", "write_results",
+           "read_results", "SCRIPT"]
+
+SCRIPT = Path(__file__).with_name("scene_script.py")
+REPO_ROOT = Path(__file__).resolve().parent.parent
+STARTUP_ALLOWANCE = 30.0  # wall seconds a process may take before its first scene starts
+STDERR_TAIL = 4000
+
+
+class YadeNotFoundError(RuntimeError):
+    """The YADE executable is missing."""
+
+
+@dataclass
+class SceneResult:
+    """Outcome of one scene. ``status``: left_zone, stuck, time_limit, passed_through, left_bed, collisions (the requested
+    number of contacts happened) or failed (``message`` says why; ``stderr`` holds the tail of YADE's stderr).
+    Times are salt_core times (the scene's t0 + YADE time) [s]; ``final_state`` is (x, y, z, vx, vy, vz, wx, wy, wz).
+    Each collision: t_start, t_end, t_force_end [s], bed_index (salt_core numbering), margin, normal, max_penetration
+    [m], position/v/w before and after."""
+
+    name: str
+    index: int
+    status: str
+    message: str = ""
+    t_final: float | None = None
+    final_state: list | None = None
+    n_steps: int = 0
+    collisions: list = field(default_factory=list)
+    open_contacts: list = field(default_factory=list)
+    bed_bed_interactions: dict = field(default_factory=dict)
+    samples: list = field(default_factory=list)
+    bed_bodies: list = field(default_factory=list)
+    wall_time: float = 0.0
+    stderr: str = ""
+
+    @classmethod
+    def from_record(cls, record: dict) -> "SceneResult":
+        known = {k: v for k, v in record.items() if k in cls.__dataclass_fields__}
+        return cls(**known)
+
+
+def find_yade(executable: str | None = None) -> str:
+    """Path of the YADE executable (``executable``, else ``yade`` on PATH), or raise YadeNotFoundError."""
+    name = executable or "yade"
+    path = shutil.which(name)
+    if path is None:
+        raise YadeNotFoundError(
+            f"YADE executable {name!r} not found on PATH; install it with `apt-get install -y yade` "
+            f"(Debian/Ubuntu) or give the path of a YADE executable")
+    return path
+
+
+def clean_environment() -> dict:
+    """The environment for YADE: the current one without the virtualenv's Python variables."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+    venv = os.environ.get("VIRTUAL_ENV")
+    if venv:
+        env["PATH"] = os.pathsep.join(p for p in env.get("PATH", "").split(os.pathsep)
+                                      if not p.startswith(venv))
+    env.update(PYTHONNOUSERSITE="1", OMP_NUM_THREADS="1")
+    return env
+
+
+class _Progress:
+    """Incremental reader of a progress file: start indices in order and result records by index."""
+
+    def __init__(self, path: Path):
+        self.path, self.offset, self.tail = path, 0, b""
+        self.started, self.results = [], {}
+
+    def update(self) -> bool:
+        """Read what was appended since the last call; True if any complete line was new."""
+        try:
+            with open(self.path, "rb") as f:
+                f.seek(self.offset)
+                chunk = f.read()
+        except FileNotFoundError:
+            return False
+        if not chunk:
+            return False
+        self.offset += len(chunk)
+        lines = (self.tail + chunk).split(b"\n")
+        self.tail = lines.pop()  # a torn last line waits for its end
+        for line in lines:
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            if rec.get("event") == "start":
+                self.started.append(rec["index"])
+            elif rec.get("event") == "result":
+                self.results[rec["index"]] = rec
+        return bool(lines)
+
+
+def _kill(proc):
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
+
+
+def _run_chunk(yade, batch_path: Path, n: int, workdir: Path, tag: str, timeout: float, poll: float = 0.05):
+    """Run all ``n`` scenes of one batch file, re-launching after crashes and time-outs; {index: record}."""
+    progress_path = workdir / f"progress-{tag}.jsonl"
+    progress_path.unlink(missing_ok=True)
+    progress = _Progress(progress_path)
+    done = {}
+    first = 0
+    launch = 0
+    while first < n:
+        err_path = workdir / f"stderr-{tag}-{launch}.txt"
+        launch += 1
+        n_started = len(progress.started)
+        with open(err_path, "wb") as err:
+            proc = subprocess.Popen([yade, "-n", "-x", str(SCRIPT), str(batch_path), str(progress_path), str(first)],
+                                    stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL,
+                                    env=clean_environment(), cwd=str(workdir), start_new_session=True)
+            last_change, limit = time.monotonic(), timeout + STARTUP_ALLOWANCE
+            timed_out = False
+            while proc.poll() is None:
+                time.sleep(poll)
+                if progress.update():
+                    last_change, limit = time.monotonic(), timeout
+                if time.monotonic() - last_change > limit:
+                    timed_out = True
+                    _kill(proc)
+                    break
+            code = proc.returncode
+        progress.update()
+        for i, rec in progress.results.items():
+            if i >= first:
+                done[i] = rec
+        stderr = err_path.read_text(errors="replace")[-STDERR_TAIL:]
+        pending = [i for i in progress.started if i >= first and i not in progress.results]
+        missing = [i for i in range(first, n) if i not in done]
+        if not missing:
+            break
+        if len(progress.started) == n_started:
+            # the process never started a scene: YADE itself is broken here, re-launching will not help
+            why = (f"timed out after {timeout + STARTUP_ALLOWANCE:g} s before the first scene started" if timed_out
+                   else f"YADE process ended (exit code {code}) before the scene started")
+            for i in missing:
+                done[i] = {"status": "failed", "message": why, "stderr": stderr, "index": i}
+            break
+        # the scene that was running when the process died or was killed
+        bad = pending[-1] if pending else missing[0]
+        if timed_out:
+            why = f"timed out after {timeout:g} s wall time"
+        else:
+            why = f"YADE process died (exit code {code}) during this scene"
+        done[bad] = {"status": "failed", "message": why, "stderr": stderr, "index": bad}
+        first = bad + 1
+        while first < n and first in done:
+            first += 1
+    return done
+
+
+def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, yade: str | None = None):
+    """Run ``specs`` (SceneSpec) in up to ``processes`` YADE processes; returns a SceneResult per spec, in order.
+
+    ``timeout`` is the wall-time limit of one scene [s]. ``workdir`` receives the batch files, progress logs and
+    stderr of every process. Raises YadeNotFoundError when YADE is missing; a scene that fails does not raise.
+    """
+    specs = list(specs)
+    names = [s.name for s in specs]
+    if len(set(names)) != len(names):
+        raise ValueError("scene names in a batch must be unique")
+    if processes < 1:
+        raise ValueError(f"`processes` must be >= 1 (got {processes})")
+    exe = find_yade(yade)
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    if not specs:
+        return []
+    k = min(processes, len(specs))
+    bounds = [round(i * len(specs) / k) for i in range(k + 1)]
+    records = {}
+    errors = []
+
+    def work(c):
+        lo, hi = bounds[c], bounds[c + 1]
+        batch = workdir / f"batch-{c}.json"
+        batch.write_text(json.dumps({"format": FORMAT, "units": UNITS, "repo_root": str(REPO_ROOT),
+                                     "scenes": [s.to_json() for s in specs[lo:hi]]}))
+        try:
+            for i, rec in _run_chunk(exe, batch, hi - lo, workdir, str(c), timeout).items():
+                records[lo + i] = rec
+        except BaseException as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(c,)) for c in range(k)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    if errors:
+        raise errors[0]
+    out = []
+    for i, spec in enumerate(specs):
+        rec = dict(records.get(i, {"status": "failed", "message": "no result recorded"}))
+        rec.update(name=spec.name, index=i)
+        out.append(SceneResult.from_record(rec))
+    return out
+
+
+def write_results(results, path) -> None:
+    """Write SceneResults to ``path`` as JSON (atomically)."""
+    path = Path(path)
+    doc = {"format": "saltation-yade-results/1", "units": UNITS, "scenes": [asdict(r) for r in results]}
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    os.replace(tmp, path)
+
+
+def read_results(path):
+    """SceneResults from a file written by :func:`write_results`."""
+    doc = json.loads(Path(path).read_text())
+    return [SceneResult.from_record(r) for r in doc["scenes"]]
+

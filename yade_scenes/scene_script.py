@@ -1,0 +1,308 @@
+"""The script YADE executes: ``yade -n -x scene_script.py BATCH.json PROGRESS.jsonl [FIRST]``.
+
+It runs scenes FIRST, FIRST+1, ... of the batch written by :mod:`yade_scenes.runner` (``O.reset()`` between them) and
+appends JSON lines to PROGRESS.jsonl, flushed at once so that a crash loses nothing already computed:
+``{"event": "start", "index": i}`` before scene i and ``{"event": "result", "index": i, ...}`` after it. A Python
+exception in a scene is recorded as a failed scene and the batch goes on; a segfault or abort kills the process, and
+the launcher re-launches it from the next scene.
+
+Runs under Debian's python3 with YADE (numpy 1.24, no numba); imports salt_core.dynamics from the repository root
+named in the batch (its kernels then run as plain Python).
+
+Time stepping. NewtonIntegrator is leap-frog: during step k the forces are evaluated at x(t_k) and the stored
+velocity becomes v(t_k + dt/2). The hydrodynamic force needs v(t_k); it is taken as
+v(t_k − dt/2) + a(t_k − dt)·dt/2, with a the acceleration of the previous step (second order), and the initial
+velocity is set to v0 − a0·dt/2 so that the run starts from the exact state0. The collision log uses the same
+synchronised estimates: "before" is the state at the first step whose geometry shows the contact, "after" the state
+at the first step whose geometry no longer shows it (ViscEl's clipped force is zero over the last part of the
+overlap, the "tail": ``t_force_end`` is the last step with a non-zero normal force).
+
+With ``flow_engine = "native"`` the fluid force comes from YADE's HydroForceEngine instead, whose vertical is z: the
+scene is built in the rotated frame (X, Y, Z) = (x, −z, y) and every state is turned back before it is used or
+reported.
+"""
+
+import json
+import math
+import os
+import sys
+import time
+import traceback
+
+
+def main():
+    batch_path, out_path = sys.argv[1], sys.argv[2]
+    first = int(sys.argv[3]) if len(sys.argv) > 3 else 0
+    with open(batch_path) as f:
+        batch = json.load(f)
+    root = batch.get("repo_root")
+    if root and root not in sys.path:
+        sys.path.insert(0, root)
+    scenes = batch["scenes"]
+    with open(out_path, "a") as out:
+        for index in range(first, len(scenes)):
+            scene = scenes[index]
+            emit(out, {"event": "start", "index": index, "name": scene["name"]})
+            wall = time.time()
+            try:
+                result = run_scene(scene)
+            except Exception:
+                result = {"status": "failed", "message": traceback.format_exc()}
+            result.update(event="result", index=index, name=scene["name"], wall_time=time.time() - wall)
+            emit(out, result)
+
+
+def emit(out, record):
+    out.write(json.dumps(record) + "\n")
+    out.flush()
+
+
+def to_yade(v, native):
+    """salt_core (x, y, z), y up, to the frame of the scene: HydroForceEngine's (X, Y, Z) = (x, −z, y), Z up."""
+    return (v[0], -v[2], v[1]) if native else tuple(v)
+
+
+def from_yade(v, native):
+    """Inverse of :func:`to_yade`."""
+    return (v[0], v[2], -v[1]) if native else tuple(v)
+
+
+def fell_below(x, scene):
+    """Status of a particle below the zone: ``passed_through`` the bed, or ``left_bed`` over its edge (no bed
+    sphere centre within d_b horizontally: the exported sector and its margin were too small for this path)."""
+    near = min(((x[0] - b["centre"][0]) ** 2 + (x[2] - b["centre"][2]) ** 2) ** 0.5 - b["d"]
+               for b in scene["bed"]) if scene["bed"] else 1.0
+    if near > 0.0:
+        return "left_bed", "fell over the edge of the exported bed (margin too small for this path)"
+    return "passed_through", "fell below the bed zone between bed spheres"
+
+
+def hertz_young(law, m_eff, r_eff):
+    """Young modulus [Pa] whose Hertz impact at law['v_ref'] lasts law['tc'] (identical materials, E* = E/(2(1-ν²)))."""
+    e_star = m_eff / math.sqrt(r_eff * law["v_ref"]) * (2.868 / law["tc"]) ** 2.5
+    return 2.0 * (1.0 - law["poisson"] ** 2) * e_star
+
+
+def build_scene(scene):
+    """O.reset() and build the bodies, materials and engines of ``scene``; returns (particle id, {body id: bed})."""
+    from yade import O, utils
+    from yade.wrapper import (Bo1_Sphere_Aabb, ForceResetter, FrictMat, HydroForceEngine, Ig2_Sphere_Sphere_ScGeom,
+                              InsertionSortCollider, InteractionLoop, Ip2_FrictMat_FrictMat_MindlinPhys,
+                              Ip2_ViscElMat_ViscElMat_ViscElPhys, Law2_ScGeom_MindlinPhys_Mindlin,
+                              Law2_ScGeom_ViscElPhys_Basic, NewtonIntegrator, ViscElMat)
+
+    O.reset()
+    native = scene.get("flow_engine") == "native"
+    law = scene["contact"]
+    derived = scene["derived"]
+    d_s = scene["d_s"]
+    if law["kind"] == "viscel":
+        mat = ViscElMat(tc=law["tc"], en=law["en"], et=law["et"], frictionAngle=derived["friction_angle"],
+                        density=scene["rho_s"])
+        ip2 = Ip2_ViscElMat_ViscElMat_ViscElPhys()
+        law2 = Law2_ScGeom_ViscElPhys_Basic()
+    else:
+        d_b = scene["bed"][0]["d"] if scene["bed"] else d_s
+        r_eff = 0.25 * d_s * d_b / (0.5 * (d_s + d_b))
+        mat = FrictMat(young=hertz_young(law, derived["yade_mass"], r_eff), poisson=law["poisson"],
+                       frictionAngle=derived["friction_angle"], density=scene["rho_s"])
+        ip2 = Ip2_FrictMat_FrictMat_MindlinPhys(en=law["en"], es=law["et"])
+        law2 = Law2_ScGeom_MindlinPhys_Mindlin()
+    O.materials.append(mat)
+    bed_of = {}
+    for bed in scene["bed"]:
+        body = utils.sphere(to_yade(bed["centre"], native), 0.5 * bed["d"], fixed=True, material=mat, mask=0b11)
+        if law["kind"] == "viscel":
+            body.state.mass *= law["fixed_mass_factor"]
+        bed_of[O.bodies.append(body)] = bed
+    s = scene["state0"]
+    body = utils.sphere(to_yade(s[0:3], native), 0.5 * d_s, fixed=False, material=mat, mask=0b01)
+    body.state.mass = derived["yade_mass"]
+    body.state.inertia = (derived["inertia"],) * 3
+    pid = O.bodies.append(body)
+    gravity = to_yade(scene["gravity"], native)
+    engines = [
+        ForceResetter(),
+        InsertionSortCollider([Bo1_Sphere_Aabb()], avoidSelfInteractionMask=0b10),
+        InteractionLoop([Ig2_Sphere_Sphere_ScGeom()], [ip2], [law2]),
+        NewtonIntegrator(damping=0.0, gravity=gravity),
+    ]
+    if native:
+        nat = derived["native"]
+        hydro = HydroForceEngine(densFluid=nat["dens_fluid"], viscoDyn=nat["visco_dyn"], zRef=nat["z_ref"],
+                                 gravity=gravity, deltaZ=nat["delta_z"], expoRZ=3.1, lift=nat["lift"],
+                                 Cl=nat["cl"], nCell=nat["n_cell"], vCell=1.0, radiusPart=0.5 * d_s, ids=[pid],
+                                 phiMax=0.64)
+        engines.insert(3, hydro)
+    O.engines = engines
+    O.dt = scene["dt"]
+    if native:
+        hydro.initialization()  # after the bodies exist (else segfault, YADE.md)
+        hydro.vxFluid = nat["vx_fluid"]
+        hydro.phiPart = [0.0] * nat["n_cell"]
+    return pid, bed_of
+
+
+def run_scene(scene):
+    """Build and step one scene; returns its result record (status, collisions, final state, ...)."""
+    from yade import O
+
+    if scene.get("crash") == "raise":
+        raise RuntimeError("fault injected by the scene option crash='raise'")
+    if scene.get("crash") == "abort":
+        os.abort()
+    while scene.get("crash") == "hang":
+        time.sleep(1.0)
+    pid, bed_of = build_scene(scene)
+    native = scene.get("flow_engine") == "native"
+    st = O.bodies[pid].state
+    dt = scene["dt"]
+    t0 = scene["t0"]
+    g = scene["gravity"]
+    mass = scene["derived"]["yade_mass"]
+    inertia = scene["derived"]["inertia"]
+    inertia_contact = scene["derived"].get("inertia_contact", inertia)
+    a_rad = 0.5 * scene["d_s"]
+
+    fluid = None
+    if scene["model"] is not None:
+        import numpy
+        import salt_core.dynamics as dynamics
+
+        model = numpy.array(scene["model"], dtype=float)
+        fluid = dynamics.dem_force_torque  # F + (m - m_f) g - M g, and T (same source as the analytic run)
+    impose = fluid is not None and not native  # native: HydroForceEngine applies the fluid force
+
+    def force_torque(x, v, w):
+        if fluid is None:
+            return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        f = fluid(x[0], x[1], x[2], v[0], v[1], v[2], w[0], w[1], w[2], model)
+        return (float(f[0]), float(f[1]), float(f[2])), (float(f[3]), float(f[4]), float(f[5]))
+
+    # leap-frog start: the stored velocity is the one half a step before t = 0
+    s0 = scene["state0"]
+    v = tuple(s0[3:6])
+    w = tuple(s0[6:9])
+    f, tq = force_torque(tuple(s0[0:3]), v, w)
+    acc = tuple(f[k] / mass + g[k] for k in range(3))
+    alpha = tuple(tq[k] / inertia for k in range(3))
+    st.vel = to_yade([v[k] - 0.5 * dt * acc[k] for k in range(3)], native)
+    st.angVel = to_yade([w[k] - 0.5 * dt * alpha[k] for k in range(3)], native)
+
+    zone = scene["zone"]
+    stop = scene["stop"]
+    n_stop = scene["stop_after_collisions"]
+    sample_dt = scene["sample_dt"]
+    samples = []
+    next_sample = 0.0
+    active = {}        # bed body id -> open collision record
+    collisions = []
+    slow_since = None  # time since which the particle is in contact and slow
+    status, message = None, ""
+    step = 0
+    t = 0.0
+    while True:
+        t = step * dt
+        x = from_yade(st.pos, native)
+        vh = from_yade(st.vel, native)
+        wh = from_yade(st.angVel, native)
+        v = tuple(vh[k] + 0.5 * dt * acc[k] for k in range(3))
+        w = tuple(wh[k] + 0.5 * dt * alpha[k] for k in range(3))
+        if sample_dt and t >= next_sample:
+            samples.append([t0 + t, *x, *v, *w])
+            next_sample += sample_dt
+        if not all(math.isfinite(c) for c in x + v + w):
+            status, message = "failed", "non-finite particle state (time step too large for the contact?)"
+            break
+        # endings
+        speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) + a_rad * math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
+        if active and speed < stop["stuck_speed"]:
+            if slow_since is None:
+                slow_since = t
+            if t - slow_since >= stop["stuck_time"]:
+                status = "stuck"
+                message = f"in contact and slower than {stop['stuck_speed']} m/s for {stop['stuck_time']} s"
+                break
+        else:
+            slow_since = None
+        if zone is not None and not active:
+            if x[1] > zone[1] and v[1] > 0.0:
+                status = "left_zone"
+                break
+            if x[1] < zone[0]:
+                status, message = fell_below(x, scene)
+                break
+        if n_stop and not active and len(collisions) >= n_stop:
+            status = "collisions"
+            break
+        if t >= scene["t_max"] - 0.5 * dt:
+            status = "time_limit"
+            break
+        if impose:
+            f, tq = force_torque(x, v, w)
+            O.forces.setPermF(pid, to_yade(f, native))
+            O.forces.setPermT(pid, to_yade(tq, native))
+        O.step()
+        step += 1
+        # contacts whose geometry (evaluated at x(t)) shows an overlap
+        now = {}
+        for inter in O.interactions.withBody(pid):
+            if inter.isReal and inter.geom.penetrationDepth > 0.0:
+                now[inter.id1 if inter.id2 == pid else inter.id2] = inter
+        for other, inter in now.items():
+            rec = active.get(other)
+            if rec is None:
+                bed = bed_of[other]
+                c = bed["centre"]
+                dist = math.sqrt(sum((x[k] - c[k]) ** 2 for k in range(3)))
+                rec = {"t_start": t0 + t, "bed_index": bed["index"], "margin": bed["margin"],
+                       "normal": [(x[k] - c[k]) / dist for k in range(3)],
+                       "position_before": list(x), "v_before": list(v), "w_before": list(w),
+                       "max_penetration": 0.0, "t_force_end": t0 + t}
+                active[other] = rec
+            rec["max_penetration"] = max(rec["max_penetration"], inter.geom.penetrationDepth)
+            if inter.phys.normalForce.norm() > 0.0:
+                rec["t_force_end"] = t0 + t
+        for other in [o for o in active if o not in now]:
+            rec = active.pop(other)
+            rec.update(t_end=t0 + t, position_after=list(x), v_after=list(v), w_after=list(w))
+            collisions.append(rec)
+        vn = from_yade(st.vel, native)
+        wn = from_yade(st.angVel, native)
+        acc = tuple((vn[k] - vh[k]) / dt for k in range(3))
+        alpha = tuple((wn[k] - wh[k]) / dt for k in range(3))
+        if inertia_contact != inertia:
+            st.inertia = (inertia_contact if active else inertia,) * 3
+
+    open_contacts = []
+    for rec in active.values():
+        rec.update(t_end=None, position_after=None, v_after=None, w_after=None)
+        open_contacts.append(rec)
+    bed_ids = set(bed_of)
+    potential = real = 0
+    for inter in O.interactions:
+        if inter.id1 in bed_ids and inter.id2 in bed_ids:
+            potential += 1
+            real += bool(inter.isReal)
+    bed_bodies = []
+    if scene.get("diagnostics"):
+        for bid, bed in bed_of.items():
+            b = O.bodies[bid]
+            bed_bodies.append({"index": bed["index"], "centre": list(from_yade(b.state.pos, native)),
+                               "mass": b.state.mass})
+    return {
+        "status": status,
+        "bed_bodies": bed_bodies,
+        "message": message,
+        "t_final": t0 + t,
+        "final_state": list(x) + list(v) + list(w),
+        "n_steps": step,
+        "collisions": collisions,
+        "open_contacts": open_contacts,
+        "bed_bed_interactions": {"potential": potential, "real": real},
+        "samples": samples,
+    }
+
+
+if __name__ == "__main__":
+    main()
