@@ -3,12 +3,42 @@
 YADE's own Python (Debian's python3, numpy 1.24) has no numba and imports the force laws from here, so every
 kernel must stay valid plain Python. ``NUMBA_DISABLE_JIT=1`` (numba's own switch) runs the same source uncompiled,
 which the tests use to check that both paths agree.
+
+Numba's on-disk cache keys a kernel on its own file only: a kernel that inlines a callee from another module
+would keep running the callee's old code after that module changed. So the cache lives in a directory named by
+a hash of the whole package source, and any edit anywhere compiles everything afresh.
 """
 
+import hashlib
+import os
+import sys
+from pathlib import Path
+
+
+def _source_hash():
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _cache_dir():
+    base = os.environ.get("SALTATION_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache"), "saltation")
+    return os.path.join(base, f"numba-{_source_hash()}")
+
+
 try:
+    _had_numba = "numba" in sys.modules
+    os.environ["NUMBA_CACHE_DIR"] = _cache_dir()
     import numba as _numba
+    if _had_numba:  # numba read its configuration already: make it see the cache directory
+        _numba.config.reload_config()
 except ImportError:  # YADE's python, or a minimal install
     _numba = None
+except OSError:      # an unreadable home: run with numba's default cache location
+    import numba as _numba
 
 HAVE_NUMBA = _numba is not None
 

@@ -16,6 +16,8 @@ the contact point). N <= 0 ends the contact (lift-off). The context vector ``ctx
 
 import math
 
+import numpy as np
+
 from salt_core._jit import kernel
 from salt_core.dynamics import (M_ADDED_MASS_ON, M_C_M, M_D, M_GX, M_GY, M_GZ, M_RHO_F, M_RHO_S, derivatives,
                                 hydro_force_torque, _fluid_accel_force_x)
@@ -23,6 +25,7 @@ from salt_core.dynamics import (M_ADDED_MASS_ON, M_C_M, M_D, M_GX, M_GY, M_GZ, M
 MODE_FREE = 0
 MODE_ROLL = 1
 MODE_SLIDE = 2
+MODE_GROOVE = 3   # sliding along the groove between two bed spheres, touching both
 
 # context vector layout
 C_CX = 0      # contact bed-sphere centre [m]
@@ -30,7 +33,11 @@ C_CY = 1
 C_CZ = 2
 C_RC = 3      # contact distance (d_s + d_b)/2 [m]
 C_MU = 4      # friction coefficient
-N_CTX = 5
+C_C2X = 5     # second contact sphere centre (groove mode) [m]
+C_C2Y = 6
+C_C2Z = 7
+C_UREG = 8    # slip speed below which groove friction is regularised (viscous) [m/s]
+N_CTX = 9
 
 
 @kernel
@@ -110,12 +117,93 @@ def contact_forces(mode, state, model, ctx):
 
 
 @kernel
+def _unit(x, y, z):
+    r = math.sqrt(x * x + y * y + z * z)
+    return x / r, y / r, z / r
+
+
+@kernel
+def groove_forces(state, model, ctx):
+    """Normal forces (N1, N2) [N] and total friction (fx, fy, fz) [N] and its torque about the centre [N m]
+    while touching two spheres, with Coulomb friction against each contact's slip u_c. Below the slip speed
+    ctx[C_UREG] the friction is regularised, f = -mu N u_c / u_reg: without it a contact whose slip reaches zero
+    chatters between opposite friction directions and the integrator's steps collapse.
+
+    Both constraints a.n_i = -|v|^2/R_c give a 2 x 2 linear system for N1, N2.
+    Returns (N1, N2, fx, fy, fz, tx, ty, tz).
+    """
+    m, m_f, big_m, inertia = mass_properties(model)
+    a = 0.5 * model[M_D]
+    rc = ctx[C_RC]
+    mu = ctx[C_MU]
+    n1x, n1y, n1z = _unit(state[0] - ctx[C_CX], state[1] - ctx[C_CY], state[2] - ctx[C_CZ])
+    n2x, n2y, n2z = _unit(state[0] - ctx[C_C2X], state[1] - ctx[C_C2Y], state[2] - ctx[C_C2Z])
+    vx, vy, vz = state[3], state[4], state[5]
+    wx, wy, wz = state[6], state[7], state[8]
+    fx, fy, fz, tx, ty, tz = external_force_torque(state, model)
+    # friction direction per unit normal force, -mu u_c/|u_c| (zero where the contact does not slip)
+    q = np.zeros((2, 3))
+    for c in range(2):
+        if c == 0:
+            nx, ny, nz = n1x, n1y, n1z
+        else:
+            nx, ny, nz = n2x, n2y, n2z
+        ucx = vx - a * (wy * nz - wz * ny)
+        ucy = vy - a * (wz * nx - wx * nz)
+        ucz = vz - a * (wx * ny - wy * nx)
+        ucn = ucx * nx + ucy * ny + ucz * nz
+        ucx -= ucn * nx
+        ucy -= ucn * ny
+        ucz -= ucn * nz
+        uc = max(math.sqrt(ucx * ucx + ucy * ucy + ucz * ucz), ctx[C_UREG])
+        if uc > 0.0:
+            q[c, 0] = -mu * ucx / uc
+            q[c, 1] = -mu * ucy / uc
+            q[c, 2] = -mu * ucz / uc
+    v2 = vx * vx + vy * vy + vz * vz
+    d1x, d1y, d1z = n1x + q[0, 0], n1y + q[0, 1], n1z + q[0, 2]
+    d2x, d2y, d2z = n2x + q[1, 0], n2y + q[1, 1], n2z + q[1, 2]
+    a11 = d1x * n1x + d1y * n1y + d1z * n1z
+    a12 = d2x * n1x + d2y * n1y + d2z * n1z
+    a21 = d1x * n2x + d1y * n2y + d1z * n2z
+    a22 = d2x * n2x + d2y * n2y + d2z * n2z
+    b1 = -big_m * v2 / rc - (fx * n1x + fy * n1y + fz * n1z)
+    b2 = -big_m * v2 / rc - (fx * n2x + fy * n2y + fz * n2z)
+    det = a11 * a22 - a12 * a21
+    if abs(det) < 1e-14:
+        return -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    big_n1 = (b1 * a22 - a12 * b2) / det
+    big_n2 = (a11 * b2 - a21 * b1) / det
+    f1x, f1y, f1z = big_n1 * q[0, 0], big_n1 * q[0, 1], big_n1 * q[0, 2]
+    f2x, f2y, f2z = big_n2 * q[1, 0], big_n2 * q[1, 1], big_n2 * q[1, 2]
+    # torque of the friction at r_i = -a n_i: -a n_i x f_i
+    tqx = -a * ((n1y * f1z - n1z * f1y) + (n2y * f2z - n2z * f2y))
+    tqy = -a * ((n1z * f1x - n1x * f1z) + (n2z * f2x - n2x * f2z))
+    tqz = -a * ((n1x * f1y - n1y * f1x) + (n2x * f2y - n2y * f2x))
+    return (big_n1, big_n2, big_n1 * n1x + big_n2 * n2x + f1x + f2x, big_n1 * n1y + big_n2 * n2y + f1y + f2y,
+            big_n1 * n1z + big_n2 * n2z + f1z + f2z, tqx, tqy, tqz)
+
+
+@kernel
 def rhs(mode, state, model, ctx, out):
     """d(state)/dt in the given mode (free flight, rolling or sliding on the contact sphere in ``ctx``)."""
     if mode == MODE_FREE:
         derivatives(state, model, out)
         return
     m, m_f, big_m, inertia = mass_properties(model)
+    if mode == MODE_GROOVE:
+        n1, n2, cfx, cfy, cfz, ctx_, cty, ctz = groove_forces(state, model, ctx)
+        fx, fy, fz, tx, ty, tz = external_force_torque(state, model)
+        out[0] = state[3]
+        out[1] = state[4]
+        out[2] = state[5]
+        out[3] = (fx + cfx) / big_m
+        out[4] = (fy + cfy) / big_m
+        out[5] = (fz + cfz) / big_m
+        out[6] = (tx + ctx_) / inertia
+        out[7] = (ty + cty) / inertia
+        out[8] = (tz + ctz) / inertia
+        return
     a = 0.5 * model[M_D]
     normal, frx, fry, frz, nx, ny, nz, f_roll = contact_forces(mode, state, model, ctx)
     if normal < 0.0:
@@ -138,6 +226,26 @@ def rhs(mode, state, model, ctx, out):
 def project_onto_contact(mode, state, model, ctx):
     """Remove the drift of a constrained step: centre on the sphere, velocity tangent, rolling without slip."""
     rc = ctx[C_RC]
+    if mode == MODE_GROOVE:
+        # alternate projections onto the two spheres converge to their intersection circle
+        for _ in range(4):
+            for c in range(2):
+                ox = ctx[C_CX] if c == 0 else ctx[C_C2X]
+                oy = ctx[C_CY] if c == 0 else ctx[C_C2Y]
+                oz = ctx[C_CZ] if c == 0 else ctx[C_C2Z]
+                nx, ny, nz = _unit(state[0] - ox, state[1] - oy, state[2] - oz)
+                state[0] = ox + rc * nx
+                state[1] = oy + rc * ny
+                state[2] = oz + rc * nz
+        n1x, n1y, n1z = _unit(state[0] - ctx[C_CX], state[1] - ctx[C_CY], state[2] - ctx[C_CZ])
+        n2x, n2y, n2z = _unit(state[0] - ctx[C_C2X], state[1] - ctx[C_C2Y], state[2] - ctx[C_C2Z])
+        # the velocity along the groove, t = n1 x n2
+        tx, ty, tz = _unit(n1y * n2z - n1z * n2y, n1z * n2x - n1x * n2z, n1x * n2y - n1y * n2x)
+        vt = state[3] * tx + state[4] * ty + state[5] * tz
+        state[3] = vt * tx
+        state[4] = vt * ty
+        state[5] = vt * tz
+        return
     nx = state[0] - ctx[C_CX]
     ny = state[1] - ctx[C_CY]
     nz = state[2] - ctx[C_CZ]

@@ -183,7 +183,9 @@ class Numerics(_Group):
                         integer=True)
     max_collisions: int = _p(2000, "1", "collisions in one bed-zone entry before it ends as failed",
                              (10, 1_000_000, True, True), integer=True)
-    max_extensions: int = _p(40, "1", "sector extensions in one bed-zone entry", (1, 200, True, True),
+    max_steps: int = _p(300_000, "1", "integrator steps of a trajectory before it ends as failed",
+                        (100, 10**10, True, True), integer=True)
+    max_extensions: int = _p(200, "1", "sector extensions in one bed-zone entry", (1, 200, True, True),
                              integer=True)
     rest_speed_rel: float = _p(1e-3, "1", "speed below which a particle in contact is at rest, in sqrt(g d_s)",
                                (1e-8, 0.5, True, True), source="sticking criterion (MODEL.md §5)")

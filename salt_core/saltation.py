@@ -36,6 +36,7 @@ FAIL_MESSAGES = {
     _tr.FAIL_BUFFER: "a record buffer is full",
     _tr.FAIL_STEP_UNDERFLOW: "the step size fell below the round-off limit",
     _tr.FAIL_NONFINITE: "the state became non-finite",
+    _tr.FAIL_STEP_BUDGET: "more integrator steps than numerics.max_steps (a stiff enduring contact)",
 }
 
 JUMP_COLUMNS = ("t_start", "t_end", "x_start", "x_end", "length", "lateral_shift", "duration", "height",
@@ -95,6 +96,7 @@ def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=ma
     cfg[_tr.P_COLLAPSE_DT] = params.numerics.collapse_gap_rel * math.sqrt(d_s / g)
     cfg[_tr.P_RECORD_PATH] = float(record_path)
     cfg[_tr.P_H_MAX] = h_max
+    cfg[_tr.P_MAX_STEPS] = params.numerics.max_steps
     return cfg
 
 

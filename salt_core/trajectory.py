@@ -22,18 +22,20 @@ from salt_core._jit import kernel
 from salt_core import bed as _bed
 from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
 from salt_core.integrate import dense_state, dp5_step, next_step_size
-from salt_core.motion import (C_CX, C_CY, C_CZ, C_MU, C_RC, MODE_FREE, MODE_ROLL, MODE_SLIDE, N_CTX, contact_forces,
-                              external_force_torque, mass_properties, project_onto_contact, rhs)
+from salt_core.motion import (C_C2X, C_C2Y, C_C2Z, C_CX, C_CY, C_CZ, C_MU, C_RC, C_UREG, MODE_FREE, MODE_GROOVE, MODE_ROLL,
+                              MODE_SLIDE, N_CTX, contact_forces, external_force_torque, groove_forces,
+                              mass_properties, project_onto_contact, rhs)
 
 # ---- status codes (the message table lives in salt_core.saltation) ------------------------------------------
 RUNNING, STUCK, SUSPENDED, PASSED_THROUGH, MAX_JUMPS, TIME_LIMIT, FAILED = 0, 1, 2, 3, 4, 5, 6
 # reasons for FAILED
-FAIL_NONE, FAIL_COLLISION_CAP, FAIL_EXTENSION_CAP, FAIL_BUFFER, FAIL_STEP_UNDERFLOW, FAIL_NONFINITE = range(6)
+FAIL_NONE, FAIL_COLLISION_CAP, FAIL_EXTENSION_CAP, FAIL_BUFFER, FAIL_STEP_UNDERFLOW, FAIL_NONFINITE, \
+    FAIL_STEP_BUDGET = range(7)
 
 # ---- configuration vector -----------------------------------------------------------------------------------
 (P_KIND, P_DB, P_SIGMA, P_Y0H, P_RINGS, P_Y_LOW, P_Y_HIGH, P_E, P_MU, P_BETA0, P_WET, P_MU_F, P_RTOL, P_T0,
- P_T_MAX, P_MAX_JUMPS, P_MAX_COLL, P_MAX_EXT, P_V_REST, P_COLLAPSE_DT, P_RECORD_PATH, P_H_MAX) = range(22)
-N_CFG = 22
+ P_T_MAX, P_MAX_JUMPS, P_MAX_COLL, P_MAX_EXT, P_V_REST, P_COLLAPSE_DT, P_RECORD_PATH, P_H_MAX, P_MAX_STEPS) = range(23)
+N_CFG = 23
 
 # ---- record layouts -----------------------------------------------------------------------------------------
 (COLL_T, COLL_SECTOR, COLL_SPHERE, COLL_NX, COLL_NY, COLL_NZ, COLL_X, COLL_Y, COLL_Z,
@@ -81,6 +83,9 @@ def _scalar_event(ev, mode, y, model, ctx, cfg, slip):
         return y[1] - cfg[P_Y_LOW]
     if ev == EV_APEX:
         return y[4]
+    if mode == MODE_GROOVE:
+        n1, n2, fx, fy, fz, tx, ty, tz = groove_forces(y, model, ctx)
+        return min(n1, n2)
     normal, fx, fy, fz, nx, ny, nz, f_roll = contact_forces(mode, y, model, ctx)
     if ev == EV_LIFT:
         return normal
@@ -222,17 +227,24 @@ def _site_box(kind, d_b, ox, oz, theta, x, z, radius):
 
 
 @kernel
-def _covered(kind, d_b, ox, oz, theta, grid, sites, x, z, radius):
-    """Whether every lattice site within ``radius`` of (x, z) is in the sector."""
+def _missing_site(kind, d_b, ox, oz, theta, grid, sites, x, z, radius):
+    """(found, i, j): a lattice site within ``radius`` of (x, z) that the sector lacks, the nearest such one."""
     i_lo, i_hi, j_lo, j_hi = _site_box(kind, d_b, ox, oz, theta, x, z, radius)
     r2 = radius * radius
+    best = r2
+    found = False
+    bi = 0
+    bj = 0
     for i in range(i_lo, i_hi + 1):
         for j in range(j_lo, j_hi + 1):
             sx, sz = _bed.site_xz(kind, d_b, ox, oz, theta, i, j)
-            if (sx - x) * (sx - x) + (sz - z) * (sz - z) <= r2:
-                if _lookup(grid, sites, i, j) < 0:
-                    return False
-    return True
+            d2 = (sx - x) * (sx - x) + (sz - z) * (sz - z)
+            if d2 <= best and _lookup(grid, sites, i, j) < 0:
+                best = d2
+                found = True
+                bi = i
+                bj = j
+    return found, bi, bj
 
 
 @kernel
@@ -341,6 +353,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
     rc = 0.5 * (d_s + d_b)
     m, m_f, big_m, inertia = mass_properties(model)
     h_max = cfg[P_H_MAX]
+    max_steps = int(cfg[P_MAX_STEPS])
 
     for i in range(info.shape[0]):
         info[i] = 0
@@ -353,6 +366,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
     ctx = np.zeros(N_CTX)
     ctx[C_RC] = rc
     ctx[C_MU] = mu
+    ctx[C_UREG] = v_rest
     slip = np.zeros(3)
     cand = np.empty(256, dtype=np.int64)
     normals = np.empty((8, 3))
@@ -374,6 +388,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
     t = cfg[P_T0]
     mode = MODE_FREE
     contact_k = -1
+    contact_k2 = -1
     status = RUNNING
     reason = FAIL_NONE
     n_coll = 0
@@ -487,16 +502,20 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
             if speed * h > travel:
                 h = travel / speed
             # extend the sector while it does not hold every sphere the particle can reach in this step
-            while not _covered(kind, d_b, ox, oz, theta, grid, sites, y[0], y[2], rc + 1.5 * travel):
+            while True:
+                missing, mi, mj = _missing_site(kind, d_b, ox, oz, theta, grid, sites, y[0], y[2],
+                                                rc + 1.5 * travel)
+                if not missing:
+                    break
                 if n_ext_entry >= max_ext:
                     status = FAILED
                     reason = FAIL_EXTENSION_CAP
                     break
-                # direction of motion: from the footprint centre to the particle's look-ahead point
+                # toward the missing sphere nearest to the particle: the direction the particle is going
                 fx_c, fz_c = _bed.site_xz(kind, d_b, ox, oz, theta, fi, fj)
-                look = rc / max(speed, 1e-12)
-                dirx = y[0] + y[3] * look - fx_c
-                dirz = y[2] + y[5] * look - fz_c
+                mx, mz = _bed.site_xz(kind, d_b, ox, oz, theta, mi, mj)
+                dirx = mx - fx_c
+                dirz = mz - fz_c
                 n_old = sites.shape[0]
                 sites, centres, fi, fj = _bed.extend_arrays(rng, kind, d_b, sigma, ox, oz, theta, y0, rings,
                                                             sites, centres, fi, fj, dirx, dirz)
@@ -537,6 +556,10 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                 reason = FAIL_STEP_UNDERFLOW
             continue
         n_steps += 1
+        if n_steps > max_steps:
+            status = FAILED
+            reason = FAIL_STEP_BUDGET
+            break
 
         # ---- events in the step --------------------------------------------------------------------------
         s_ev = 2.0
@@ -568,19 +591,20 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
             if g0 > 0.0 and g1 <= 0.0:
                 s = _locate_scalar(EV_LIFT, mode, y, h, K, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
                 s_ev, ev = s, EV_LIFT
-            sub = EV_SLIP if mode == MODE_ROLL else EV_GRIP
-            g0 = _scalar_event(sub, mode, y, model, ctx, cfg, slip)
-            g1 = _scalar_event(sub, mode, y_new, model, ctx, cfg, slip)
-            if g0 > 0.0 and g1 <= 0.0:
-                s = _locate_scalar(sub, mode, y, h, K, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
-                if s < s_ev:
-                    s_ev, ev = s, sub
+            if mode != MODE_GROOVE:
+                sub = EV_SLIP if mode == MODE_ROLL else EV_GRIP
+                g0 = _scalar_event(sub, mode, y, model, ctx, cfg, slip)
+                g1 = _scalar_event(sub, mode, y_new, model, ctx, cfg, slip)
+                if g0 > 0.0 and g1 <= 0.0:
+                    s = _locate_scalar(sub, mode, y, h, K, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
+                    if s < s_ev:
+                        s_ev, ev = s, sub
         if in_zone:
             vmax = max(speed, math.sqrt(y_new[3] ** 2 + y_new[4] ** 2 + y_new[5] ** 2))
             reach = 1.5 * h * vmax + 1e-12 * rc
             for c in range(n_cand):
                 k = cand[c]
-                if mode != MODE_FREE and k == contact_k:
+                if mode != MODE_FREE and (k == contact_k or (mode == MODE_GROOVE and k == contact_k2)):
                     continue
                 g_a, r_a = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
                 g_b, r_b = _gap_and_rate(y_new, centres[k, 0], centres[k, 1], centres[k, 2], rc)
@@ -633,8 +657,10 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                 sects[sector, SECT_OUTCOME] = ENTRY_PASSED
                 sects[sector, SECT_COLLISIONS] = entry_coll
             elif ev == EV_LIFT:
+                # a groove contact that lets go leaves the other touching: the next step finds it at once
                 mode = MODE_FREE
                 contact_k = -1
+                contact_k2 = -1
             elif ev == EV_SLIP:
                 mode = MODE_SLIDE
                 normal, frx, fry, frz, nx, ny, nz, f_roll = contact_forces(MODE_ROLL, y, model, ctx)
@@ -652,7 +678,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                     k = cand[c]
                     g, r = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
                     if g <= TOUCH_TOL * rc and n_t < 8:
-                        if k == ev_k or r <= 0.0 or (mode != MODE_FREE and k == contact_k):
+                        if k == ev_k or r <= 0.0 or (mode != MODE_FREE and (k == contact_k or k == contact_k2)):
                             touch[n_t] = k
                             dx = y[0] - centres[k, 0]
                             dy_ = y[1] - centres[k, 1]
@@ -751,7 +777,9 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                         rhs(MODE_FREE, y, model, ctx, work)
                         n_rhs += 1
                         best = -1
+                        second = -1
                         best_normal = 0.0
+                        second_normal = 0.0
                         for p in range(n_t):
                             vn = y[3] * normals[p, 0] + y[4] * normals[p, 1] + y[5] * normals[p, 2]
                             an = work[3] * normals[p, 0] + work[4] * normals[p, 1] + work[5] * normals[p, 2]
@@ -766,9 +794,36 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                                 normal, frx, fry, frz, nx, ny, nz, f_roll = contact_forces(MODE_ROLL, tmp, model,
                                                                                            ctx)
                                 if normal > best_normal:
+                                    second, second_normal = best, best_normal
                                     best_normal = normal
                                     best = p
-                        if best >= 0:
+                                elif normal > second_normal:
+                                    second, second_normal = p, normal
+                        groove = False
+                        if second >= 0:
+                            # pressed against two spheres at once: slide along the groove if both push back
+                            k = touch[best]
+                            k2 = touch[second]
+                            ctx[C_CX] = centres[k, 0]
+                            ctx[C_CY] = centres[k, 1]
+                            ctx[C_CZ] = centres[k, 2]
+                            ctx[C_C2X] = centres[k2, 0]
+                            ctx[C_C2Y] = centres[k2, 1]
+                            ctx[C_C2Z] = centres[k2, 2]
+                            for i in range(9):
+                                tmp[i] = y[i]
+                            project_onto_contact(MODE_GROOVE, tmp, model, ctx)
+                            n1, n2, gfx, gfy, gfz, gtx, gty, gtz = groove_forces(tmp, model, ctx)
+                            if n1 > 0.0 and n2 > 0.0:
+                                groove = True
+                                mode = MODE_GROOVE
+                                contact_k = k
+                                contact_k2 = k2
+                                for i in range(9):
+                                    y[i] = tmp[i]
+                        if groove:
+                            pass
+                        elif best >= 0:
                             k = touch[best]
                             contact_k = k
                             ctx[C_CX] = centres[k, 0]
@@ -797,6 +852,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                         else:
                             mode = MODE_FREE
                             contact_k = -1
+                            contact_k2 = -1
                 if status == STUCK:
                     sects[sector, SECT_OUTCOME] = ENTRY_STUCK
             rhs(mode, y, model, ctx, f0)
@@ -817,7 +873,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                 for c in range(n_c2):
                     k = cand[c]
                     g, r = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
-                    if (g <= 1e-6 * rc or k == contact_k) and n_t < 8:
+                    if (g <= 1e-6 * rc or k == contact_k or k == contact_k2) and n_t < 8:
                         dx = y[0] - centres[k, 0]
                         dy_ = y[1] - centres[k, 1]
                         dz = y[2] - centres[k, 2]

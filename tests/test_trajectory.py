@@ -1,0 +1,115 @@
+"""The saltation loop: reproducibility, event accuracy against solve_ivp, invariants and hard cases.
+
+Every run here ends by a status; numerics.max_steps bounds the work of each, so none can hang.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from salt_core.dynamics import derivatives_py
+from salt_core.motion import mass_properties
+from salt_core.params import SaltationParams
+from salt_core.saltation import STATUS_MESSAGES, bed_zone, initial_state, model_vector, simulate
+
+ENDINGS = set(STATUS_MESSAGES)
+
+
+def test_same_seed_gives_bitwise_identical_runs():
+    p = SaltationParams().replace(numerics={"max_jumps": 5, "t_max": 2.0})
+    a = simulate(p, 7)
+    b = simulate(p, 7)
+    assert a.status == b.status
+    for name in ("jumps", "collisions", "sectors", "spheres", "path"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    c = simulate(p, 8)
+    assert not np.array_equal(a.spheres[:5], c.spheres[:5])
+
+
+def test_zone_entry_matches_solve_ivp_dop853():
+    """Free flight with every force on: the located zone entry equals a DOP853 (rtol 1e-12) event.
+
+    The bound is the issue's 1e-5 relative; at the default rtol 1e-8 the measured error is about 8e-7, set by the
+    4th-order dense output on which the event is located.
+    """
+    p = SaltationParams().replace(flow={"u_star": 0.05}, start={"height_rel": 10.0, "velocity_rel": 1.0},
+                                  numerics={"max_jumps": 1, "t_max": 1.0})
+    run = simulate(p, 1)
+    assert len(run.sectors) >= 1
+    t_entry = run.sectors[0, 0]
+    x_entry = run.entry_state(0)
+    y_high = bed_zone(p)[1]
+    model = model_vector(p)
+    event = lambda t, s, m: s[1] - y_high
+    event.terminal = True
+    event.direction = -1
+    ref = solve_ivp(derivatives_py, (0.0, 1.0), initial_state(p), method="DOP853", rtol=1e-12, atol=1e-15,
+                    events=event, args=(model,))
+    t_ref = ref.t_events[0][0]
+    s_ref = ref.y_events[0][0]
+    assert abs(t_entry - t_ref) <= 1e-5 * t_ref
+    assert abs(x_entry[0] - s_ref[0]) <= 1e-5 * abs(s_ref[0])
+    assert np.allclose(x_entry[3:6], s_ref[3:6], rtol=1e-5, atol=1e-9)
+
+
+def _mechanical_energy(p, state):
+    m, m_f, big_m, inertia = mass_properties(model_vector(p))
+    g = p.flow.gravity
+    v2 = state[3] ** 2 + state[4] ** 2 + state[5] ** 2
+    w2 = state[6] ** 2 + state[7] ** 2 + state[8] ** 2
+    return 0.5 * big_m * v2 + 0.5 * inertia * w2 + (m - m_f) * g * state[1]
+
+
+def test_elastic_frictionless_bouncing_keeps_energy_over_100_jumps():
+    """No flow, no fluid forces, e = 1, mu = 0: 100 jumps over random sectors keep the mechanical energy."""
+    p = SaltationParams().replace(
+        flow={"u_star": 0.0}, contact={"restitution": 1.0, "friction": 0.0},
+        forces={"drag": False, "shear_lift": False, "magnus": False, "spin_torque": False},
+        start={"height_rel": 2.0}, numerics={"max_jumps": 100, "t_max": 1000.0})
+    run = simulate(p, 3)
+    assert run.status == "max_jumps", run.message
+    e0 = _mechanical_energy(p, run.sectors[0, 16:25])
+    col = run.collisions
+    before = np.column_stack([col[:, 6:9], col[:, 9:12], col[:, 12:15]])
+    after = np.column_stack([col[:, 6:9], col[:, 15:18], col[:, 18:21]])
+    energies = np.array([_mechanical_energy(p, s) for s in np.vstack([before, after])])
+    assert np.max(np.abs(energies - e0)) <= 1e-9 * abs(e0)
+
+
+def test_high_shear_velocity_ends_suspended():
+    p = SaltationParams().replace(flow={"u_star": 0.6}, start={"velocity_rel": 1.0},
+                                  numerics={"t_max": 5.0, "max_jumps": 1000})
+    run = simulate(p, 2)
+    assert run.status in ("suspended", "time_limit", "max_jumps"), run.message
+
+
+@pytest.mark.parametrize("changes", [
+    {"particle": {"diameter": 1e-3}},                              # d_s << d_b: may slip between spheres
+    {"particle": {"diameter": 12e-3}, "bed": {"diameter": 3e-3}},  # d_s >> d_b
+    {"bed": {"sigma_rel": 0.0, "y0_half_range_rel": 0.0}},         # a regular bed
+    {"bed": {"kind": "cubic"}},
+], ids=["small-particle", "large-particle", "sigma-0", "cubic"])
+def test_hard_beds_end_with_a_status(changes):
+    p = SaltationParams().replace(numerics={"max_jumps": 10, "t_max": 3.0}, flow={"u_star": 0.06}, **changes)
+    run = simulate(p, 5)
+    assert run.status in ENDINGS
+    assert run.status != "failed", run.message
+    assert len(run.collisions) > 0
+
+
+def test_below_threshold_particle_sticks_with_a_place_and_time():
+    """The paper's Fig. 4 grain at u* = 0.025 m/s (u*/u*c = 0.38) comes to rest in the bed."""
+    p = SaltationParams().replace(numerics={"max_jumps": 50, "t_max": 20.0})
+    stuck = 0
+    for seed in range(6):
+        run = simulate(p, seed)
+        assert run.status in ENDINGS
+        if run.status == "stuck":
+            stuck += 1
+            assert run.t_end > 0
+            assert abs(run.final_state[1]) < 2 * p.bed.diameter
+            speed = np.linalg.norm(run.final_state[3:6])
+            assert speed < p.numerics.rest_speed_rel * math.sqrt(p.flow.gravity * p.particle.diameter)
+    assert stuck >= 4
