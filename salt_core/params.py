@@ -418,6 +418,8 @@ def load_toml(path) -> SaltationParams:
             data = tomllib.load(fh)
     except FileNotFoundError:
         raise ValueError(f"config file {str(path)!r} does not exist") from None
+    except OSError as exc:
+        raise ValueError(f"config file {str(path)!r} cannot be read: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
     return params_from_dict(data)

@@ -85,6 +85,16 @@ def test_params_missing_config_is_one_line(tmp_path):
     assert_one_line_error(proc, "does not exist", "missing.toml")
 
 
+def test_params_config_is_a_directory_is_one_line(tmp_path):
+    proc = cli("params", "--config", tmp_path)
+    assert_one_line_error(proc, "cannot be read", "Is a directory")
+
+
+def test_negative_seed_names_the_option(tmp_path):
+    proc = cli("bed", "--seed", "-1", "--out", tmp_path / "b.csv")
+    assert_one_line_error(proc, "`--seed` must be a non-negative integer (got -1)")
+
+
 def test_params_bad_value_is_one_line(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("[contact]\nrestitution = 1.2\n")
@@ -148,7 +158,7 @@ def test_bed_out_is_a_directory_is_one_line(tmp_path):
 
 @pytest.mark.parametrize("args,fragment", [
     (("bed", "--seed", 1, "--out", "x.csv", "--bogus"), "unrecognized arguments: --bogus"),
-    (("bed", "--seed", "one", "--out", "x.csv"), "argument --seed: invalid int value: 'one'"),
+    (("bed", "--seed", "one", "--out", "x.csv"), "`--seed` must be a non-negative integer (got 'one')"),
     (("frobnicate",), "invalid choice: 'frobnicate'"),
 ])
 def test_bad_command_line_is_one_line(tmp_path, args, fragment):
