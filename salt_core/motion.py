@@ -41,6 +41,16 @@ N_CTX = 9
 
 
 @kernel
+def contact_slip(state, nx, ny, nz, a):
+    """Tangential slip velocity (x, y, z) [m/s] of the contact point at -a n: u_c = v - a w x n, less its n part."""
+    ucx = state[3] - a * (state[7] * nz - state[8] * ny)
+    ucy = state[4] - a * (state[8] * nx - state[6] * nz)
+    ucz = state[5] - a * (state[6] * ny - state[7] * nx)
+    ucn = ucx * nx + ucy * ny + ucz * nz
+    return ucx - ucn * nx, ucy - ucn * ny, ucz - ucn * nz
+
+
+@kernel
 def mass_properties(model):
     """(m, m_f, M, I): particle and displaced-fluid mass, translational mass with added mass, inertia."""
     d = model[M_D]
@@ -101,14 +111,8 @@ def contact_forces(mode, state, model, ctx):
     f_roll = math.sqrt(rx * rx + ry * ry + rz * rz)
     if mode == MODE_ROLL:
         return normal, rx, ry, rz, nx, ny, nz, f_roll
-    # sliding: Coulomb friction against the slip velocity of the contact point u_c = v - a w x n
-    ucx = vx - a * (wy * nz - wz * ny)
-    ucy = vy - a * (wz * nx - wx * nz)
-    ucz = vz - a * (wx * ny - wy * nx)
-    ucn = ucx * nx + ucy * ny + ucz * nz
-    ucx -= ucn * nx
-    ucy -= ucn * ny
-    ucz -= ucn * nz
+    # sliding: Coulomb friction against the slip velocity of the contact point
+    ucx, ucy, ucz = contact_slip(state, nx, ny, nz, a)
     uc = math.sqrt(ucx * ucx + ucy * ucy + ucz * ucz)
     if uc == 0.0 or normal <= 0.0:
         return normal, 0.0, 0.0, 0.0, nx, ny, nz, f_roll
@@ -139,7 +143,6 @@ def groove_forces(state, model, ctx):
     n1x, n1y, n1z = _unit(state[0] - ctx[C_CX], state[1] - ctx[C_CY], state[2] - ctx[C_CZ])
     n2x, n2y, n2z = _unit(state[0] - ctx[C_C2X], state[1] - ctx[C_C2Y], state[2] - ctx[C_C2Z])
     vx, vy, vz = state[3], state[4], state[5]
-    wx, wy, wz = state[6], state[7], state[8]
     fx, fy, fz, tx, ty, tz = external_force_torque(state, model)
     # friction direction per unit normal force, -mu u_c/|u_c| (zero where the contact does not slip)
     q = np.zeros((2, 3))
@@ -148,13 +151,7 @@ def groove_forces(state, model, ctx):
             nx, ny, nz = n1x, n1y, n1z
         else:
             nx, ny, nz = n2x, n2y, n2z
-        ucx = vx - a * (wy * nz - wz * ny)
-        ucy = vy - a * (wz * nx - wx * nz)
-        ucz = vz - a * (wx * ny - wy * nx)
-        ucn = ucx * nx + ucy * ny + ucz * nz
-        ucx -= ucn * nx
-        ucy -= ucn * ny
-        ucz -= ucn * nz
+        ucx, ucy, ucz = contact_slip(state, nx, ny, nz, a)
         uc = max(math.sqrt(ucx * ucx + ucy * ucy + ucz * ucz), ctx[C_UREG])
         if uc > 0.0:
             q[c, 0] = -mu * ucx / uc

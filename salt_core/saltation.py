@@ -146,8 +146,7 @@ class Trajectory:
 
     def sector_spheres(self, index: int) -> np.ndarray:
         """Centres (n, 3) of the spheres of the sector built at bed entry ``index``, extensions included."""
-        rows = self.spheres[self.spheres[:, 0] == index]
-        return rows[:, 3:6]
+        return self.spheres[self.spheres[:, 0] == index][:, 3:6]
 
     def sector(self, index: int) -> _bed.Sector:
         """The bed entry's sector as a :class:`salt_core.bed.Sector`, exactly as the run built and extended it."""
@@ -235,9 +234,9 @@ def bed_entries(params: SaltationParams, rng, n: int, *, with_collision_only=Tru
     if not (isinstance(n, int) and n >= 1):
         raise ValueError(f"`entries` must be an integer >= 1 (got {n!r})")
     out: list[BedEntry] = []
+    sector_col = COLLISION_COLUMNS.index("sector")
     for _ in range(10 * n + 10):
         run = simulate(params, rng, record_path=False)
-        sector_col = COLLISION_COLUMNS.index("sector")
         for i in range(len(run.sectors)):
             coll = run.collisions[run.collisions[:, sector_col] == i]
             if with_collision_only and len(coll) == 0:

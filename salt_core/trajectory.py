@@ -22,8 +22,8 @@ from salt_core._jit import kernel
 from salt_core import bed as _bed
 from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
 from salt_core.integrate import dense_state, dp5_step, next_step_size
-from salt_core.motion import (C_C2X, C_C2Y, C_C2Z, C_CX, C_CY, C_CZ, C_MU, C_RC, C_UREG, MODE_FREE, MODE_GROOVE, MODE_ROLL,
-                              MODE_SLIDE, N_CTX, contact_forces, external_force_torque, groove_forces,
+from salt_core.motion import (C_C2X, C_CX, C_MU, C_RC, C_UREG, MODE_FREE, MODE_GROOVE, MODE_ROLL,
+                              MODE_SLIDE, N_CTX, contact_forces, contact_slip, external_force_torque, groove_forces,
                               mass_properties, project_onto_contact, rhs)
 
 # ---- status codes (the message table lives in salt_core.saltation) ------------------------------------------
@@ -92,10 +92,7 @@ def _scalar_event(ev, mode, y, model, ctx, cfg, slip):
     if ev == EV_SLIP:
         return ctx[C_MU] * normal - f_roll
     # EV_GRIP: slip velocity of the contact point along the initial slip direction
-    a = 0.5 * model[0]
-    ucx = y[3] - a * (y[7] * nz - y[8] * ny)
-    ucy = y[4] - a * (y[8] * nx - y[6] * nz)
-    ucz = y[5] - a * (y[6] * ny - y[7] * nx)
+    ucx, ucy, ucz = contact_slip(y, nx, ny, nz, 0.5 * model[0])
     return ucx * slip[0] + ucy * slip[1] + ucz * slip[2]
 
 
@@ -133,9 +130,9 @@ def _locate_scalar(ev, mode, y0, h, K, sa, sb, ga, model, ctx, cfg, slip, tmp):
 def _locate_gap(y0, h, K, sa, sb, cx, cy, cz, rc, tmp):
     """Root of the gap to one sphere in [sa, sb] (gap >= 0 at sa, < 0 at sb); returns the fraction just before."""
     dense_state(y0, h, K, sa, tmp)
-    ga, ra = _gap_and_rate(tmp, cx, cy, cz, rc)
+    ga = _gap_and_rate(tmp, cx, cy, cz, rc)[0]
     dense_state(y0, h, K, sb, tmp)
-    gb, rb = _gap_and_rate(tmp, cx, cy, cz, rc)
+    gb = _gap_and_rate(tmp, cx, cy, cz, rc)[0]
     side = 0
     for _ in range(100):
         if sb - sa < 1e-16 or gb == ga:
@@ -144,7 +141,7 @@ def _locate_gap(y0, h, K, sa, sb, cx, cy, cz, rc, tmp):
         if not (sa < s < sb):
             s = 0.5 * (sa + sb)
         dense_state(y0, h, K, s, tmp)
-        g, r = _gap_and_rate(tmp, cx, cy, cz, rc)
+        g = _gap_and_rate(tmp, cx, cy, cz, rc)[0]
         if g >= 0.0:
             sa, ga = s, g
             if side == -1:
@@ -201,6 +198,41 @@ def _first_gap_root(y0, h, K, cx, cy, cz, rc, tmp):
         ga = gb
         ra = rb
     return 2.0
+
+
+@kernel
+def _set_contact_sphere(ctx, first, centres, k):
+    """Put sphere k's centre into the context: the first contact sphere (first=True) or the second."""
+    base = C_CX if first else C_C2X
+    ctx[base] = centres[k, 0]
+    ctx[base + 1] = centres[k, 1]
+    ctx[base + 2] = centres[k, 2]
+
+
+@kernel
+def _store_normal(normals, row, y, centres, k):
+    """Unit normal from sphere k's centre to the particle centre, into normals[row]."""
+    dx = y[0] - centres[k, 0]
+    dy = y[1] - centres[k, 1]
+    dz = y[2] - centres[k, 2]
+    r = math.sqrt(dx * dx + dy * dy + dz * dz)
+    normals[row, 0] = dx / r
+    normals[row, 1] = dy / r
+    normals[row, 2] = dz / r
+
+
+@kernel
+def _record_spheres(sph, n_sph, sector, sites, centres, first):
+    """Append the sector's spheres first.. to the sphere records; returns the new record count."""
+    for k in range(first, sites.shape[0]):
+        sph[n_sph, SPH_SECTOR] = sector
+        sph[n_sph, SPH_I] = sites[k, 0]
+        sph[n_sph, SPH_J] = sites[k, 1]
+        sph[n_sph, SPH_X] = centres[k, 0]
+        sph[n_sph, SPH_Y] = centres[k, 1]
+        sph[n_sph, SPH_Z] = centres[k, 2]
+        n_sph += 1
+    return n_sph
 
 
 @kernel
@@ -477,14 +509,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
             row[SECT_FJ] = 0
             for i in range(9):
                 row[SECT_STATE0 + i] = y[i]
-            for k in range(sites.shape[0]):
-                sph[n_sph, SPH_SECTOR] = sector
-                sph[n_sph, SPH_I] = sites[k, 0]
-                sph[n_sph, SPH_J] = sites[k, 1]
-                sph[n_sph, SPH_X] = centres[k, 0]
-                sph[n_sph, SPH_Y] = centres[k, 1]
-                sph[n_sph, SPH_Z] = centres[k, 2]
-                n_sph += 1
+            n_sph = _record_spheres(sph, n_sph, sector, sites, centres, 0)
             n_sect += 1
             n_ext_entry = 0
             entry_coll = 0
@@ -526,13 +551,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                 for k in range(n_old, sites.shape[0]):
                     gi, gj = _grid_slot(sites[k, 0], sites[k, 1])
                     grid[gi, gj] = k
-                    sph[n_sph, SPH_SECTOR] = sector
-                    sph[n_sph, SPH_I] = sites[k, 0]
-                    sph[n_sph, SPH_J] = sites[k, 1]
-                    sph[n_sph, SPH_X] = centres[k, 0]
-                    sph[n_sph, SPH_Y] = centres[k, 1]
-                    sph[n_sph, SPH_Z] = centres[k, 2]
-                    n_sph += 1
+                n_sph = _record_spheres(sph, n_sph, sector, sites, centres, n_old)
                 n_ext_entry += 1
                 n_ext_total += 1
                 sects[sector, SECT_N_SPHERES] = sites.shape[0]
@@ -680,13 +699,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                     if g <= TOUCH_TOL * rc and n_t < 8:
                         if k == ev_k or r <= 0.0 or (mode != MODE_FREE and (k == contact_k or k == contact_k2)):
                             touch[n_t] = k
-                            dx = y[0] - centres[k, 0]
-                            dy_ = y[1] - centres[k, 1]
-                            dz = y[2] - centres[k, 2]
-                            rr = math.sqrt(dx * dx + dy_ * dy_ + dz * dz)
-                            normals[n_t, 0] = dx / rr
-                            normals[n_t, 1] = dy_ / rr
-                            normals[n_t, 2] = dz / rr
+                            _store_normal(normals, n_t, y, centres, k)
                             n_t += 1
                 for i in range(3):
                     v_in[i] = y[3 + i]
@@ -784,10 +797,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                             vn = y[3] * normals[p, 0] + y[4] * normals[p, 1] + y[5] * normals[p, 2]
                             an = work[3] * normals[p, 0] + work[4] * normals[p, 1] + work[5] * normals[p, 2]
                             if an < 0.0 and (vn < v_rest or dt_prev < collapse_dt):
-                                k = touch[p]
-                                ctx[C_CX] = centres[k, 0]
-                                ctx[C_CY] = centres[k, 1]
-                                ctx[C_CZ] = centres[k, 2]
+                                _set_contact_sphere(ctx, True, centres, touch[p])
                                 for i in range(9):
                                     tmp[i] = y[i]
                                 project_onto_contact(MODE_SLIDE, tmp, model, ctx)
@@ -804,12 +814,8 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                             # pressed against two spheres at once: slide along the groove if both push back
                             k = touch[best]
                             k2 = touch[second]
-                            ctx[C_CX] = centres[k, 0]
-                            ctx[C_CY] = centres[k, 1]
-                            ctx[C_CZ] = centres[k, 2]
-                            ctx[C_C2X] = centres[k2, 0]
-                            ctx[C_C2Y] = centres[k2, 1]
-                            ctx[C_C2Z] = centres[k2, 2]
+                            _set_contact_sphere(ctx, True, centres, k)
+                            _set_contact_sphere(ctx, False, centres, k2)
                             for i in range(9):
                                 tmp[i] = y[i]
                             project_onto_contact(MODE_GROOVE, tmp, model, ctx)
@@ -821,20 +827,14 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                                 contact_k2 = k2
                                 for i in range(9):
                                     y[i] = tmp[i]
-                        if groove:
-                            pass
-                        elif best >= 0:
+                        if not groove and best >= 0:
                             k = touch[best]
                             contact_k = k
-                            ctx[C_CX] = centres[k, 0]
-                            ctx[C_CY] = centres[k, 1]
-                            ctx[C_CZ] = centres[k, 2]
+                            _set_contact_sphere(ctx, True, centres, k)
                             project_onto_contact(MODE_SLIDE, y, model, ctx)
                             normal, frx, fry, frz, nx, ny, nz, f_roll = contact_forces(MODE_ROLL, y, model, ctx)
                             # slip velocity of the contact point decides: rolling if it is ~0 and friction suffices
-                            ucx = y[3] - a * (y[7] * nz - y[8] * ny)
-                            ucy = y[4] - a * (y[8] * nx - y[6] * nz)
-                            ucz = y[5] - a * (y[6] * ny - y[7] * nx)
+                            ucx, ucy, ucz = contact_slip(y, nx, ny, nz, a)
                             uc = math.sqrt(ucx * ucx + ucy * ucy + ucz * ucz)
                             if uc <= v_rest and f_roll <= mu * normal:
                                 mode = MODE_ROLL
@@ -849,7 +849,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                                     slip[0] = -frx / max(f_roll, 1e-300)
                                     slip[1] = -fry / max(f_roll, 1e-300)
                                     slip[2] = -frz / max(f_roll, 1e-300)
-                        else:
+                        elif not groove:
                             mode = MODE_FREE
                             contact_k = -1
                             contact_k2 = -1
@@ -874,13 +874,7 @@ def run_trajectory(state0, model, cfg, atol, rng, coll, jumps, sects, sph, path,
                     k = cand[c]
                     g, r = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
                     if (g <= 1e-6 * rc or k == contact_k or k == contact_k2) and n_t < 8:
-                        dx = y[0] - centres[k, 0]
-                        dy_ = y[1] - centres[k, 1]
-                        dz = y[2] - centres[k, 2]
-                        rr = math.sqrt(dx * dx + dy_ * dy_ + dz * dz)
-                        normals[n_t, 0] = dx / rr
-                        normals[n_t, 1] = dy_ / rr
-                        normals[n_t, 2] = dz / rr
+                        _store_normal(normals, n_t, y, centres, k)
                         n_t += 1
                 if _held(y, model, normals, n_t, mu):
                     status = STUCK
