@@ -46,8 +46,19 @@ except OSError:      # an unreadable home: run with numba's default cache locati
 HAVE_NUMBA = _numba is not None
 
 
-def kernel(func):
-    """Compile ``func`` in nopython mode with an on-disk cache, or return it unchanged without numba."""
+def kernel(func=None, *, allocates=False):
+    """Compile ``func`` in nopython mode with an on-disk cache, or return it unchanged without numba.
+
+    A kernel works on the arrays it is given and never creates one, so it is compiled without numba's
+    reference-counting runtime: with it, every call of a small kernel paid atomic increments and decrements on
+    each array argument, which took 70 % of a trajectory's time. A kernel that creates or returns arrays is
+    declared ``@kernel(allocates=True)``, and so is any kernel that calls one.
+    """
+    if func is None:
+        return lambda f: kernel(f, allocates=allocates)
     if _numba is None:
         return func
-    return _numba.njit(cache=True, fastmath=False, error_model="numpy")(func)
+    options = dict(cache=True, fastmath=False, error_model="numpy")
+    if not allocates:
+        options["_nrt"] = False
+    return _numba.njit(**options)(func)

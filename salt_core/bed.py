@@ -114,7 +114,7 @@ def _ring_of(kind, i, j):
     return r
 
 
-@kernel
+@kernel(allocates=True)
 def base_sites(kind, rings):
     """Lattice indices of the base hexagon (hexagonal) or square (cubic) of a sector.
 
@@ -236,7 +236,7 @@ def nearest_site(kind, d_b, ox, oz, theta, x, z):
     return best_i, best_j
 
 
-@kernel
+@kernel(allocates=True)
 def lattice_steps(kind):
     """Lattice directions as index steps (di, dj).
 
@@ -268,7 +268,7 @@ def lattice_steps(kind):
     return out
 
 
-@kernel
+@kernel(allocates=True)
 def lattice_directions(kind):
     """Unit lattice vectors (unrotated, in the x–z plane), in the order of :func:`lattice_steps`.
 
@@ -291,7 +291,7 @@ def lattice_directions(kind):
     return out
 
 
-@kernel
+@kernel(allocates=True)
 def nearest_direction(kind, theta, vx, vz):
     """Index of the (rotated) lattice direction most nearly along the horizontal velocity.
 
@@ -326,7 +326,7 @@ def nearest_direction(kind, theta, vx, vz):
     return best_k
 
 
-@kernel
+@kernel(allocates=True)
 def extension_sites(kind, rings, ci, cj, di, dj):
     """Sites of the base hexagon (square) re-centred two lattice steps from the footprint centre.
 
@@ -357,7 +357,7 @@ def extension_sites(kind, rings, ci, cj, di, dj):
     return out
 
 
-@kernel
+@kernel(allocates=True)
 def new_sites(existing_sites, candidate_sites):
     """Candidate sites that are not among the existing ones (nor repeated among the candidates).
 
@@ -400,7 +400,7 @@ def new_sites(existing_sites, candidate_sites):
     return out
 
 
-@kernel
+@kernel(allocates=True)
 def sites_near(kind, d_b, ox, oz, theta, x, z, radius):
     """All lattice indices whose site centre lies within horizontal distance ``radius`` of (x, z).
 
@@ -469,7 +469,7 @@ def site_index(sites, i, j):
     return -1
 
 
-@kernel
+@kernel(allocates=True)
 def sites_cover(kind, d_b, ox, oz, theta, sites, x, z, radius):
     """Whether every lattice site within ``radius`` of (x, z) is present in ``sites``.
 
@@ -497,7 +497,7 @@ def sites_cover(kind, d_b, ox, oz, theta, sites, x, z, radius):
     return True
 
 
-@kernel
+@kernel(allocates=True)
 def site_centres(kind, d_b, ox, oz, theta, sites, levels):
     """Sphere centres of the given sites.
 
@@ -611,7 +611,7 @@ def draw_levels(rng, y0, sigma, out):
         out[k] = y0 + sigma * g
 
 
-@kernel
+@kernel(allocates=True)
 def draw_sector(rng, kind, d_b, sigma, x_c, z_c, rings, y0_half_range):
     """Draw a whole sector (paper steps 1–5) as arrays: :func:`draw_frame`, then :func:`draw_levels`.
 
@@ -648,7 +648,7 @@ def draw_sector(rng, kind, d_b, sigma, x_c, z_c, rings, y0_half_range):
     return ox, oz, theta, y0, shift_x, shift_z, sites, centres
 
 
-@kernel
+@kernel(allocates=True)
 def extend_arrays(rng, kind, d_b, sigma, ox, oz, theta, y0, rings, sites, centres, fi, fj, vx, vz):
     """Extend a sector along the lattice direction nearest to the horizontal velocity.
 

@@ -359,7 +359,7 @@ def _feasible(xx, xy, xz, normals, k, slack):
     return True
 
 
-@kernel
+@kernel(allocates=True)
 def resolve_contacts(v, w, normals, k, a, e, mu, beta0, tol, max_iter, out_v, out_w):
     """Resolve ``k`` simultaneous contacts with fixed spheres together (multi-contact Walton law).
 

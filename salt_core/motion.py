@@ -129,6 +129,16 @@ def _unit(x, y, z):
 
 
 @kernel
+def _friction_per_normal(state, nx, ny, nz, a, mu, u_reg):
+    """Friction per unit normal force, -mu u_c/max(|u_c|, u_reg), at the contact of normal n (zero without slip)."""
+    ucx, ucy, ucz = contact_slip(state, nx, ny, nz, a)
+    uc = max(math.sqrt(ucx * ucx + ucy * ucy + ucz * ucz), u_reg)
+    if uc > 0.0:
+        return -mu * ucx / uc, -mu * ucy / uc, -mu * ucz / uc
+    return 0.0, 0.0, 0.0
+
+
+@kernel
 def groove_forces(state, model, ctx):
     """Normal forces (N1, N2) [N] and total friction (fx, fy, fz) [N] and its torque about the centre [N m]
     while touching two spheres, with Coulomb friction against each contact's slip u_c. Below the slip speed
@@ -147,21 +157,11 @@ def groove_forces(state, model, ctx):
     vx, vy, vz = state[3], state[4], state[5]
     fx, fy, fz, tx, ty, tz = external_force_torque(state, model)
     # friction direction per unit normal force, -mu u_c/|u_c| (zero where the contact does not slip)
-    q = np.zeros((2, 3))
-    for c in range(2):
-        if c == 0:
-            nx, ny, nz = n1x, n1y, n1z
-        else:
-            nx, ny, nz = n2x, n2y, n2z
-        ucx, ucy, ucz = contact_slip(state, nx, ny, nz, a)
-        uc = max(math.sqrt(ucx * ucx + ucy * ucy + ucz * ucz), ctx[C_UREG])
-        if uc > 0.0:
-            q[c, 0] = -mu * ucx / uc
-            q[c, 1] = -mu * ucy / uc
-            q[c, 2] = -mu * ucz / uc
+    q1x, q1y, q1z = _friction_per_normal(state, n1x, n1y, n1z, a, mu, ctx[C_UREG])
+    q2x, q2y, q2z = _friction_per_normal(state, n2x, n2y, n2z, a, mu, ctx[C_UREG])
     v2 = vx * vx + vy * vy + vz * vz
-    d1x, d1y, d1z = n1x + q[0, 0], n1y + q[0, 1], n1z + q[0, 2]
-    d2x, d2y, d2z = n2x + q[1, 0], n2y + q[1, 1], n2z + q[1, 2]
+    d1x, d1y, d1z = n1x + q1x, n1y + q1y, n1z + q1z
+    d2x, d2y, d2z = n2x + q2x, n2y + q2y, n2z + q2z
     a11 = d1x * n1x + d1y * n1y + d1z * n1z
     a12 = d2x * n1x + d2y * n1y + d2z * n1z
     a21 = d1x * n2x + d1y * n2y + d1z * n2z
@@ -173,8 +173,8 @@ def groove_forces(state, model, ctx):
         return -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     big_n1 = (b1 * a22 - a12 * b2) / det
     big_n2 = (a11 * b2 - a21 * b1) / det
-    f1x, f1y, f1z = big_n1 * q[0, 0], big_n1 * q[0, 1], big_n1 * q[0, 2]
-    f2x, f2y, f2z = big_n2 * q[1, 0], big_n2 * q[1, 1], big_n2 * q[1, 2]
+    f1x, f1y, f1z = big_n1 * q1x, big_n1 * q1y, big_n1 * q1z
+    f2x, f2y, f2z = big_n2 * q2x, big_n2 * q2y, big_n2 * q2z
     # torque of the friction at r_i = -a n_i: -a n_i x f_i
     tqx = -a * ((n1y * f1z - n1z * f1y) + (n2y * f2z - n2z * f2y))
     tqy = -a * ((n1z * f1x - n1x * f1z) + (n2z * f2x - n2x * f2z))

@@ -74,6 +74,15 @@ EV_KINK = 9   # 9, 10, 11: the centre crosses a level where the forces have a ki
 
 
 @kernel
+def _finite_state(y):
+    """True if every component of the state is finite (a scalar loop: no temporary array per step)."""
+    for i in range(y.shape[0]):
+        if not math.isfinite(y[i]):
+            return False
+    return True
+
+
+@kernel
 def _gap_and_rate(y, cx, cy, cz, rc):
     """Gap |r - c| - R_c [m] and its rate d/dt [m/s] for the state ``y``."""
     dx = y[0] - cx
@@ -435,7 +444,7 @@ def _single_contact(y, model, ctx, centres, k, touch, n_t, mu, v_rest, a, slip, 
     return mode, -1
 
 
-@kernel
+@kernel(allocates=True)
 def _held(y, model, normals, k, mu):
     """Whether a particle at rest at ``y`` touching ``k`` spheres is held against the external force.
 
@@ -496,7 +505,7 @@ def _held(y, model, normals, k, mu):
     return best_res <= mu * best_sum + 1e-9 * fmag
 
 
-@kernel
+@kernel(allocates=True)
 def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, info, final):
     """Run one trajectory from ``state0`` until it ends; fill the record arrays and ``info``; return the status.
 
@@ -598,7 +607,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         h = h_max
 
     while status == RUNNING:
-        if not (np.isfinite(y).all()):
+        if not _finite_state(y):
             status = FAILED
             reason = FAIL_NONFINITE
             break
