@@ -152,6 +152,18 @@ _EPS = 2.220446049250313e-16
 
 
 @kernel
+def _norm3(x, y, z):
+    """|(x, y, z)|, scaled so that a tiny vector's squares do not underflow to a zero norm."""
+    m = max(abs(x), abs(y), abs(z))
+    if m == 0.0 or not math.isfinite(m):
+        return m
+    x /= m
+    y /= m
+    z /= m
+    return m * math.sqrt(x * x + y * y + z * z)
+
+
+@kernel
 def walton_single(vx, vy, vz, wx, wy, wz, nx, ny, nz, a, e, mu, beta0):
     """Walton's three-parameter impulse of a solid sphere against one fixed sphere.
 
@@ -205,7 +217,7 @@ def walton_single(vx, vy, vz, wx, wy, wz, nx, ny, nz, a, e, mu, beta0):
     tx = cx - un * nx
     ty = cy - un * ny
     tz = cz - un * nz
-    ut = math.sqrt(tx * tx + ty * ty + tz * tz)
+    ut = _norm3(tx, ty, tz)
     beta = beta0
     regime = REGIME_STICKING
     if ut > 0.0:

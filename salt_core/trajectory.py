@@ -62,7 +62,11 @@ ENTRY_OPEN, ENTRY_LEFT, ENTRY_STUCK, ENTRY_PASSED, ENTRY_ENDED = 0, 1, 2, 3, 4
  I_N_EXT) = range(11)
 N_INFO = 11
 
-TRAVEL_FRACTION = 0.25   # in the bed zone a step moves at most this fraction of the contact distance
+TRAVEL_FRACTION = 0.25   # near the bed spheres a step moves at most this fraction of the contact distance
+CLEAR_TRAVEL = 1.0       # in free flight clear of them, at most this fraction (conservative advancement)
+DRAWN_SLACK = 1.0        # the search for missing sites looks this fraction of R_c beyond the reach (then skips)
+STEP_REACH = 1.5         # a step's path is taken as at most this multiple of h times the larger end speed
+CLEAR_MARGIN = 1.1       # a clear step's path is taken as at most this multiple of h times its largest speed
 GRID = 64                # hash grid of lattice sites (a site 64 steps away may reuse a cell: it is out of reach)
 MAX_CANDIDATES = 256     # spheres within reach of one step (and the largest fixed bed)
 STALL_TIME = 1e-6        # an event this fraction of collapse_gap_rel sqrt(d_s/g) after the last one passes no time
@@ -309,13 +313,14 @@ def _site_box(kind, d_b, ox, oz, theta, x, z, radius):
 
 
 @kernel
-def _missing_site(kind, d_b, ox, oz, theta, grid, sites, x, z, radius):
-    """(found, i, j): a lattice site within ``radius`` of (x, z) that the sector lacks, the nearest such one."""
-    i_lo, i_hi, j_lo, j_hi = _site_box(kind, d_b, ox, oz, theta, x, z, radius)
+def _missing_site(kind, d_b, ox, oz, theta, grid, sites, x, z, radius, search):
+    """(found, i, j, distance): the lattice site nearest to (x, z) that the sector lacks, searched within
+    ``search`` >= ``radius`` [m]; found if it lies within ``radius``. ``distance`` [m] is its horizontal distance
+    (``search`` if there is none): every site nearer is drawn."""
+    i_lo, i_hi, j_lo, j_hi = _site_box(kind, d_b, ox, oz, theta, x, z, search)
     # distances in the unrotated lattice frame (units of d_b): one rotation for the point, none per site
     pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, x, z)
-    best = (radius / d_b) ** 2
-    found = False
+    best = (search / d_b) ** 2
     bi = 0
     bj = 0
     for i in range(i_lo, i_hi + 1):
@@ -324,10 +329,10 @@ def _missing_site(kind, d_b, ox, oz, theta, grid, sites, x, z, radius):
             d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
             if d2 <= best and _lookup(grid, sites, i, j) < 0:
                 best = d2
-                found = True
                 bi = i
                 bj = j
-    return found, bi, bj
+    distance = math.sqrt(best) * d_b
+    return distance <= radius, bi, bj, distance
 
 
 @kernel
@@ -341,6 +346,40 @@ def _candidates(kind, d_b, ox, oz, theta, grid, sites, centres, x, z, radius, ou
             if k >= 0:
                 n = _take_if_near(centres, k, x, z, radius, out, n)
     return n
+
+
+@kernel
+def _clearance(kind, d_b, ox, oz, theta, grid, sites, centres, undrawn_top, y, radius, rc):
+    """A lower bound [m] of the gap from the particle at ``y`` to every sphere of the sector's lattice: the gaps to
+    the drawn spheres within horizontal ``radius``, to the sites not yet drawn there as if their sphere stood at
+    ``undrawn_top``, and ``radius - rc`` for everything farther."""
+    i_lo, i_hi, j_lo, j_hi = _site_box(kind, d_b, ox, oz, theta, y[0], y[2], radius)
+    pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
+    best = radius - rc
+    r2 = (radius / d_b) ** 2
+    for i in range(i_lo, i_hi + 1):
+        for j in range(j_lo, j_hi + 1):
+            su, sw = _bed._lattice_uw(kind, i, j)
+            d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
+            if d2 > r2:
+                continue
+            k = _lookup(grid, sites, i, j)
+            dy = y[1] - centres[k, 1] if k >= 0 else max(0.0, y[1] - undrawn_top)
+            gap = math.sqrt(d2 * d_b * d_b + dy * dy) - rc
+            if gap < best:
+                best = gap
+    return best
+
+
+@kernel
+def _fixed_clearance(centres, y, rc):
+    """The smallest gap [m] from the particle at ``y`` to a sphere of a fixed bed (a scan: a fixed bed is small)."""
+    best = math.inf
+    for k in range(centres.shape[0]):
+        g, r = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
+        if g < best:
+            best = g
+    return best
 
 
 @kernel
@@ -364,26 +403,48 @@ def _fixed_candidates(centres, x, z, radius, out):
 
 
 @kernel
-def _try_groove(y, model, ctx, centres, k, k2, tmp, force):
-    """Sliding along the groove of spheres ``k`` and ``k2``: if both normal forces push back, ``y`` is projected
-    onto the groove, ``ctx`` holds both spheres and the result is True; otherwise nothing changes but ``ctx``.
+def _runs_into(state, deriv, centres, q, v_rest):
+    """Whether the motion of ``state`` with time derivative ``deriv`` runs into sphere ``q`` it touches: it
+    approaches, or separates so slowly that the second derivative of the distance turns it round at once."""
+    dx = state[0] - centres[q, 0]
+    dy = state[1] - centres[q, 1]
+    dz = state[2] - centres[q, 2]
+    r = math.sqrt(dx * dx + dy * dy + dz * dz)
+    vn = (state[3] * dx + state[4] * dy + state[5] * dz) / r
+    v2 = state[3] * state[3] + state[4] * state[4] + state[5] * state[5]
+    gap_acc = (deriv[3] * dx + deriv[4] * dy + deriv[5] * dz) / r + (v2 - vn * vn) / r
+    return vn < v_rest and gap_acc < 0.0
+
+
+@kernel
+def _try_groove(y, model, ctx, centres, k, k2, touch, n_t, v_rest, tmp, work, force):
+    """Sliding along the groove of spheres ``k`` and ``k2``: (True, -1) if both normal forces push back and the
+    motion runs into no other touching sphere (``touch[:n_t]``), with ``y`` projected onto the groove and
+    ``ctx`` holding both spheres; otherwise nothing changes but ``ctx``, and the result is (False, q) with q the
+    touching sphere it runs into, or -1.
 
     A normal force below ``GROOVE_LET_GO`` of the submerged weight counts as none: such a groove lets go at once,
     and taking it would alternate with the lift-off event without time passing. With ``force`` the groove is taken
-    whatever its forces (the way out of contact modes that cycle without time passing)."""
+    whatever its forces and neighbours (the way out of contact modes that cycle without time passing)."""
     _set_contact_sphere(ctx, True, centres, k)
     _set_contact_sphere(ctx, False, centres, k2)
     for i in range(9):
         tmp[i] = y[i]
     project_onto_contact(MODE_GROOVE, tmp, model, ctx)
-    n1, n2, gfx, gfy, gfz, gtx, gty, gtz = groove_forces(tmp, model, ctx)
-    m, m_f, big_m, inertia = mass_properties(model)
-    floor = GROOVE_LET_GO * abs(m - m_f) * math.sqrt(model[M_GX] ** 2 + model[M_GY] ** 2 + model[M_GZ] ** 2)
-    if force or (n1 > floor and n2 > floor):
-        for i in range(9):
-            y[i] = tmp[i]
-        return True
-    return False
+    if not force:
+        n1, n2, gfx, gfy, gfz, gtx, gty, gtz = groove_forces(tmp, model, ctx)
+        m, m_f, big_m, inertia = mass_properties(model)
+        floor = GROOVE_LET_GO * abs(m - m_f) * math.sqrt(model[M_GX] ** 2 + model[M_GY] ** 2 + model[M_GZ] ** 2)
+        if not (n1 > floor and n2 > floor):
+            return False, -1
+        rhs(MODE_GROOVE, tmp, model, ctx, work)
+        for p in range(n_t):
+            q = touch[p]
+            if q != k and q != k2 and _runs_into(tmp, work, centres, q, v_rest):
+                return False, q
+    for i in range(9):
+        y[i] = tmp[i]
+    return True, -1
 
 
 @kernel
@@ -411,16 +472,7 @@ def _single_contact(y, model, ctx, centres, k, touch, n_t, mu, v_rest, a, slip, 
         if q == k:
             continue
         rhs(mode, tmp, model, ctx, work)
-        dx = tmp[0] - centres[q, 0]
-        dy = tmp[1] - centres[q, 1]
-        dz = tmp[2] - centres[q, 2]
-        r = math.sqrt(dx * dx + dy * dy + dz * dz)
-        vn = (tmp[3] * dx + tmp[4] * dy + tmp[5] * dz) / r
-        v2 = tmp[3] * tmp[3] + tmp[4] * tmp[4] + tmp[5] * tmp[5]
-        # second derivative of the distance to the other centre: a slow separation that this acceleration
-        # turns round at once is no separation
-        gap_acc = (work[3] * dx + work[4] * dy + work[5] * dz) / r + (v2 - vn * vn) / r
-        if not (vn < v_rest and gap_acc < 0.0):
+        if not _runs_into(tmp, work, centres, q, v_rest):
             continue
         if mode == MODE_SLIDE:
             return -1, q
@@ -568,6 +620,13 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
 
     sites = np.empty((0, 2), dtype=np.int64)
     centres = np.empty((0, 3))
+    undrawn_top = 0.0   # highest centre [m] a sphere not yet drawn in the current sector can have
+    drawn_x = drawn_z = 0.0
+    drawn_radius = -math.inf   # every lattice site within this of (drawn_x, drawn_z) is drawn [m]
+    clear_x = clear_y = clear_z = 0.0
+    clear_at = -math.inf       # the clearance [m] at (clear_x, clear_y, clear_z): no sphere nearer
+    travel = 0.0
+    clearance = 0.0
     ox = oz = theta = y0 = 0.0
     fi = fj = 0
     sector = -1
@@ -642,9 +701,12 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             else:
                 ox, oz, theta, y0, shx, shz, sites, centres = _bed.draw_sector(rng, kind, d_b, sigma, x_c, z_c,
                                                                               rings, y0h)
+                undrawn_top = y0 + _bed.LEVEL_TRUNCATION * sigma
                 for k in range(sites.shape[0]):
                     gi, gj = _grid_slot(sites[k, 0], sites[k, 1])
                     grid[gi, gj] = k
+            drawn_radius = -math.inf
+            clear_at = -math.inf
             fi = 0
             fj = 0
             if n_sect >= sects.shape[0] or n_sph + sites.shape[0] > sph.shape[0]:
@@ -688,12 +750,15 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         n_cand = 0
         if in_zone:
             travel = TRAVEL_FRACTION * rc
-            if speed * h > travel:
-                h = travel / speed
             # extend the sector while it does not hold every sphere the particle can reach in this step
-            while not is_fixed:
-                missing, mi, mj = _missing_site(kind, d_b, ox, oz, theta, grid, sites, y[0], y[2],
-                                                rc + 1.5 * travel)
+            # (a check that found every site within drawn_radius of drawn_x, drawn_z holds until the particle
+            # has moved the slack out of it)
+            need = rc + STEP_REACH * travel
+            while not is_fixed and math.hypot(y[0] - drawn_x, y[2] - drawn_z) > drawn_radius - need:
+                missing, mi, mj, drawn_radius = _missing_site(kind, d_b, ox, oz, theta, grid, sites, y[0], y[2],
+                                                              need, need + DRAWN_SLACK * rc)
+                drawn_x = y[0]
+                drawn_z = y[2]
                 if not missing:
                     break
                 if n_ext_entry >= max_ext:
@@ -724,11 +789,35 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 sects[sector, SECT_FJ] = fj
             if status != RUNNING:
                 break
-            if is_fixed:
-                n_cand = _fixed_candidates(centres, y[0], y[2], rc + 1.5 * travel, cand)
-            else:
-                n_cand = _candidates(kind, d_b, ox, oz, theta, grid, sites, centres, y[0], y[2],
-                                     rc + 1.5 * travel, cand)
+            # conservative advancement: in free flight a step whose path is shorter than the clearance to every
+            # sphere, drawn or not yet drawn, touches none and may go further
+            want = min(speed * h, CLEAR_TRAVEL * rc)
+            clearance = 0.0
+            if mode == MODE_FREE and want > travel:
+                # the clearance found at an earlier point, less the distance since (spheres do not move, and
+                # one drawn since stands no higher than undrawn_top), unless that falls short of the step
+                clearance = clear_at - math.sqrt((y[0] - clear_x) ** 2 + (y[1] - clear_y) ** 2
+                                                 + (y[2] - clear_z) ** 2)
+                if clearance < STEP_REACH * want:
+                    if is_fixed:
+                        clearance = _fixed_clearance(centres, y, rc)
+                    else:
+                        clearance = _clearance(kind, d_b, ox, oz, theta, grid, sites, centres, undrawn_top, y,
+                                               rc + STEP_REACH * want, rc)
+                    clear_at = clearance
+                    clear_x = y[0]
+                    clear_y = y[1]
+                    clear_z = y[2]
+                if clearance > STEP_REACH * travel:
+                    travel = min(clearance / STEP_REACH, want)
+            if speed * h > travel:
+                h = travel / speed
+            if travel <= TRAVEL_FRACTION * rc:
+                if is_fixed:
+                    n_cand = _fixed_candidates(centres, y[0], y[2], rc + STEP_REACH * travel, cand)
+                else:
+                    n_cand = _candidates(kind, d_b, ox, oz, theta, grid, sites, centres, y[0], y[2],
+                                         rc + STEP_REACH * travel, cand)
 
         # ---- one step ----------------------------------------------------------------------------------------
         ctx_mode = mode
@@ -798,7 +887,18 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         s_ev, ev = s, EV_KINK + q
         if in_zone:
             vmax = max(speed, math.sqrt(y_new[3] ** 2 + y_new[4] ** 2 + y_new[5] ** 2))
-            reach = 1.5 * h * vmax + 1e-12 * rc
+            reach = STEP_REACH * h * vmax + 1e-12 * rc
+            if travel > TRAVEL_FRACTION * rc:
+                # a clear step: its path, at most h times the largest of the speeds at its ends and middle
+                # (with a margin), must stay within the clearance; else the same step, shortened
+                dense_state(y, h, K, 0.5, tmp)
+                vmid = math.sqrt(tmp[3] ** 2 + tmp[4] ** 2 + tmp[5] ** 2)
+                path_bound = CLEAR_MARGIN * h * max(vmax, vmid)
+                if path_bound > clearance:
+                    h *= 0.9 * clearance / path_bound
+                    n_steps -= 1
+                    n_rej += 1
+                    continue
             for c in range(n_cand):
                 k = cand[c]
                 if mode != MODE_FREE and (k == contact_k or (mode == MODE_GROOVE and k == contact_k2)):
@@ -1020,10 +1120,26 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         groove = False
                         if second >= 0:
                             # pressed against two spheres at once: slide along the groove if both push back
-                            # (or, when the contact modes cycle without time passing, whatever they do)
+                            # (or, when the contact modes cycle without time passing, whatever they do); a
+                            # groove that runs into a third touching sphere q gives way to q's groove with
+                            # either of the two
                             k = touch[best]
                             k2 = touch[second]
-                            if _try_groove(y, model, ctx, centres, k, k2, tmp, stalled >= MAX_STALLED):
+                            force = stalled >= MAX_STALLED
+                            taken, q = _try_groove(y, model, ctx, centres, k, k2, touch, n_t, v_rest, tmp, work,
+                                                   force)
+                            if not taken and q >= 0:
+                                taken, q2 = _try_groove(y, model, ctx, centres, k, q, touch, n_t, v_rest, tmp,
+                                                        work, force)
+                                if taken:
+                                    k2 = q
+                                else:
+                                    taken, q2 = _try_groove(y, model, ctx, centres, k2, q, touch, n_t, v_rest, tmp,
+                                                            work, force)
+                                    if taken:
+                                        k = k2
+                                        k2 = q
+                            if taken:
                                 groove = True
                                 mode = MODE_GROOVE
                                 contact_k = k
@@ -1034,10 +1150,13 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                             k = touch[best]
                             single, q = _single_contact(y, model, ctx, centres, k, touch, n_t, mu, v_rest, a,
                                                         slip, tmp, work)
-                            if single < 0 and _try_groove(y, model, ctx, centres, k, q, tmp, stalled >= MAX_STALLED):
-                                groove = True
-                                single = MODE_GROOVE
-                                contact_k2 = q
+                            if single < 0:
+                                taken, q2 = _try_groove(y, model, ctx, centres, k, q, touch, n_t, v_rest, tmp,
+                                                        work, stalled >= MAX_STALLED)
+                                if taken:
+                                    groove = True
+                                    single = MODE_GROOVE
+                                    contact_k2 = q
                             if single < 0:
                                 single, q2 = _single_contact(y, model, ctx, centres, q, touch, n_t, mu, v_rest,
                                                              a, slip, tmp, work)

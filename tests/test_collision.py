@@ -166,6 +166,16 @@ def test_elastic_frictionless_impact_conserves_energy(imp, beta0):
     np.testing.assert_array_equal(w1, w)  # no tangential impulse, no torque
 
 
+def test_a_tangential_slip_too_small_to_square_is_still_frictionless():
+    """|u_t| = 7e-228: its square underflows, yet mu = 0 must give no tangential impulse and no spin (found by
+    hypothesis: an unscaled norm read |u_t| = 0 and took the sticking impulse)."""
+    v = np.array([0.0, 6.79045678e-228, -1.0])
+    v1, w1, regime = walton(v, np.zeros(3), np.array([0.0, 0.0, 1.0]), a=0.0078125, e=1.0, mu=0.0, beta0=0.0)
+    np.testing.assert_array_equal(w1, np.zeros(3))
+    np.testing.assert_array_equal(v1, [0.0, 6.79045678e-228, 1.0])
+    assert regime == REGIME_SLIDING
+
+
 def test_beta0_range_is_the_energy_bound():
     """Sticking with e = 1: beta0 = +-1 conserves energy, |beta0| > 1 would create it (why beta0 is in [-1, 1])."""
     n = np.array([0.0, 1.0, 0.0])

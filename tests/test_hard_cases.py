@@ -192,19 +192,42 @@ def test_no_failed_runs_across_regimes(kind, u_star, d_s):
     assert "failed" not in statuses
 
 
+def _touching_three(centres, rc):
+    """The upper of the two points at distance rc from three sphere centres (trilateration)."""
+    c = np.asarray(centres, dtype=float)
+    ex = (c[1] - c[0]) / np.linalg.norm(c[1] - c[0])
+    i = ex @ (c[2] - c[0])
+    ey = c[2] - c[0] - i * ex
+    ey /= np.linalg.norm(ey)
+    ez = np.cross(ex, ey)
+    d = np.linalg.norm(c[1] - c[0])
+    j = ey @ (c[2] - c[0])
+    x = d / 2
+    y = (i * i + j * j) / (2 * j) - i * x / j
+    z = math.sqrt(rc * rc - x * x - y * y)
+    return max((c[0] + x * ex + y * ey + s * z * ez for s in (1.0, -1.0)), key=lambda q: q[1])
+
+
 @pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
-def test_grain_at_rest_in_a_three_sphere_pocket_whose_motions_are_all_blocked_is_stuck():
-    """A 0.5 mm grain comes to rest against three spheres; friction alone would not hold it, but every motion the
-    contact modes offer (on one sphere, along a groove) runs into the third at once. It once cycled through
-    thousands of zero-time contacts until a buffer was full; it is stuck."""
+@pytest.mark.parametrize("spin", [(0.0, 0.0, 0.0), (-13.0, -7.6, -118.0)])
+def test_grain_at_rest_in_a_three_sphere_pocket_whose_motions_are_all_blocked_is_stuck(spin):
+    """A 0.5 mm grain at rest against three spheres, one of them above its centre (the pocket of a random run
+    at 1.2 u*c). The three normal forces cannot balance the flow (the upper sphere would have to pull), so
+    friction does not hold it, but every motion the contact modes offer runs into a third sphere at once.
+    Spinning, it once cycled through thousands of zero-time contacts until a buffer was full; at rest, a groove
+    that ran into the third sphere stopped every step after 1e-14 s until the collision cap. It is stuck."""
     p = SaltationParams().replace(particle={"diameter": 0.5e-3}, bed={"diameter": 0.5e-3},
                                   numerics={"max_jumps": 40})
     p = p.replace(flow={"u_star": 1.2 * p.critical_shear_velocity})
-    seed = np.random.SeedSequence(5).spawn(250)[177]
-    run = simulate(p, np.random.default_rng(seed), record_path=False)
+    rc = 0.5e-3
+    bed = np.array([[0.0304, 0.0601, -0.4708], [0.4075, 0.4778, -0.1426], [0.3119, 0.0481, 0.3482]]) * 1e-3
+    centre = _touching_three(bed, rc)
+    np.testing.assert_allclose(np.linalg.norm(bed - centre, axis=1), rc, rtol=1e-14)
+    run = simulate(p, 0, bed=bed, state0=np.r_[centre, 0.0, 0.0, 0.0, spin], record_path=False)
     assert run.status == "stuck", run.message
     assert len(run.collisions) < 1000
     assert np.linalg.norm(run.final_state[3:6]) < p.numerics.rest_speed_rel * math.sqrt(9.81 * 0.5e-3)
+    assert np.linalg.norm(run.final_state[:3] - centre) < 1e-9 * rc
 
 
 @pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
