@@ -3,7 +3,8 @@
 The method is the tableau of Dormand & Prince (1980) with the continuous extension used by SciPy's RK45
 (Shampine 1986), kept here as data. A step is a pure function of (mode, y, f0, h): it fills the stage array ``K``
 (7 x 9; K[6] is f at the new point, first-same-as-last) and the new state, and returns the scaled RMS error norm.
-Events are located by root-finding on :func:`dense_state` between the two ends of an accepted step.
+Events are located by root-finding on the dense output between the two ends of an accepted step
+(:func:`dense_coefficients` once per step, then :func:`dense_eval` at each trial point).
 """
 
 import math
@@ -76,15 +77,25 @@ def dp5_step(mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work):
 
 
 @kernel
+def _dense_coefficients_of(h, K, i):
+    """Coefficients (c1, c2, c3, c4) of component ``i``: y_i(s) = y0_i + c1 s + c2 s^2 + c3 s^3 + c4 s^4."""
+    c1 = 0.0
+    c2 = 0.0
+    c3 = 0.0
+    c4 = 0.0
+    for j in range(7):
+        c1 += K[j, i] * P[j, 0]
+        c2 += K[j, i] * P[j, 1]
+        c3 += K[j, i] * P[j, 2]
+        c4 += K[j, i] * P[j, 3]
+    return h * c1, h * c2, h * c3, h * c4
+
+
+@kernel
 def dense_component(y0, h, K, s, i):
     """Component ``i`` of the dense output at the fraction ``s`` in [0, 1] of the step."""
-    s2 = s * s
-    s3 = s2 * s
-    s4 = s3 * s
-    acc = 0.0
-    for j in range(7):
-        acc += K[j, i] * (P[j, 0] * s + P[j, 1] * s2 + P[j, 2] * s3 + P[j, 3] * s4)
-    return y0[i] + h * acc
+    c1, c2, c3, c4 = _dense_coefficients_of(h, K, i)
+    return y0[i] + s * (c1 + s * (c2 + s * (c3 + s * c4)))
 
 
 @kernel
@@ -92,6 +103,20 @@ def dense_state(y0, h, K, s, out):
     """The whole state at the fraction ``s`` of the step, into ``out``."""
     for i in range(N_STATE):
         out[i] = dense_component(y0, h, K, s, i)
+
+
+@kernel
+def dense_coefficients(h, K, Q):
+    """The dense-output polynomial of a step, into ``Q`` (9, 4), for many evaluations by :func:`dense_eval`."""
+    for i in range(N_STATE):
+        Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3] = _dense_coefficients_of(h, K, i)
+
+
+@kernel
+def dense_eval(y0, Q, s, out):
+    """The whole state at the fraction ``s`` of the step whose coefficients :func:`dense_coefficients` gave."""
+    for i in range(N_STATE):
+        out[i] = y0[i] + s * (Q[i, 0] + s * (Q[i, 1] + s * (Q[i, 2] + s * Q[i, 3])))
 
 
 @kernel

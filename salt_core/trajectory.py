@@ -23,7 +23,7 @@ from salt_core._jit import kernel
 from salt_core import bed as _bed
 from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
 from salt_core.dynamics import M_D, M_DRAG_ON, M_GX, M_GY, M_GZ, M_MAGNUS_ON, M_SHEAR_LIFT_ON, M_U_STAR, M_Y_R, M_Y_REF
-from salt_core.integrate import dense_state, dp5_step, next_step_size
+from salt_core.integrate import dense_coefficients, dense_eval, dp5_step, next_step_size
 from salt_core.motion import (C_C2X, C_CX, C_MU, C_RC, C_UREG, MODE_FREE, MODE_GROOVE, MODE_ROLL,
                               MODE_SLIDE, N_CTX, contact_forces, contact_slip, external_force_torque, groove_forces,
                               mass_properties, project_onto_contact, rhs)
@@ -97,6 +97,34 @@ def _gap_and_rate(y, cx, cy, cz, rc):
 
 
 @kernel
+def _lift_clear(y, centres, rc):
+    """If the particle at ``y`` overlaps a sphere, lift it vertically until it overlaps none (it then touches the
+    highest one it must clear) and return True; else False."""
+    inside = False
+    top = y[1]
+    for k in range(centres.shape[0]):
+        dx = y[0] - centres[k, 0]
+        dz = y[2] - centres[k, 2]
+        s2 = rc * rc - dx * dx - dz * dz
+        if s2 > 0.0:
+            s = math.sqrt(s2)
+            if abs(y[1] - centres[k, 1]) < s:
+                inside = True
+            top = max(top, centres[k, 1] + s)
+    if inside:
+        y[1] = top
+    return inside
+
+
+@kernel
+def _dense_ready(ready, h, K, Q):
+    """Fill the dense-output coefficients ``Q`` of the step unless ``ready``; returns True."""
+    if not ready:
+        dense_coefficients(h, K, Q)
+    return True
+
+
+@kernel
 def _kink_level(q, model):
     """Centre height [m] of kink ``q`` of the force law: the log law is zero below y_ref + y_r, so the drag and
     Magnus force have a kink where the centre crosses that level (q = 0), and the shear lift where its sample
@@ -135,9 +163,9 @@ def _scalar_event(ev, mode, y, model, ctx, cfg, slip):
 
 
 @kernel
-def _locate_scalar(ev, mode, y0, h, K, sa, sb, ga, model, ctx, cfg, slip, tmp):
+def _locate_scalar(ev, mode, y0, Q, sa, sb, ga, model, ctx, cfg, slip, tmp):
     """Illinois root of a scalar event in [sa, sb] with g(sa) = ga and a sign change; returns the fraction just past it."""
-    dense_state(y0, h, K, sb, tmp)
+    dense_eval(y0, Q, sb, tmp)
     gb = _scalar_event(ev, mode, tmp, model, ctx, cfg, slip)
     side = 0
     for _ in range(80):
@@ -146,7 +174,7 @@ def _locate_scalar(ev, mode, y0, h, K, sa, sb, ga, model, ctx, cfg, slip, tmp):
         s = sb - gb * (sb - sa) / (gb - ga)
         if not (sa < s < sb):
             s = 0.5 * (sa + sb)
-        dense_state(y0, h, K, s, tmp)
+        dense_eval(y0, Q, s, tmp)
         g = _scalar_event(ev, mode, tmp, model, ctx, cfg, slip)
         if (g > 0.0) == (ga > 0.0):
             sa, ga = s, g
@@ -165,11 +193,11 @@ def _locate_scalar(ev, mode, y0, h, K, sa, sb, ga, model, ctx, cfg, slip, tmp):
 
 
 @kernel
-def _locate_gap(y0, h, K, sa, sb, cx, cy, cz, rc, off, tmp):
+def _locate_gap(y0, Q, sa, sb, cx, cy, cz, rc, off, tmp):
     """Root of gap - ``off`` to one sphere in [sa, sb] (>= 0 at sa, < 0 at sb); returns the fraction just before."""
-    dense_state(y0, h, K, sa, tmp)
+    dense_eval(y0, Q, sa, tmp)
     ga = _gap_and_rate(tmp, cx, cy, cz, rc)[0] - off
-    dense_state(y0, h, K, sb, tmp)
+    dense_eval(y0, Q, sb, tmp)
     gb = _gap_and_rate(tmp, cx, cy, cz, rc)[0] - off
     side = 0
     for _ in range(100):
@@ -178,7 +206,7 @@ def _locate_gap(y0, h, K, sa, sb, cx, cy, cz, rc, off, tmp):
         s = sb - gb * (sb - sa) / (gb - ga)
         if not (sa < s < sb):
             s = 0.5 * (sa + sb)
-        dense_state(y0, h, K, s, tmp)
+        dense_eval(y0, Q, s, tmp)
         g = _gap_and_rate(tmp, cx, cy, cz, rc)[0] - off
         if g >= 0.0:
             sa, ga = s, g
@@ -196,7 +224,7 @@ def _locate_gap(y0, h, K, sa, sb, cx, cy, cz, rc, off, tmp):
 
 
 @kernel
-def _first_gap_root(y0, h, K, cx, cy, cz, rc, tmp):
+def _first_gap_root(y0, Q, cx, cy, cz, rc, tmp):
     """First fraction in [0, 1] of the step at which the gap to one sphere closes while approaching, or 2.0.
 
     The gap is sampled at five points with its rate; between two samples it closes either by a sign change, or by
@@ -205,7 +233,7 @@ def _first_gap_root(y0, h, K, cx, cy, cz, rc, tmp):
     from that overlap, so that only a return to it is a new contact.
     """
     n_seg = 4
-    dense_state(y0, h, K, 0.0, tmp)
+    dense_eval(y0, Q, 0.0, tmp)
     ga, ra = _gap_and_rate(tmp, cx, cy, cz, rc)
     # touching and approaching at the start of the step: a contact now (an approach at the round-off level of
     # a tangent motion is none)
@@ -218,7 +246,7 @@ def _first_gap_root(y0, h, K, cx, cy, cz, rc, tmp):
     sa = 0.0
     for seg in range(1, n_seg + 1):
         sb = seg / n_seg
-        dense_state(y0, h, K, sb, tmp)
+        dense_eval(y0, Q, sb, tmp)
         gb, rb = _gap_and_rate(tmp, cx, cy, cz, rc)
         gb -= off
         if gb < 0.0:
@@ -227,21 +255,21 @@ def _first_gap_root(y0, h, K, cx, cy, cz, rc, tmp):
                 s_open = sb
                 for _ in range(60):
                     s_open *= 0.5
-                    dense_state(y0, h, K, s_open, tmp)
+                    dense_eval(y0, Q, s_open, tmp)
                     if _gap_and_rate(tmp, cx, cy, cz, rc)[0] - off > 0.0:
                         sa = s_open
                         break
-            return _locate_gap(y0, h, K, sa, sb, cx, cy, cz, rc, off, tmp)
+            return _locate_gap(y0, Q, sa, sb, cx, cy, cz, rc, off, tmp)
         if ra < 0.0 and rb > 0.0:
             # minimum inside: bisection on the rate
             lo = sa
             hi = sb
             for _ in range(60):
                 mid = 0.5 * (lo + hi)
-                dense_state(y0, h, K, mid, tmp)
+                dense_eval(y0, Q, mid, tmp)
                 gm, rm = _gap_and_rate(tmp, cx, cy, cz, rc)
                 if gm - off < 0.0:
-                    return _locate_gap(y0, h, K, sa, mid, cx, cy, cz, rc, off, tmp)
+                    return _locate_gap(y0, Q, sa, mid, cx, cy, cz, rc, off, tmp)
                 if rm < 0.0:
                     lo = mid
                 else:
@@ -604,6 +632,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     work = np.empty(9)
     f0 = np.empty(9)
     K = np.empty((7, 9))
+    Q = np.empty((9, 4))
     ctx = np.zeros(N_CTX)
     ctx[C_RC] = rc
     ctx[C_MU] = mu
@@ -789,6 +818,12 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 sects[sector, SECT_FJ] = fj
             if status != RUNNING:
                 break
+            if t == cfg[P_T0] and sector == 0 and not is_fixed and _lift_clear(y, centres, rc):
+                # the release point lay inside a sphere of the release sector (as drawn and extended around
+                # it): lifted onto it
+                sects[0, SECT_STATE0 + 1] = y[1]
+                rhs(mode, y, model, ctx, f0)
+                n_rhs += 1
             # conservative advancement: in free flight a step whose path is shorter than the clearance to every
             # sphere, drawn or not yet drawn, touches none and may go further
             want = min(speed * h, CLEAR_TRAVEL * rc)
@@ -840,24 +875,30 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         s_ev = 2.0
         ev = EV_NONE
         ev_k = -1
+        # the dense-output polynomial: at once where it is nearly always needed, else at the first event
+        q_ready = in_zone or mode != MODE_FREE
+        if q_ready:
+            dense_coefficients(h, K, Q)
         if mode == MODE_FREE:
             if not in_zone:
                 if y_new[1] < y_high:
-                    s = _locate_scalar(EV_ENTRY, mode, y, h, K, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
+                    q_ready = _dense_ready(q_ready, h, K, Q)
+                    s = _locate_scalar(EV_ENTRY, mode, y, Q, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
                                        slip, tmp)
                     s_ev, ev = s, EV_ENTRY
             else:
                 if y_new[1] > y_high and y[1] <= y_high:
-                    s = _locate_scalar(EV_EXIT, mode, y, h, K, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
+                    s = _locate_scalar(EV_EXIT, mode, y, Q, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
                                        slip, tmp)
                     s_ev, ev = s, EV_EXIT
                 if y_new[1] < y_low:
-                    s = _locate_scalar(EV_BOTTOM, mode, y, h, K, 0.0, 1.0, y[1] - y_low, model, ctx, cfg,
+                    s = _locate_scalar(EV_BOTTOM, mode, y, Q, 0.0, 1.0, y[1] - y_low, model, ctx, cfg,
                                        slip, tmp)
                     if s < s_ev:
                         s_ev, ev = s, EV_BOTTOM
             if y[4] > 0.0 and y_new[4] <= 0.0:
-                s = _locate_scalar(EV_APEX, mode, y, h, K, 0.0, 1.0, y[4], model, ctx, cfg, slip, tmp)
+                q_ready = _dense_ready(q_ready, h, K, Q)
+                s = _locate_scalar(EV_APEX, mode, y, Q, 0.0, 1.0, y[4], model, ctx, cfg, slip, tmp)
                 if s < s_ev:
                     s_ev, ev = s, EV_APEX
         else:
@@ -865,14 +906,14 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             g1 = _scalar_event(EV_LIFT, mode, y_new, model, ctx, cfg, slip)
             # (not while the modes cycle: the contact then holds for this step, see MAX_STALLED)
             if g0 > 0.0 and g1 <= 0.0 and stalled < MAX_STALLED:
-                s = _locate_scalar(EV_LIFT, mode, y, h, K, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
+                s = _locate_scalar(EV_LIFT, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
                 s_ev, ev = s, EV_LIFT
             if mode != MODE_GROOVE:
                 sub = EV_SLIP if mode == MODE_ROLL else EV_GRIP
                 g0 = _scalar_event(sub, mode, y, model, ctx, cfg, slip)
                 g1 = _scalar_event(sub, mode, y_new, model, ctx, cfg, slip)
                 if g0 > 0.0 and g1 <= 0.0:
-                    s = _locate_scalar(sub, mode, y, h, K, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
+                    s = _locate_scalar(sub, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
                     if s < s_ev:
                         s_ev, ev = s, sub
         if n_kinks > 0:
@@ -882,7 +923,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 # a step that starts on the level (just after this event; a contact projection may have
                 # nudged the centre back across it) has its kink at its start: nothing to end
                 if abs(g0) > TOUCH_TOL * rc and (g0 > 0.0) != (g1 > 0.0):
-                    s = _locate_scalar(EV_KINK + q, mode, y, h, K, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
+                    q_ready = _dense_ready(q_ready, h, K, Q)
+                    s = _locate_scalar(EV_KINK + q, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
                     if s < s_ev:
                         s_ev, ev = s, EV_KINK + q
         if in_zone:
@@ -891,7 +933,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if travel > TRAVEL_FRACTION * rc:
                 # a clear step: its path, at most h times the largest of the speeds at its ends and middle
                 # (with a margin), must stay within the clearance; else the same step, shortened
-                dense_state(y, h, K, 0.5, tmp)
+                dense_eval(y, Q, 0.5, tmp)
                 vmid = math.sqrt(tmp[3] ** 2 + tmp[4] ** 2 + tmp[5] ** 2)
                 path_bound = CLEAR_MARGIN * h * max(vmax, vmid)
                 if path_bound > clearance:
@@ -907,7 +949,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 g_b, r_b = _gap_and_rate(y_new, centres[k, 0], centres[k, 1], centres[k, 2], rc)
                 if g_a > reach and g_b > reach:
                     continue
-                s = _first_gap_root(y, h, K, centres[k, 0], centres[k, 1], centres[k, 2], rc, tmp)
+                s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, tmp)
                 if s < s_ev:
                     s_ev, ev, ev_k = s, EV_CONTACT, k
 
@@ -948,7 +990,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if h > h_max:
                 h = h_max
         else:
-            dense_state(y, h, K, s_ev, tmp)
+            dense_eval(y, Q, s_ev, tmp)
             t += s_ev * h
             # events that follow each other without time passing: the contact modes are cycling
             stalled = stalled + 1 if s_ev * h < STALL_TIME * collapse_dt else 0

@@ -192,6 +192,35 @@ def test_no_failed_runs_across_regimes(kind, u_star, d_s):
     assert "failed" not in statuses
 
 
+@pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
+@pytest.mark.parametrize("kind", ["hexagonal", "cubic"])
+def test_a_release_inside_a_sphere_of_the_release_sector_is_lifted_onto_it_and_no_path_overlaps(kind):
+    """A 1 mm grain released 1 d_s above the mean bed top can lie inside a raised sphere of the release sector
+    (3 sigma = d_b above the mean). It is lifted vertically onto it; and no point of any path (steps and events)
+    lies inside a sphere of its own bed entry."""
+    p = SaltationParams().replace(flow={"u_star": 0.04}, particle={"diameter": 1e-3}, bed={"kind": kind},
+                                  start={"velocity_rel": 1.0}, numerics={"max_jumps": 20, "t_max": 2.0})
+    rc = 0.5 * (1e-3 + p.bed.diameter)
+    lifted = 0
+    for seed in range(40):
+        run = simulate(p, seed, record_path=True)
+        assert run.status != "failed", run.message
+        start = run.entry_state(0)
+        assert start[1] >= run.state0[1]
+        np.testing.assert_array_equal(np.delete(start, 1), np.delete(run.state0, 1))
+        if start[1] > run.state0[1]:
+            lifted += 1
+            gaps = np.linalg.norm(run.sector_spheres(0) - start[:3], axis=1) - rc
+            assert abs(gaps.min()) <= 1e-12 * rc   # touching the sphere it was lifted onto
+        bounds = list(run.sectors[:, 0]) + [np.inf]
+        for s in range(len(run.sectors)):
+            pts = run.path[(run.path[:, 0] >= bounds[s]) & (run.path[:, 0] < bounds[s + 1]), 1:4]
+            if len(pts):
+                dist = np.linalg.norm(pts[:, None, :] - run.sector_spheres(s)[None], axis=2)
+                assert dist.min() >= rc * (1 - 1e-6), (seed, s)   # (enduring contact: round-off)
+    assert lifted >= 1
+
+
 def _touching_three(centres, rc):
     """The upper of the two points at distance rc from three sphere centres (trilateration)."""
     c = np.asarray(centres, dtype=float)
