@@ -45,6 +45,7 @@ U_STAR = 0.1                           # m/s
 REFERENCE = ("DOP853", 1e-12)          # the exact reference of every error here
 ACCEPTANCE = 1e-5                      # project acceptance: jump length and height, relative
 TARGET_RATIO = 100.0                   # project target: salt_core faster than solve_ivp by this factor
+TARGET_RATE = 50_000.0                 # project target: jumps per second on one core
 IMPACT_ANGLES = {"sliding": 45.0, "sticking": 15.0}   # deg from the normal
 TIMING_REPEATS = 3
 SALT_RTOLS = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
@@ -294,6 +295,13 @@ def run(preset, workdir) -> Section:
             value=f"{best:.1f}x", tolerance=f">= {TARGET_RATIO:g}x", passed=bool(best >= TARGET_RATIO),
             detail="solve_ivp drives every event (zone, apex, kinks, two per sphere) from Python; salt_core "
                    "locates them inside one compiled loop"))
+        rate = 1.0 / d_salt["time"]
+        section.checks.append(Check(
+            name="salt_core jumps per second on one core: the project's speed target",
+            value=f"{rate:,.0f} jumps/s".replace(",", " "), tolerance=f">= {TARGET_RATE:,.0f} jumps/s".replace(",", " "),
+            passed=bool(rate >= TARGET_RATE),
+            detail="at the default rtol, where the accuracy check above holds (the README's known limits say where "
+                   "the time goes)"))
         finest = max(size["dt_fractions"])
         sliding = sorted((r for r in yade_rows if r["regime"] == "sliding" and r["k"] == finest
                           and r["angle"] is not None), key=lambda r: r["tc"])

@@ -8,11 +8,14 @@ Python shell that packs parameters, sizes the buffers and turns the records into
 Events are located by root-finding (Illinois) on the stepper's dense output: entry into and exit from the bed zone,
 falling below it (passed through), the flight apex, contact with any candidate sphere, the levels where the
 log-law forces have kinks (a step across one would lose the order unseen), and, in enduring contact, lift-off and
-the roll/slide transitions. In the bed zone each step is limited to a travel of ``TRAVEL_FRACTION`` of
-the contact distance, and the gap to every candidate sphere is sampled on the dense output with a minimum search
-between samples, so that a grazing contact is not missed however long the integrator would like its steps to be.
-Candidates come from the lattice (the sites around the particle, looked up in a small hash grid), never from a scan
-of the whole sector.
+the roll/slide transitions. In the bed zone a free-flight step may travel as far as the clearance to every sphere
+allows (conservative advancement: the gaps to the drawn spheres around the particle, and to the sites not yet drawn
+as if their sphere stood at the highest level it can have), up to ``CLEAR_TRAVEL`` of the contact distance, and
+then needs no contact search. Nearer the spheres, and in enduring contact, a step travels at most
+``TRAVEL_FRACTION`` of the contact distance and the gap to every candidate sphere is sampled on the dense output
+with a minimum search between samples, so that a grazing contact is not missed however long the integrator would
+like its steps to be. Candidates come from the lattice (the sites around the particle, looked up in a small hash
+grid), never from a scan of the whole sector.
 """
 
 import math
