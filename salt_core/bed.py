@@ -195,6 +195,27 @@ def _to_lattice_frame(d_b, ox, oz, theta, x, z):
 
 
 @kernel
+def lattice_rows(kind, pw, r):
+    """(j_lo, j_hi): the lattice rows that can hold a site within ``r`` of a point whose unrotated lattice-frame
+    coordinate (see :func:`_to_lattice_frame`) is ``pw``; ``r`` and ``pw`` in units of d_b. Slightly generous, so
+    that round-off never drops a site on the circle."""
+    a = _HEX_A if kind == HEXAGONAL else 1.0
+    return int(np.ceil((pw - r) / a - 1e-9)), int(np.floor((pw + r) / a + 1e-9))
+
+
+@kernel
+def row_span(kind, j, pu, pw, r):
+    """(i_lo, i_hi): the sites (i, j) of row ``j`` within ``r`` of the point (pu, pw) (lattice frame, units of
+    d_b); empty (i_lo > i_hi) if there are none. Slightly generous, as :func:`lattice_rows`."""
+    shift, w = _lattice_uw(kind, 0, j)
+    h2 = r * r - (w - pw) * (w - pw)
+    if h2 < 0.0:
+        return 1, 0
+    half = np.sqrt(h2) + 1e-9
+    return int(np.ceil(pu - half - shift)), int(np.floor(pu + half - shift))
+
+
+@kernel
 def nearest_site(kind, d_b, ox, oz, theta, x, z):
     """Lattice index of the site whose centre is nearest to the point (x, z).
 

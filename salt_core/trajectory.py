@@ -227,11 +227,13 @@ def _locate_gap(y0, Q, sa, sb, cx, cy, cz, rc, off, tmp):
 
 
 @kernel
-def _first_gap_root(y0, Q, cx, cy, cz, rc, tmp):
+def _first_gap_root(y0, Q, cx, cy, cz, rc, reach, tmp):
     """First fraction in [0, 1] of the step at which the gap to one sphere closes while approaching, or 2.0.
 
     The gap is sampled at five points with its rate; between two samples it closes either by a sign change, or by
     a minimum below zero between a falling and a rising sample (a grazing path), found by bisection on the rate.
+    ``reach`` [m] bounds the path length of the whole step: the gap changes no faster than the path, so a segment
+    (or a bisection bracket) whose samples stand farther apart from the sphere than that allows holds no contact.
     A contact just resolved may start the step at a round-off overlap while separating: its gap is then measured
     from that overlap, so that only a return to it is a new contact.
     """
@@ -263,8 +265,8 @@ def _first_gap_root(y0, Q, cx, cy, cz, rc, tmp):
                         sa = s_open
                         break
             return _locate_gap(y0, Q, sa, sb, cx, cy, cz, rc, off, tmp)
-        if ra < 0.0 and rb > 0.0:
-            # minimum inside: bisection on the rate
+        if ra < 0.0 and rb > 0.0 and ga + gb <= reach * (sb - sa):
+            # minimum inside, perhaps below zero: bisection on the rate
             lo = sa
             hi = sb
             for _ in range(60):
@@ -273,6 +275,8 @@ def _first_gap_root(y0, Q, cx, cy, cz, rc, tmp):
                 gm, rm = _gap_and_rate(tmp, cx, cy, cz, rc)
                 if gm - off < 0.0:
                     return _locate_gap(y0, Q, sa, mid, cx, cy, cz, rc, off, tmp)
+                if gm - off > 0.5 * reach * (hi - lo):
+                    break   # the minimum lies in [lo, hi], within half that path of mid: above zero
                 if rm < 0.0:
                     lo = mid
                 else:
@@ -336,26 +340,18 @@ def _lookup(grid, sites, i, j):
 
 
 @kernel
-def _site_box(kind, d_b, ox, oz, theta, x, z, radius):
-    """Index box (i_lo, i_hi, j_lo, j_hi) that holds every site within ``radius`` of (x, z)."""
-    ci, cj = _bed.nearest_site(kind, d_b, ox, oz, theta, x, z)
-    w = int(math.ceil(radius / (0.8660254037844386 * d_b))) + 2
-    return ci - w, ci + w, cj - w, cj + w
-
-
-@kernel
-def _missing_site(kind, d_b, ox, oz, theta, grid, sites, x, z, radius, search):
-    """(found, i, j, distance): the lattice site nearest to (x, z) that the sector lacks, searched within
-    ``search`` >= ``radius`` [m]; found if it lies within ``radius``. ``distance`` [m] is its horizontal distance
-    (``search`` if there is none): every site nearer is drawn."""
-    i_lo, i_hi, j_lo, j_hi = _site_box(kind, d_b, ox, oz, theta, x, z, search)
-    # distances in the unrotated lattice frame (units of d_b): one rotation for the point, none per site
-    pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, x, z)
-    best = (search / d_b) ** 2
+def _missing_site(kind, d_b, pu, pw, grid, sites, radius, search):
+    """(found, i, j, distance): the lattice site nearest to the particle at lattice-frame (pu, pw) (units of d_b)
+    that the sector lacks, searched within ``search`` >= ``radius`` [m]; found if it lies within ``radius``.
+    ``distance`` [m] is its horizontal distance (``search`` if there is none): every site nearer is drawn."""
+    r = search / d_b
+    best = r * r
     bi = 0
     bj = 0
-    for i in range(i_lo, i_hi + 1):
-        for j in range(j_lo, j_hi + 1):
+    j_lo, j_hi = _bed.lattice_rows(kind, pw, r)
+    for j in range(j_lo, j_hi + 1):
+        i_lo, i_hi = _bed.row_span(kind, j, pu, pw, r)
+        for i in range(i_lo, i_hi + 1):
             su, sw = _bed._lattice_uw(kind, i, j)
             d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
             if d2 <= best and _lookup(grid, sites, i, j) < 0:
@@ -367,12 +363,15 @@ def _missing_site(kind, d_b, ox, oz, theta, grid, sites, x, z, radius, search):
 
 
 @kernel
-def _candidates(kind, d_b, ox, oz, theta, grid, sites, centres, x, z, radius, out):
-    """Sphere indices of the sector within horizontal ``radius`` of (x, z), into ``out``; returns the count."""
-    i_lo, i_hi, j_lo, j_hi = _site_box(kind, d_b, ox, oz, theta, x, z, radius)
+def _candidates(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
+    """Sphere indices of the sector within horizontal ``radius`` [m] of the particle at (x, z) [m], lattice frame
+    (pu, pw), into ``out``; returns the count."""
+    r = radius / d_b
     n = 0
-    for i in range(i_lo, i_hi + 1):
-        for j in range(j_lo, j_hi + 1):
+    j_lo, j_hi = _bed.lattice_rows(kind, pw, r)
+    for j in range(j_lo, j_hi + 1):
+        i_lo, i_hi = _bed.row_span(kind, j, pu, pw, r)
+        for i in range(i_lo, i_hi + 1):
             k = _lookup(grid, sites, i, j)
             if k >= 0:
                 n = _take_if_near(centres, k, x, z, radius, out, n)
@@ -380,20 +379,18 @@ def _candidates(kind, d_b, ox, oz, theta, grid, sites, centres, x, z, radius, ou
 
 
 @kernel
-def _clearance(kind, d_b, ox, oz, theta, grid, sites, centres, undrawn_top, y, radius, rc):
-    """A lower bound [m] of the gap from the particle at ``y`` to every sphere of the sector's lattice: the gaps to
-    the drawn spheres within horizontal ``radius``, to the sites not yet drawn there as if their sphere stood at
-    ``undrawn_top``, and ``radius - rc`` for everything farther."""
-    i_lo, i_hi, j_lo, j_hi = _site_box(kind, d_b, ox, oz, theta, y[0], y[2], radius)
-    pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
+def _clearance(kind, d_b, pu, pw, grid, sites, centres, undrawn_top, y, radius, rc):
+    """A lower bound [m] of the gap from the particle at ``y`` (lattice frame (pu, pw)) to every sphere of the
+    sector's lattice: the gaps to the drawn spheres within horizontal ``radius`` [m], to the sites not yet drawn
+    there as if their sphere stood at ``undrawn_top``, and ``radius - rc`` for everything farther."""
     best = radius - rc
-    r2 = (radius / d_b) ** 2
-    for i in range(i_lo, i_hi + 1):
-        for j in range(j_lo, j_hi + 1):
+    r = radius / d_b
+    j_lo, j_hi = _bed.lattice_rows(kind, pw, r)
+    for j in range(j_lo, j_hi + 1):
+        i_lo, i_hi = _bed.row_span(kind, j, pu, pw, r)
+        for i in range(i_lo, i_hi + 1):
             su, sw = _bed._lattice_uw(kind, i, j)
             d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
-            if d2 > r2:
-                continue
             k = _lookup(grid, sites, i, j)
             dy = y[1] - centres[k, 1] if k >= 0 else max(0.0, y[1] - undrawn_top)
             gap = math.sqrt(d2 * d_b * d_b + dy * dy) - rc
@@ -787,8 +784,9 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             # has moved the slack out of it)
             need = rc + STEP_REACH * travel
             while not is_fixed and math.hypot(y[0] - drawn_x, y[2] - drawn_z) > drawn_radius - need:
-                missing, mi, mj, drawn_radius = _missing_site(kind, d_b, ox, oz, theta, grid, sites, y[0], y[2],
-                                                              need, need + DRAWN_SLACK * rc)
+                pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
+                missing, mi, mj, drawn_radius = _missing_site(kind, d_b, pu, pw, grid, sites, need,
+                                                              need + DRAWN_SLACK * rc)
                 drawn_x = y[0]
                 drawn_z = y[2]
                 if not missing:
@@ -840,7 +838,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     if is_fixed:
                         clearance = _fixed_clearance(centres, y, rc)
                     else:
-                        clearance = _clearance(kind, d_b, ox, oz, theta, grid, sites, centres, undrawn_top, y,
+                        pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
+                        clearance = _clearance(kind, d_b, pu, pw, grid, sites, centres, undrawn_top, y,
                                                rc + STEP_REACH * want, rc)
                     clear_at = clearance
                     clear_x = y[0]
@@ -854,7 +853,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 if is_fixed:
                     n_cand = _fixed_candidates(centres, y[0], y[2], rc + STEP_REACH * travel, cand)
                 else:
-                    n_cand = _candidates(kind, d_b, ox, oz, theta, grid, sites, centres, y[0], y[2],
+                    pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
+                    n_cand = _candidates(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2],
                                          rc + STEP_REACH * travel, cand)
 
         # ---- one step ----------------------------------------------------------------------------------------
@@ -952,7 +952,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 g_b, r_b = _gap_and_rate(y_new, centres[k, 0], centres[k, 1], centres[k, 2], rc)
                 if g_a > reach and g_b > reach:
                     continue
-                s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, tmp)
+                s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, reach, tmp)
                 if s < s_ev:
                     s_ev, ev, ev_k = s, EV_CONTACT, k
 
@@ -1237,8 +1237,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 if is_fixed:
                     n_c2 = _fixed_candidates(centres, y[0], y[2], rc * 1.01, cand)
                 else:
-                    n_c2 = _candidates(kind, d_b, ox, oz, theta, grid, sites, centres, y[0], y[2], rc * 1.01,
-                                       cand)
+                    pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
+                    n_c2 = _candidates(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2], rc * 1.01, cand)
                 for c in range(n_c2):
                     k = cand[c]
                     g, r = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)

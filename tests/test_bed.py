@@ -116,6 +116,28 @@ def test_rotation_and_translation_preserve_all_pairwise_distances(kind):
 
 
 @pytest.mark.parametrize("kind", KINDS)
+def test_row_spans_hold_every_site_within_the_radius(kind):
+    """lattice_rows/row_span (the per-step site search of the trajectory kernel) list every site within r of a
+    point, including points on a site and radii that pass through sites, and at most a round-off more."""
+    rng = np.random.default_rng(5)
+    box = [(i, j) for i in range(-12, 13) for j in range(-12, 13)]
+    uw = np.array([bed._lattice_uw(kind, i, j) for i, j in box])
+    points = [(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(0.0, 4.5)) for _ in range(400)]
+    points += [(*bed._lattice_uw(kind, 1, 2), r) for r in (0.0, 1.0, 2.0, np.sqrt(3.0))]
+    for pu, pw, r in points:
+        inside = {box[k] for k in np.nonzero(np.hypot(uw[:, 0] - pu, uw[:, 1] - pw) <= r)[0]}
+        listed = set()
+        j_lo, j_hi = bed.lattice_rows(kind, pw, r)
+        for j in range(j_lo, j_hi + 1):
+            i_lo, i_hi = bed.row_span(kind, j, pu, pw, r)
+            listed |= {(i, j) for i in range(i_lo, i_hi + 1)}
+        assert inside <= listed
+        for i, j in listed - inside:
+            u, w = bed._lattice_uw(kind, i, j)
+            assert np.hypot(u - pu, w - pw) <= r + 1e-8
+
+
+@pytest.mark.parametrize("kind", KINDS)
 def test_nearest_site_matches_brute_force(kind):
     rng = np.random.default_rng(11)
     box = [(i, j) for i in range(-6, 7) for j in range(-6, 7)]
