@@ -57,6 +57,7 @@ def _sizes(preset):
     return {
         "seeds": preset.pick(tiny=2, quick=4, full=12),
         "jumps": preset.pick(tiny=4, quick=15, full=60),
+        "rate_jumps": preset.pick(tiny=30, quick=300, full=1000),
         "salt_rtols": preset.pick(tiny=(1e-4, 1e-6, 1e-8), quick=SALT_RTOLS, full=SALT_RTOLS),
         "ivp_rtols": preset.pick(tiny=(1e-8,), quick=(1e-6, 1e-8, 1e-10),
                                  full=(1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11)),
@@ -95,6 +96,22 @@ def salt_core_point(params, seeds, truth_method, truth_rtol):
     refs = [replay(r, method=truth_method, rtol=truth_rtol, resync=True) for r in runs]
     diffs = [jump_differences(r, f) for r, f in zip(runs, refs)]
     return runs, refs, sum(best) / max(n_jumps, 1), _pooled(diffs), [f.status for f in refs]
+
+
+def steady_rate(params, seeds, jumps):
+    """Jumps per CPU second of salt_core alone over runs of ``jumps`` jumps from the seeds, released at the fluid
+    velocity (so that the release and the shell's per-run cost weigh little): the fastest of TIMING_REPEATS."""
+    p = params.replace(start={"velocity_rel": 1.0}, numerics={"max_jumps": jumps})
+    n_jumps, cpu = 0, 0.0
+    for ss in seeds:
+        times = []
+        for _ in range(TIMING_REPEATS):
+            t0 = time.process_time()
+            run = simulate(p, np.random.default_rng(ss), record_path=False)
+            times.append(time.process_time() - t0)
+        n_jumps += len(run.jumps)
+        cpu += min(times)
+    return n_jumps / cpu, n_jumps
 
 
 def ivp_point(runs, truths, method, rtol):
@@ -227,6 +244,9 @@ def run(preset, workdir) -> Section:
     seeds = ss.spawn(size["seeds"])
 
     # ---- salt_core over its tolerance ---------------------------------------------------------------------------
+    with Timer(section.timings, "salt_core steady rate"):
+        simulate(base.replace(numerics={"max_jumps": 1}), 0, record_path=False)   # compile or load outside
+        rate, rate_jumps = steady_rate(base, seeds, size["rate_jumps"])
     salt, default_runs, default_truths = [], None, None
     with Timer(section.timings, "salt_core over rtol (runs, timing and their DOP853 replays)"):
         # compile (or load) the kernels outside the timing
@@ -295,13 +315,12 @@ def run(preset, workdir) -> Section:
             value=f"{best:.1f}x", tolerance=f">= {TARGET_RATIO:g}x", passed=bool(best >= TARGET_RATIO),
             detail="solve_ivp drives every event (zone, apex, kinks, two per sphere) from Python; salt_core "
                    "locates them inside one compiled loop"))
-        rate = 1.0 / d_salt["time"]
         section.checks.append(Check(
             name="salt_core jumps per second on one core: the project's speed target",
             value=f"{rate:,.0f} jumps/s".replace(",", " "), tolerance=f">= {TARGET_RATE:,.0f} jumps/s".replace(",", " "),
             passed=bool(rate >= TARGET_RATE),
-            detail="at the default rtol, where the accuracy check above holds (the README's known limits say where "
-                   "the time goes)"))
+            detail=f"{rate_jumps} jumps in {len(seeds)} runs of up to {size['rate_jumps']} at the default rtol, "
+                   "released at the fluid velocity (the README's known limits say where the time goes)"))
         finest = max(size["dt_fractions"])
         sliding = sorted((r for r in yade_rows if r["regime"] == "sliding" and r["k"] == finest
                           and r["angle"] is not None), key=lambda r: r["tc"])
