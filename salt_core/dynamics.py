@@ -53,6 +53,20 @@ by path. A DEM integrator solves M dv/dt = F_ext + M g_dem and I_dem dω/dt = T_
   T_ext = T from the same call.
 
 :func:`dem_force_torque` returns exactly that (F_ext, T_ext).
+
+**The Basset history force** (off by default; MODEL.md §3) F_B = c_B ∫ (du_r/dτ)(t − τ)^(−1/2) dτ,
+c_B = (3/2) d² √(π ρ_f μ), u_r = u − v, needs history: with it the model vector is longer (:func:`basset_modes`
+appends its entries) and the state carries 3 n history components after the 9 above. The kernel is written as an
+exponential sum, (t − τ)^(−1/2) = π^(−1/2) ∫ e^(ξ/2) exp(−e^ξ (t − τ)) dξ by the trapezoidal rule in ξ (step
+``BASSET_DXI``: its relative error is about exp(−2π²/Δξ)), which turns the integral into n states
+z_k(t) = ∫ exp(−x_k (t − τ)) du_r/dτ dτ with dz_k/dt = −x_k z_k + du_r/dt, F_B = c_B Σ w_k z_k. The fast end is cut
+at x = 1/(π ε) (ε: ``forces.basset_window``), so that no state is stiffer than the flight's steps, and the modes cut
+away, equilibrated within ε, are kept as c_B β du_r/dt with β = Σ w_k/x_k over them (≈ 2√ε, the window's part of
+the integral for a steady du_r/dt): since du_r/dt = v_y du_x/dy x̂ − dv/dt holds the particle's own acceleration,
+that part adds c_B β to the mass. The slow end is at x = 1e-6/T (T: ``forces.basset_history``), where the kernel
+is low by about 2√(1e-6 s/(π T)) at an age s. Cost per step does not grow with the history. The history is reset at every collision (with the jump of the relative velocity that a
+collision causes, the in-flight part largely cancels: Lukerchenko, Dolanský & Vlasák 2012) and in enduring contact,
+where the Basset force is left out.
 """
 
 import math
@@ -84,6 +98,11 @@ M_ADDED_MASS_ON = 17
 M_FLUID_ACCEL_ON = 18
 M_SPIN_TORQUE_ON = 19
 N_MODEL = 20
+# Basset entries appended after N_MODEL when the term is on (see basset_modes)
+B_COEF, B_BETA, B_N = 0, 1, 2      # offsets: c_B [kg s^-1/2], beta [s^1/2], number of modes n
+B_MODES = 3                        # then w_0..w_{n-1} [s^-1/2], x_0..x_{n-1} [1/s]
+BASSET_DXI = 1.0                   # trapezoidal step in xi = ln x: kernel error about exp(-2 pi^2 / 1.0) ~ 3e-9
+BASSET_SLOW = 1e-6                 # slowest rate kept, in units of 1/basset_history: kernel error ~ 2 sqrt(1e-6 s/pi T)
 
 #: Names of the model-vector entries, in index order (for reports and unpacking).
 MODEL_FIELDS = ("d", "rho_s", "rho_f", "nu", "gx", "gy", "gz", "u_star", "y_ref", "y_r", "kappa", "drag_law",
@@ -161,6 +180,39 @@ def pack_model(*, d, rho_s, rho_f, nu, gravity=(0.0, -9.81, 0.0), u_star, y_ref,
     model[M_FLUID_ACCEL_ON] = 1.0 if fluid_accel else 0.0
     model[M_SPIN_TORQUE_ON] = 1.0 if spin_torque else 0.0
     return model
+
+
+def basset_modes(window, history):
+    """Weights w_k [s^-1/2], rates x_k [1/s] and the near-window coefficient beta [s^1/2] of the exponential-sum
+    Basset kernel (see the module docstring): rates from 1/(pi window) down to BASSET_SLOW/history."""
+    if not (window > 0.0 and history > window):
+        raise ValueError(f"`basset_window` must be > 0 and below `basset_history` (got {window:g} s, {history:g} s)")
+    xi_fast = math.log(1.0 / (math.pi * window))
+    n = int(math.ceil((xi_fast - math.log(BASSET_SLOW / history)) / BASSET_DXI)) + 1
+    xi = xi_fast - BASSET_DXI * np.arange(n)
+    w = BASSET_DXI * np.exp(0.5 * xi) / math.sqrt(math.pi)
+    x = np.exp(xi)
+    # the nodes above xi_fast, sum of w/x = (dxi/sqrt(pi)) sum_m exp(-(xi_fast + m dxi)/2), m >= 1
+    q = math.exp(-0.5 * BASSET_DXI)
+    beta = BASSET_DXI / math.sqrt(math.pi) * math.exp(-0.5 * xi_fast) * q / (1.0 - q)
+    return w, x, beta
+
+
+def with_basset(model, window, history):
+    """The model vector with the Basset entries appended (:func:`basset_modes`): the Basset force on."""
+    model = np.asarray(model, dtype=np.float64)[:N_MODEL]
+    w, x, beta = basset_modes(window, history)
+    d, rho_f, nu = model[M_D], model[M_RHO_F], model[M_NU]
+    coef = 1.5 * d * d * math.sqrt(math.pi * rho_f * rho_f * nu)
+    return np.concatenate([model, [coef, beta, float(w.size)], w, x])
+
+
+@kernel
+def history_size(model):
+    """Number of Basset history components in the state (3 per mode; 0 with the term off)."""
+    if model.shape[0] <= N_MODEL:
+        return 0
+    return 3 * int(model[N_MODEL + B_N])
 
 
 def unpack_model(model):
@@ -283,12 +335,52 @@ def derivatives(state, model, out):
     out[0] = vx
     out[1] = vy
     out[2] = vz
-    out[3] = (buoyant * model[M_GX] + fx) * inv_mass
-    out[4] = (buoyant * model[M_GY] + fy) * inv_mass
-    out[5] = (buoyant * model[M_GZ] + fz) * inv_mass
     out[6] = tx * inv_inertia
     out[7] = ty * inv_inertia
     out[8] = tz * inv_inertia
+    fx += buoyant * model[M_GX]
+    fy += buoyant * model[M_GY]
+    fz += buoyant * model[M_GZ]
+    if model.shape[0] <= N_MODEL:
+        out[3] = fx * inv_mass
+        out[4] = fy * inv_mass
+        out[5] = fz * inv_mass
+        return
+    _basset_derivatives(state, model, m + c_m * m_f, fx, fy, fz, out)
+
+
+@kernel
+def _basset_derivatives(state, model, mass, fx, fy, fz, out):
+    """dv/dt and the history derivatives dz_k/dt with the Basset force on (see the module docstring): the
+    near-window part adds c_B beta to the mass, the modes add c_B sum w_k z_k."""
+    b = N_MODEL
+    coef = model[b + B_COEF]
+    beta = model[b + B_BETA]
+    n = int(model[b + B_N])
+    # fluid velocity change along the path, du/dt = v_y du_x/dy (x only)
+    afx = state[4] * log_law_gradient(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA])
+    hx = 0.0
+    hy = 0.0
+    hz = 0.0
+    for k in range(n):
+        w = model[b + B_MODES + k]
+        hx += w * state[9 + 3 * k]
+        hy += w * state[10 + 3 * k]
+        hz += w * state[11 + 3 * k]
+    inv = 1.0 / (mass + coef * beta)
+    ax = (fx + coef * (hx + beta * afx)) * inv
+    ay = (fy + coef * hy) * inv
+    az = (fz + coef * hz) * inv
+    out[3] = ax
+    out[4] = ay
+    out[5] = az
+    # du_r/dt = du/dt - dv/dt
+    rx = afx - ax
+    for k in range(n):
+        x = model[b + B_MODES + n + k]
+        out[9 + 3 * k] = rx - x * state[9 + 3 * k]
+        out[10 + 3 * k] = -ay - x * state[10 + 3 * k]
+        out[11 + 3 * k] = -az - x * state[11 + 3 * k]
 
 
 @kernel
@@ -337,6 +429,7 @@ def derivatives_py(t, state, model):
     numpy.ndarray
         Shape (9,), d(state)/dt.
     """
-    out = np.empty(9, dtype=np.float64)
-    derivatives(np.ascontiguousarray(state, dtype=np.float64), model, out)
+    state = np.ascontiguousarray(state, dtype=np.float64)
+    out = np.empty(state.shape[0], dtype=np.float64)
+    derivatives(state, model, out)
     return out

@@ -39,7 +39,7 @@ P = np.array([
     [0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423],
 ])
 
-N_STATE = 9
+N_STATE = 9   # the state without Basset history; with it the arrays are longer (their shapes count)
 
 
 @kernel
@@ -49,7 +49,7 @@ def dp5_step(mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work):
     ``K`` (7, 9) receives the stages (K[6] = f(y_new)), ``y_new`` (9,) the 5th-order solution; ``work`` (9,) is
     scratch. The error is scaled per component by atol[i] + rtol max(|y_i|, |y_new_i|).
     """
-    n = N_STATE
+    n = y.shape[0]
     for i in range(n):
         K[0, i] = f0[i]
     for s in range(1, 6):
@@ -101,21 +101,22 @@ def dense_component(y0, h, K, s, i):
 @kernel
 def dense_state(y0, h, K, s, out):
     """The whole state at the fraction ``s`` of the step, into ``out``."""
-    for i in range(N_STATE):
+    for i in range(out.shape[0]):
         out[i] = dense_component(y0, h, K, s, i)
 
 
 @kernel
 def dense_coefficients(h, K, Q):
     """The dense-output polynomial of a step, into ``Q`` (9, 4), for many evaluations by :func:`dense_eval`."""
-    for i in range(N_STATE):
+    for i in range(Q.shape[0]):
         Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3] = _dense_coefficients_of(h, K, i)
 
 
 @kernel
 def dense_eval(y0, Q, s, out):
-    """The whole state at the fraction ``s`` of the step whose coefficients :func:`dense_coefficients` gave."""
-    for i in range(N_STATE):
+    """The state at the fraction ``s`` of the step whose coefficients :func:`dense_coefficients` gave, into ``out``
+    (its first ``out.shape[0]`` components: events need only the first nine)."""
+    for i in range(out.shape[0]):
         out[i] = y0[i] + s * (Q[i, 0] + s * (Q[i, 1] + s * (Q[i, 2] + s * Q[i, 3])))
 
 

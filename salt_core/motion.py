@@ -189,6 +189,9 @@ def rhs(mode, state, model, ctx, out):
     if mode == MODE_FREE:
         derivatives(state, model, out)
         return
+    # in enduring contact the Basset force is left out and its history stays reset (salt_core.dynamics)
+    for i in range(9, out.shape[0]):
+        out[i] = 0.0
     m, m_f, big_m, inertia = mass_properties(model)
     if mode == MODE_GROOVE:
         n1, n2, cfx, cfy, cfz, ctx_, cty, ctz = groove_forces(state, model, ctx)

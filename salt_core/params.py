@@ -163,12 +163,18 @@ class Forces(_Group):
     added_mass_coefficient: float = _p(0.5, "1", "added-mass coefficient C_m", (0.0, 1.0, True, True))
     fluid_accel: bool = _p(False, "", "along-path fluid acceleration C_m m_f v_y du/dy (Wiberg-Smith variant)")
     spin_torque: bool = _p(True, "", "fluid torque on the spin (Dennis et al. 1980, Stokes limit)")
-    basset: bool = _p(False, "", "Basset history force (not implemented yet: must stay false)")
+    basset: bool = _p(False, "", "Basset history force (exponential-sum history, reset at each collision; "
+                                 "left out in enduring contact)", source="MODEL.md §3; salt_core.dynamics")
+    basset_window: float = _p(1e-3, "s", "Basset: the most recent part of the history taken at the current "
+                                         "relative acceleration (no history state is faster)", (1e-6, 1.0, True, True))
+    basset_history: float = _p(1.0, "s", "Basset: the longest history represented to better than 0.2 %",
+                               (1e-3, 1e5, True, True))
 
     def __post_init__(self):
         super().__post_init__()
-        if self.basset:
-            raise ValueError("`forces.basset` = true is not available yet (got true); set it to false")
+        if self.basset and self.basset_window * 10.0 > self.basset_history:
+            raise ValueError(f"`forces.basset_window` must be at most a tenth of `forces.basset_history` (got "
+                             f"{self.basset_window:g} s and {self.basset_history:g} s)")
 
 
 @dataclass(frozen=True)

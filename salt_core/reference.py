@@ -46,8 +46,8 @@ flight while the normal rebound speed is below ``numerics.rest_speed_rel`` sqrt(
 previous collision is below ``numerics.collapse_gap_rel`` sqrt(d_s/g) (an inelastic collapse). There salt_core
 switches to rolling, sliding, a groove contact or rest, which this module does not model: the replay stops with the
 status ``enduring_contact``. It also stops when the run's sectors are used up (``no_replayed_sector``), and at the
-run's limits (``max_jumps``, ``time_limit``). The Basset history force is not part of salt_core's loop either. A
-run on a fixed bed (``simulate(bed=...)``) is replayed on that bed, without the ``left_replayed_bed`` test.
+run's limits (``max_jumps``, ``time_limit``). With the Basset force on, its history states are integrated as well and
+reset at each collision, as in salt_core. A run on a fixed bed (``simulate(bed=...)``) is replayed on that bed, without the ``left_replayed_bed`` test.
 
 Chaos and ``resync``
 --------------------
@@ -69,7 +69,7 @@ from scipy.integrate import solve_ivp
 from salt_core import bed as _bed
 from salt_core import trajectory as _tr
 from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
-from salt_core.dynamics import derivatives_py
+from salt_core.dynamics import derivatives_py, history_size
 from salt_core.flow import log_law_velocity
 from salt_core.motion import MODE_FREE
 from salt_core.saltation import (COLLISION_COLUMNS, JUMP_COLUMNS, Trajectory, absolute_tolerances, bed_zone,
@@ -272,7 +272,8 @@ def replay(run: Trajectory, *, method: str = "DOP853", rtol: float = 1e-12, atol
     y = np.asarray(run.state0 if state0 is None else state0, dtype=float).copy()
     if y.shape != (9,) or not np.isfinite(y).all():
         raise ValueError(f"`state0` must be 9 finite numbers (x, y, z [m], v [m/s], omega [rad/s]) (got {y!r})")
-    return _Replay(run, method, float(rtol), atol, max_jumps, resync).run(y)
+    replayer = _Replay(run, method, float(rtol), atol, max_jumps, resync)
+    return replayer.run(np.concatenate([y, np.zeros(replayer.n_hist)]))
 
 
 class _Replay:
@@ -286,6 +287,7 @@ class _Replay:
         self.resync = resync
         self.groups = _run_collision_groups(run) if resync else []
         self.model = model_vector(p)
+        self.n_hist = history_size(self.model)   # Basset history components after the nine
         cfg = config_vector(p, record_path=False)
         self.y_low, self.y_high = bed_zone(p)
         self.d_s = p.particle.diameter
@@ -405,7 +407,7 @@ class _Replay:
                 return "no_replayed_sector"
             sec = _Sector(run.sector(entry), self.rc, run.fixed_bed)
             entry_t.append(t)
-            entry_y.append(y.copy())
+            entry_y.append(y[:9].copy())
             return None
 
         if in_zone:
@@ -494,6 +496,7 @@ class _Replay:
             resolve_contacts(v_in, w_in, normals, n_t, 0.5 * self.d_s, e, self.mu, self.beta0, _RESOLVE_TOL,
                              _RESOLVE_ITER, v_out, w_out)
             y[3:6], y[6:9] = v_out, w_out
+            y[9:] = 0.0   # the Basset history restarts at a collision, as in salt_core
             for q, k in enumerate(touch):
                 row = np.empty(_tr.N_COLL)
                 row[_tr.COLL_T] = t
@@ -540,7 +543,7 @@ class _Replay:
                     break
                 t = float(rows[0, _tr.COLL_T])
                 y = np.concatenate([rows[0, _tr.COLL_X:_tr.COLL_Z + 1], rows[0, _tr.COLL_VX1:_tr.COLL_VZ1 + 1],
-                                    rows[0, _tr.COLL_WX1:_tr.COLL_WZ1 + 1]])
+                                    rows[0, _tr.COLL_WX1:_tr.COLL_WZ1 + 1], np.zeros(self.n_hist)])
                 self.counters["resyncs"] += 1
             n_groups += 1
             hit = tuple(touch)
@@ -560,7 +563,7 @@ class _Replay:
         self.counters["entries"] = len(entry_t)
         return ReferenceRun(
             status=status, message=REFERENCE_STATUS[status], method=self.method, rtol=self.rtol, t_end=t,
-            final_state=y.copy(),
+            final_state=y[:9].copy(),
             jumps=np.array(jumps).reshape(-1, _tr.N_JUMP), collisions=np.array(coll).reshape(-1, _tr.N_COLL),
             entry_times=np.array(entry_t), entry_states=np.array(entry_y).reshape(-1, 9), counters=self.counters)
 

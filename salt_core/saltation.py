@@ -14,7 +14,7 @@ import numpy as np
 
 from salt_core import bed as _bed
 from salt_core import trajectory as _tr
-from salt_core.dynamics import pack_model
+from salt_core.dynamics import basset_modes, pack_model, with_basset
 from salt_core.forces import DRAG_LAWS
 from salt_core.params import SaltationParams
 
@@ -62,12 +62,13 @@ def entry_outcomes(sectors) -> tuple[list, np.ndarray]:
 def model_vector(params: SaltationParams) -> np.ndarray:
     """The packed force-model vector of :mod:`salt_core.dynamics` for these parameters."""
     f = params.forces
-    return pack_model(d=params.particle.diameter, rho_s=params.particle.density, rho_f=params.fluid.density,
+    model = pack_model(d=params.particle.diameter, rho_s=params.particle.density, rho_f=params.fluid.density,
                       nu=params.fluid.kinematic_viscosity, gravity=params.gravity_vector, u_star=params.flow.u_star,
                       y_ref=params.y_ref, y_r=params.y_r, kappa=params.flow.kappa, drag_law=DRAG_LAWS[f.drag_law],
                       c_l=f.lift_coefficient, c_m=f.added_mass_coefficient, drag=f.drag, shear_lift=f.shear_lift,
                       magnus=f.magnus, added_mass=f.added_mass, fluid_accel=f.fluid_accel,
                       spin_torque=f.spin_torque)
+    return with_basset(model, f.basset_window, f.basset_history) if f.basset else model
 
 
 def bed_zone(params: SaltationParams) -> tuple[float, float]:
@@ -109,11 +110,16 @@ def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=ma
 
 
 def absolute_tolerances(params: SaltationParams) -> np.ndarray:
-    """Per-component absolute tolerances: lengths in d_s, velocities in sqrt(g d_s), spins in sqrt(g/d_s)."""
+    """Per-component absolute tolerances: lengths in d_s, velocities (and Basset history) in sqrt(g d_s), spins in
+    sqrt(g/d_s)."""
     d_s = params.particle.diameter
     g = params.flow.gravity
     at = params.numerics.atol_rel
-    return np.array([at * d_s] * 3 + [at * math.sqrt(g * d_s)] * 3 + [at * math.sqrt(g / d_s)] * 3)
+    n_hist = 3 * len(basset_modes(params.forces.basset_window, params.forces.basset_history)[0]) \
+        if params.forces.basset else 0
+    # the Basset history components are velocities
+    return np.array([at * d_s] * 3 + [at * math.sqrt(g * d_s)] * 3 + [at * math.sqrt(g / d_s)] * 3
+                    + [at * math.sqrt(g * d_s)] * n_hist)
 
 
 def initial_state(params: SaltationParams) -> np.ndarray:

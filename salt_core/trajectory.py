@@ -25,7 +25,8 @@ import numpy as np
 from salt_core._jit import kernel
 from salt_core import bed as _bed
 from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
-from salt_core.dynamics import M_D, M_DRAG_ON, M_GX, M_GY, M_GZ, M_MAGNUS_ON, M_SHEAR_LIFT_ON, M_U_STAR, M_Y_R, M_Y_REF
+from salt_core.dynamics import (M_D, M_DRAG_ON, M_GX, M_GY, M_GZ, M_MAGNUS_ON, M_SHEAR_LIFT_ON, M_U_STAR, M_Y_R,
+                                M_Y_REF, history_size)
 from salt_core.integrate import dense_coefficients, dense_eval, dp5_step, next_step_size
 from salt_core.motion import (C_C2X, C_CX, C_MU, C_RC, C_UREG, MODE_FREE, MODE_GROOVE, MODE_ROLL,
                               MODE_SLIDE, N_CTX, contact_forces, contact_slip, external_force_torque, groove_forces,
@@ -456,7 +457,7 @@ def _try_groove(y, model, ctx, centres, k, k2, touch, n_t, v_rest, tmp, work, fo
     whatever its forces and neighbours (the way out of contact modes that cycle without time passing)."""
     _set_contact_sphere(ctx, True, centres, k)
     _set_contact_sphere(ctx, False, centres, k2)
-    for i in range(9):
+    for i in range(y.shape[0]):
         tmp[i] = y[i]
     project_onto_contact(MODE_GROOVE, tmp, model, ctx)
     if not force:
@@ -470,7 +471,7 @@ def _try_groove(y, model, ctx, centres, k, k2, touch, n_t, v_rest, tmp, work, fo
             q = touch[p]
             if q != k and q != k2 and _runs_into(tmp, work, centres, q, v_rest):
                 return False, q
-    for i in range(9):
+    for i in range(y.shape[0]):
         y[i] = tmp[i]
     return True, -1
 
@@ -483,7 +484,7 @@ def _single_contact(y, model, ctx, centres, k, touch, n_t, mu, v_rest, a, slip, 
     (-1, the sphere it runs into) and ``y`` is unchanged. On success, (mode, -1), ``y`` projected onto the
     contact, ``ctx`` holding sphere ``k``."""
     _set_contact_sphere(ctx, True, centres, k)
-    for i in range(9):
+    for i in range(y.shape[0]):
         tmp[i] = y[i]
     project_onto_contact(MODE_SLIDE, tmp, model, ctx)
     normal, frx, fry, frz, nx, ny, nz, f_roll = contact_forces(MODE_ROLL, tmp, model, ctx)
@@ -506,11 +507,11 @@ def _single_contact(y, model, ctx, centres, k, touch, n_t, mu, v_rest, a, slip, 
             return -1, q
         # rolling would run into sphere q: sliding on k may not; check every sphere again
         mode = MODE_SLIDE
-        for i in range(9):
+        for i in range(y.shape[0]):
             tmp[i] = y[i]
         project_onto_contact(MODE_SLIDE, tmp, model, ctx)
         p = 0
-    for i in range(9):
+    for i in range(y.shape[0]):
         y[i] = tmp[i]
     if mode == MODE_SLIDE:
         if uc > 0.0:
@@ -626,13 +627,18 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
 
     for i in range(info.shape[0]):
         info[i] = 0
-    y = state0.copy()
-    y_new = np.empty(9)
-    tmp = np.empty(9)
-    work = np.empty(9)
-    f0 = np.empty(9)
-    K = np.empty((7, 9))
-    Q = np.empty((9, 4))
+    # the state: the nine of state0, then the Basset history (reset) when that force is on
+    n_state = 9 + history_size(model)
+    y = np.zeros(n_state)
+    for i in range(9):
+        y[i] = state0[i]
+    y_new = np.empty(n_state)
+    tmp = np.empty(n_state)
+    work = np.empty(n_state)
+    f0 = np.empty(n_state)
+    K = np.empty((7, n_state))
+    Q = np.empty((n_state, 4))
+    ev9 = np.empty(9)   # dense states for event functions, which read only the first nine
     ctx = np.zeros(N_CTX)
     ctx[C_RC] = rc
     ctx[C_MU] = mu
@@ -887,21 +893,21 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 if y_new[1] < y_high:
                     q_ready = _dense_ready(q_ready, h, K, Q)
                     s = _locate_scalar(EV_ENTRY, mode, y, Q, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
-                                       slip, tmp)
+                                       slip, ev9)
                     s_ev, ev = s, EV_ENTRY
             else:
                 if y_new[1] > y_high and y[1] <= y_high:
                     s = _locate_scalar(EV_EXIT, mode, y, Q, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
-                                       slip, tmp)
+                                       slip, ev9)
                     s_ev, ev = s, EV_EXIT
                 if y_new[1] < y_low:
                     s = _locate_scalar(EV_BOTTOM, mode, y, Q, 0.0, 1.0, y[1] - y_low, model, ctx, cfg,
-                                       slip, tmp)
+                                       slip, ev9)
                     if s < s_ev:
                         s_ev, ev = s, EV_BOTTOM
             if y[4] > 0.0 and y_new[4] <= 0.0:
                 q_ready = _dense_ready(q_ready, h, K, Q)
-                s = _locate_scalar(EV_APEX, mode, y, Q, 0.0, 1.0, y[4], model, ctx, cfg, slip, tmp)
+                s = _locate_scalar(EV_APEX, mode, y, Q, 0.0, 1.0, y[4], model, ctx, cfg, slip, ev9)
                 if s < s_ev:
                     s_ev, ev = s, EV_APEX
         else:
@@ -909,14 +915,14 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             g1 = _scalar_event(EV_LIFT, mode, y_new, model, ctx, cfg, slip)
             # (not while the modes cycle: the contact then holds for this step, see MAX_STALLED)
             if g0 > 0.0 and g1 <= 0.0 and stalled < MAX_STALLED:
-                s = _locate_scalar(EV_LIFT, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
+                s = _locate_scalar(EV_LIFT, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
                 s_ev, ev = s, EV_LIFT
             if mode != MODE_GROOVE:
                 sub = EV_SLIP if mode == MODE_ROLL else EV_GRIP
                 g0 = _scalar_event(sub, mode, y, model, ctx, cfg, slip)
                 g1 = _scalar_event(sub, mode, y_new, model, ctx, cfg, slip)
                 if g0 > 0.0 and g1 <= 0.0:
-                    s = _locate_scalar(sub, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
+                    s = _locate_scalar(sub, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
                     if s < s_ev:
                         s_ev, ev = s, sub
         if n_kinks > 0:
@@ -927,7 +933,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 # nudged the centre back across it) has its kink at its start: nothing to end
                 if abs(g0) > TOUCH_TOL * rc and (g0 > 0.0) != (g1 > 0.0):
                     q_ready = _dense_ready(q_ready, h, K, Q)
-                    s = _locate_scalar(EV_KINK + q, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, tmp)
+                    s = _locate_scalar(EV_KINK + q, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
                     if s < s_ev:
                         s_ev, ev = s, EV_KINK + q
         if in_zone:
@@ -936,8 +942,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if travel > TRAVEL_FRACTION * rc:
                 # a clear step: its path, at most h times the largest of the speeds at its ends and middle
                 # (with a margin), must stay within the clearance; else the same step, shortened
-                dense_eval(y, Q, 0.5, tmp)
-                vmid = math.sqrt(tmp[3] ** 2 + tmp[4] ** 2 + tmp[5] ** 2)
+                dense_eval(y, Q, 0.5, ev9)
+                vmid = math.sqrt(ev9[3] ** 2 + ev9[4] ** 2 + ev9[5] ** 2)
                 path_bound = CLEAR_MARGIN * h * max(vmax, vmid)
                 if path_bound > clearance:
                     h *= 0.9 * clearance / path_bound
@@ -952,14 +958,14 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 g_b, r_b = _gap_and_rate(y_new, centres[k, 0], centres[k, 1], centres[k, 2], rc)
                 if g_a > reach and g_b > reach:
                     continue
-                s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, reach, tmp)
+                s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, reach, ev9)
                 if s < s_ev:
                     s_ev, ev, ev_k = s, EV_CONTACT, k
 
         if ev == EV_NONE:
             stalled = 0
             t += h
-            for i in range(9):
+            for i in range(y.shape[0]):
                 y[i] = y_new[i]
             if mode != MODE_FREE:
                 project_onto_contact(mode, y, model, ctx)
@@ -985,7 +991,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 rhs(mode, y, model, ctx, f0)
                 n_rhs += 1
             else:
-                for i in range(9):
+                for i in range(y.shape[0]):
                     f0[i] = K[6, i]
             if y[1] > max_y:
                 max_y = y[1]
@@ -997,7 +1003,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             t += s_ev * h
             # events that follow each other without time passing: the contact modes are cycling
             stalled = stalled + 1 if s_ev * h < STALL_TIME * collapse_dt else 0
-            for i in range(9):
+            for i in range(y.shape[0]):
                 y[i] = tmp[i]
             h = max(next_step_size(h, err), 1e-6 * h)
             if h > h_max:
@@ -1071,6 +1077,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 for i in range(3):
                     y[3 + i] = v_out[i]
                     y[6 + i] = w_out[i]
+                for i in range(9, n_state):
+                    y[i] = 0.0   # the Basset history restarts at a collision (salt_core.dynamics)
                 # records
                 if n_coll + n_t > coll.shape[0]:
                     status = FAILED
@@ -1151,7 +1159,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                             an = work[3] * normals[p, 0] + work[4] * normals[p, 1] + work[5] * normals[p, 2]
                             if an < 0.0 and (vn < v_rest or dt_prev < collapse_dt):
                                 _set_contact_sphere(ctx, True, centres, touch[p])
-                                for i in range(9):
+                                for i in range(y.shape[0]):
                                     tmp[i] = y[i]
                                 project_onto_contact(MODE_SLIDE, tmp, model, ctx)
                                 normal, frx, fry, frz, nx, ny, nz, f_roll = contact_forces(MODE_ROLL, tmp, model,

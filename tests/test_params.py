@@ -110,10 +110,11 @@ def test_field_metadata_and_messages(section, f):
                 _build(section, **{f.name: bad})
 
 
-def test_basset_is_refused_with_the_fix():
-    with pytest.raises(ValueError, match=re.escape("`forces.basset` = true is not available yet (got true); "
-                                                   "set it to false")):
-        P.Forces(basset=True)
+def test_basset_window_must_be_well_inside_the_history():
+    P.Forces(basset=True, basset_window=1e-3, basset_history=1e-2)
+    with pytest.raises(ValueError, match=re.escape("`forces.basset_window` must be at most a tenth of "
+                                                   "`forces.basset_history` (got 0.002 s and 0.01 s)")):
+        P.Forces(basset=True, basset_window=2e-3, basset_history=1e-2)
 
 
 # -- derived quantities ------------------------------------------------------------------------------------------

@@ -106,6 +106,9 @@ def scene_from_bed_entry(entry, params, *, name, margin_seed=0, **options) -> Sc
     run with ``params`` (salt_core.params.SaltationParams: model vector, contact, particle, bed zone)."""
     from salt_core import saltation
 
+    if params.forces.basset:
+        raise ValueError("yade-export cannot reproduce `forces.basset` = true (the Basset history force): the DEM "
+                         "force loop imposes the history-free force; export a run with basset = false")
     if params.contact.wet:
         raise ValueError("yade-export cannot reproduce `contact.wet` = true (e depending on the impact Stokes "
                          "number): the DEM contact has one restitution; export a run with wet = false")
