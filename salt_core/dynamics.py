@@ -58,15 +58,16 @@ by path. A DEM integrator solves M dv/dt = F_ext + M g_dem and I_dem dω/dt = T_
 c_B = (3/2) d² √(π ρ_f μ), u_r = u − v, needs history: with it the model vector is longer (:func:`basset_modes`
 appends its entries) and the state carries 3 n history components after the 9 above. The kernel is written as an
 exponential sum, (t − τ)^(−1/2) = π^(−1/2) ∫ e^(ξ/2) exp(−e^ξ (t − τ)) dξ by the trapezoidal rule in ξ (step
-``BASSET_DXI``: its relative error is about exp(−2π²/Δξ)), which turns the integral into n states
-z_k(t) = ∫ exp(−x_k (t − τ)) du_r/dτ dτ with dz_k/dt = −x_k z_k + du_r/dt, F_B = c_B Σ w_k z_k. The fast end is cut
-at x = 1/(π ε) (ε: ``forces.basset_window``), so that no state is stiffer than the flight's steps, and the modes cut
-away, equilibrated within ε, are kept as c_B β du_r/dt with β = Σ w_k/x_k over them (≈ 2√ε, the window's part of
-the integral for a steady du_r/dt): since du_r/dt = v_y du_x/dy x̂ − dv/dt holds the particle's own acceleration,
-that part adds c_B β to the mass. The slow end is at x = 1e-6/T (T: ``forces.basset_history``), where the kernel
-is low by about 2√(1e-6 s/(π T)) at an age s. Cost per step does not grow with the history. The history is reset at every collision (with the jump of the relative velocity that a
-collision causes, the in-flight part largely cancels: Lukerchenko, Dolanský & Vlasák 2012) and in enduring contact,
-where the Basset force is left out.
+``BASSET_DXI``, relative error about exp(−2π²/Δξ)), which turns the integral into n states
+z_k(t) = ∫ exp(−x_k (t − τ)) du_r/dτ dτ with dz_k/dt = −x_k z_k + du_r/dt, F_B = c_B Σ w_k z_k. The fast end is
+cut at x = 1/(π ε) (ε: ``forces.basset_window``), so that no state is stiffer than the flight's steps, and the
+modes cut away, equilibrated within ε, are kept as c_B β du_r/dt with β = Σ w_k/x_k over them (≈ 2√ε, the
+window's part of the integral for a steady du_r/dt): since du_r/dt = v_y du_x/dy x̂ − dv/dt holds the particle's
+own acceleration, that part adds c_B β to the mass. The slow end is at x = 1e-6/T (T: ``forces.basset_history``),
+where the kernel is low by about 2√(1e-6 s/(π T)) at an age s. Cost per step does not grow with the history. The
+history is reset at every collision (with the jump of the relative velocity that a collision causes, the in-flight
+part largely cancels: Lukerchenko, Dolanský & Vlasák 2012) and in enduring contact, where the Basset force is left
+out.
 """
 
 import math
