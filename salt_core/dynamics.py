@@ -209,6 +209,15 @@ def with_basset(model, window, history):
 
 
 @kernel
+def basset_window_mass(model):
+    """c_B beta [kg]: the mass the Basset window adds (0 with the term off). In enduring contact, where the history
+    stays reset, this and the window's fluid-acceleration part c_B beta v_y du_x/dy are all of the Basset force."""
+    if model.shape[0] <= N_MODEL:
+        return 0.0
+    return model[N_MODEL + B_COEF] * model[N_MODEL + B_BETA]
+
+
+@kernel
 def history_size(model):
     """Number of Basset history components in the state (3 per mode; 0 with the term off)."""
     if model.shape[0] <= N_MODEL:
@@ -368,7 +377,7 @@ def _basset_derivatives(state, model, mass, fx, fy, fz, out):
         hx += w * state[9 + 3 * k]
         hy += w * state[10 + 3 * k]
         hz += w * state[11 + 3 * k]
-    inv = 1.0 / (mass + coef * beta)
+    inv = 1.0 / (mass + basset_window_mass(model))
     ax = (fx + coef * (hx + beta * afx)) * inv
     ay = (fy + coef * hy) * inv
     az = (fz + coef * hz) * inv

@@ -3,7 +3,8 @@
 Free flight is :func:`salt_core.dynamics.derivatives`. In enduring contact the particle centre moves on the sphere
 of radius R_c = (d_s + d_b)/2 around the bed-sphere centre c, n = (r - c)/R_c, contact point at -a n (a = d_s/2).
 With the external force F (hydrodynamic + submerged weight [+ fluid acceleration]), torque T, translational mass
-M = m + C_m m_f and inertia I = m d_s^2/10, the normal force N and the friction force f follow from
+M = m + C_m m_f (+ the Basset window's mass, whose history stays reset in contact) and inertia I = m d_s^2/10,
+the normal force N and the friction force f follow from
 
     M dv/dt = F + N n + f,     I dw/dt = T - a n x f,
     dv/dt . n = -|v|^2/R_c                         (the centre stays on the sphere),
@@ -19,8 +20,10 @@ import math
 import numpy as np
 
 from salt_core._jit import kernel
-from salt_core.dynamics import (M_ADDED_MASS_ON, M_C_M, M_D, M_GX, M_GY, M_GZ, M_RHO_F, M_RHO_S, derivatives,
-                                hydro_force_torque, _fluid_accel_force_x)
+from salt_core.dynamics import (M_ADDED_MASS_ON, M_C_M, M_D, M_GX, M_GY, M_GZ, M_KAPPA, M_RHO_F, M_RHO_S, M_U_STAR,
+                                M_Y_R, M_Y_REF, basset_window_mass, derivatives, hydro_force_torque,
+                                _fluid_accel_force_x)
+from salt_core.flow import log_law_gradient
 
 MODE_FREE = 0
 MODE_ROLL = 1
@@ -58,7 +61,7 @@ def mass_properties(model):
     m = model[M_RHO_S] * vol
     m_f = model[M_RHO_F] * vol
     c_m = model[M_C_M] if model[M_ADDED_MASS_ON] != 0.0 else 0.0
-    return m, m_f, m + c_m * m_f, 0.1 * m * d * d
+    return m, m_f, m + c_m * m_f + basset_window_mass(model), 0.1 * m * d * d
 
 
 @kernel
@@ -69,6 +72,10 @@ def external_force_torque(state, model):
     m, m_f, big_m, inertia = mass_properties(model)
     c_m = model[M_C_M] if model[M_ADDED_MASS_ON] != 0.0 else 0.0
     fx += _fluid_accel_force_x(state[1], state[4], c_m, m_f, model)
+    window = basset_window_mass(model)
+    if window != 0.0:
+        fx += window * state[4] * log_law_gradient(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R],
+                                                   model[M_KAPPA])
     b = m - m_f
     return fx + b * model[M_GX], fy + b * model[M_GY], fz + b * model[M_GZ], tx, ty, tz
 

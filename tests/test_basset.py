@@ -74,7 +74,7 @@ def test_a_grain_settling_from_rest_matches_an_independent_solution_of_the_histo
     model = model_vector(p)
     assert model.shape[0] > N_MODEL
     d, rho_f, nu = p.particle.diameter, p.fluid.density, p.fluid.kinematic_viscosity
-    m, m_f, big_m, inertia = mass_properties(model)
+    m, m_f, big_m, inertia = mass_properties(model[:N_MODEL])   # without the window's mass: the solver has it all
     c_b = 1.5 * d * d * math.sqrt(math.pi * rho_f * rho_f * nu)
     t_end = 0.1
     y0 = np.zeros(9 + history_size(model))
@@ -118,3 +118,17 @@ def test_saltation_with_basset_agrees_with_solve_ivp_and_differs_from_without():
         # the same first take-off without the history force flies otherwise
         plain = simulate(base, seed, record_path=False)
         assert abs(plain.jump("length")[0] / run.jump("length")[0] - 1.0) > 1e-3
+
+
+@pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
+@pytest.mark.parametrize("u_star, d_s, kind", [(0.05, 5e-3, "cubic"), (0.025, 5e-3, "hexagonal"),
+                                               (0.2, 1e-3, "hexagonal")])
+def test_no_failed_runs_with_basset(u_star, d_s, kind):
+    """With the history force on, every run still ends with a physical status. A run at 0.05 m/s once cycled
+    through zero-time contacts to the collision cap: free flight carried the window's mass and enduring contact
+    did not, so each took the other's way out."""
+    p = SaltationParams().replace(flow={"u_star": u_star}, particle={"diameter": d_s}, bed={"kind": kind},
+                                  forces={"basset": True}, start={"velocity_rel": 1.0},
+                                  numerics={"max_jumps": 30, "t_max": 10.0})
+    statuses = [simulate(p, seed, record_path=False).status for seed in range(40)]
+    assert "failed" not in statuses
