@@ -1,5 +1,6 @@
 """Bed model and sensitivity: the paper's hexagonal bed against Sekine & Kikkawa's cubic bed, and one-at-a-time
-sensitivity of the saltation statistics to the log-law origin, the restitution, the friction and the bed packing.
+sensitivity of the saltation statistics to the log-law origin, the restitution, the friction, the bed packing and
+the Basset history force (off/on).
 
 All runs are the paper's grain (d_s = d_b = 5 mm, defaults of its Fig. 4) at one flow near the threshold, where the
 particle both saltates and, now and then, sticks (``T* = u*/u*c = STAGE``). Run ``k`` of every condition uses child
@@ -37,7 +38,13 @@ SENSITIVITY = (
     ("restitution e", "contact", "restitution", 0.5, 0.8),
     ("friction mu", "contact", "friction", 0.05, 0.2),
     ("packing sigma/d_b", "bed", "sigma_rel", 0.2, 0.45),
+    ("Basset history force", "forces", "basset", False, True),
 )
+
+
+def _level(value) -> str:
+    """A sensitivity level as text: off/on for a switch, else the number."""
+    return ("on" if value else "off") if isinstance(value, bool) else f"{value:g}"
 
 
 def base_params(max_jumps: int):
@@ -53,7 +60,7 @@ def conditions(max_jumps: int) -> list[tuple[str, str, object]]:
     out = [("hexagonal bed (base)", "—", base), ("cubic bed", "—", base.replace(bed={"kind": "cubic"}))]
     for label, section, name, low, high in SENSITIVITY:
         for level in (low, high):
-            out.append((label, f"{level:g}", base.replace(**{section: {name: level}})))
+            out.append((label, _level(level), base.replace(**{section: {name: level}})))
     return out
 
 
@@ -174,7 +181,7 @@ def run(preset, workdir) -> Section:
     sens = []
     for j, (label, _, _, low, high) in enumerate(SENSITIVITY):
         i = 2 + 2 * j
-        sens.append(dict(label=label, levels=f"{low:g} / {high:g}", low=stats[i], high=stats[i + 1],
+        sens.append(dict(label=label, levels=f"{_level(low)} / {_level(high)}", low=stats[i], high=stats[i + 1],
                          runs_low=ensembles[i], runs_high=ensembles[i + 1]))
 
     with Timer(section.timings, "figures"):
@@ -236,7 +243,8 @@ def run(preset, workdir) -> Section:
         "u* [m/s]": round(base.flow.u_star, 6), "runs per condition": n_runs,
         "jumps per run (numerics.max_jumps)": max_jumps, "jumps discarded per run (start transient)": DISCARD_JUMPS,
         "confidence": CONFIDENCE, "one-sided significance of the direction checks": ALPHA,
-        **{f"{label} (base; low / high)": f"{getattr(getattr(base, sec), name):.4g}; {low:g} / {high:g}"
+        **{f"{label} (base; low / high)": f"{_level(getattr(getattr(base, sec), name))}; {_level(low)} / "
+                                            f"{_level(high)}"
            for label, sec, name, low, high in SENSITIVITY},
         "processes": preset.processes}
     ss = preset.seed_sequence(KEY)
