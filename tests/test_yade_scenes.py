@@ -297,3 +297,24 @@ def test_a_broken_yade_fails_every_scene_once_with_its_exit_code(tmp_path):
     assert [r.status for r in results] == ["failed", "failed"]
     assert all("exit code 1) before the scene started" in r.message for r in results)
     assert len(list(tmp_path.glob("stderr-*"))) == 1   # not re-launched per scene
+
+
+def test_a_bed_entry_exports_its_sector_and_refuses_what_the_dem_cannot_impose():
+    """scene_from_bed_entry: the entry's sector spheres at their exact centres, its entry state and time; a run
+    with wet restitution or with the Basset history force is refused with the reason (the DEM force loop imposes
+    neither)."""
+    from salt_core.params import SaltationParams
+    from salt_core.saltation import bed_entries
+    from yade_scenes.export import scene_from_bed_entry
+
+    p = SaltationParams().replace(flow={"u_star": 0.1}, contact={"wet": False})
+    entry = bed_entries(p, 4, 1)[0]
+    scene = scene_from_bed_entry(entry, p, name="e0")
+    n = entry.sector.centres.shape[0]
+    np.testing.assert_array_equal(np.array([s.centre for s in scene.bed[:n]]), entry.sector.centres)
+    assert all(s.margin for s in scene.bed[n:]) and not any(s.margin for s in scene.bed[:n])
+    assert scene.state0 == tuple(entry.state0) and scene.t0 == entry.t0
+    with pytest.raises(ValueError, match=r"yade-export cannot reproduce `forces.basset` = true"):
+        scene_from_bed_entry(entry, p.replace(forces={"basset": True}), name="e0")
+    with pytest.raises(ValueError, match=r"yade-export cannot reproduce `contact.wet` = true"):
+        scene_from_bed_entry(entry, p.replace(contact={"wet": True}), name="e0")
