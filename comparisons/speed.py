@@ -244,9 +244,6 @@ def run(preset, workdir) -> Section:
     seeds = ss.spawn(size["seeds"])
 
     # ---- salt_core over its tolerance ---------------------------------------------------------------------------
-    with Timer(section.timings, "salt_core steady rate"):
-        simulate(base.replace(numerics={"max_jumps": 1}), 0, record_path=False)   # compile or load outside
-        rate, rate_jumps = steady_rate(base, seeds, size["rate_jumps"])
     salt, default_runs, default_truths = [], None, None
     with Timer(section.timings, "salt_core over rtol (runs, timing and their DOP853 replays)"):
         # compile (or load) the kernels outside the timing
@@ -287,6 +284,10 @@ def run(preset, workdir) -> Section:
                                   "ratio": None if err is None else err[1]})
         except Exception as exc:   # YADE missing or broken: the salt_core and solve_ivp results still stand
             yade_error = f"{type(exc).__name__}: {exc}"
+
+    # (after the runs above: the processes of the parts before this one have long finished)
+    with Timer(section.timings, "salt_core steady rate"):
+        rate, rate_jumps = steady_rate(base, seeds, size["rate_jumps"])
 
     # ---- checks ---------------------------------------------------------------------------------------------
     with Timer(section.timings, "analysis and figures"):
