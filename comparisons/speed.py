@@ -318,7 +318,8 @@ def run(preset, workdir) -> Section:
                    "locates them inside one compiled loop"))
         section.checks.append(Check(
             name="salt_core jumps per second on one core: the project's speed target",
-            value=f"{rate:,.0f} jumps/s".replace(",", " "), tolerance=f">= {TARGET_RATE:,.0f} jumps/s".replace(",", " "),
+            value=f"{rate:,.0f} jumps/s".replace(",", " "),
+            tolerance=f">= {TARGET_RATE:,.0f} jumps/s".replace(",", " "),
             passed=bool(rate >= TARGET_RATE),
             detail=f"{rate_jumps} jumps in {len(seeds)} runs of up to {size['rate_jumps']} at the default rtol, "
                    "released at the fluid velocity (the README's known limits say where the time goes)"))

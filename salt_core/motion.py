@@ -12,7 +12,8 @@ the normal force N and the friction force f follow from
 
 which gives N = -M |v|^2/R_c - F.n and, rolling, f = [-F_t/M + a (T x n)/I + a (w x v)_t/R_c] / (1/M + a^2/I).
 Rolling holds while |f| <= mu N; otherwise the particle slides with f = -mu N u_c/max(|u_c|, u_reg) (u_c the slip
-velocity of the contact point; below the small u_reg the friction is viscous, so that it is continuous). N <= 0 ends the contact (lift-off). The context vector ``ctx`` carries the contact data.
+velocity of the contact point; below the small u_reg the friction is viscous, so that it is continuous). N <= 0 ends
+the contact (lift-off). The context vector ``ctx`` carries the contact data.
 """
 
 import math

@@ -46,8 +46,9 @@ flight while the normal rebound speed is below ``numerics.rest_speed_rel`` sqrt(
 previous collision is below ``numerics.collapse_gap_rel`` sqrt(d_s/g) (an inelastic collapse). There salt_core
 switches to rolling, sliding, a groove contact or rest, which this module does not model: the replay stops with the
 status ``enduring_contact``. It also stops when the run's sectors are used up (``no_replayed_sector``), and at the
-run's limits (``max_jumps``, ``time_limit``). With the Basset force on, its history states are integrated as well and
-reset at each collision, as in salt_core. A run on a fixed bed (``simulate(bed=...)``) is replayed on that bed, without the ``left_replayed_bed`` test.
+run's limits (``max_jumps``, ``time_limit``). With the Basset force on, its history states are integrated as well
+and reset at each collision, as in salt_core. A run on a fixed bed (``simulate(bed=...)``) is replayed on that bed,
+without the ``left_replayed_bed`` test.
 
 Chaos and ``resync``
 --------------------
