@@ -21,7 +21,8 @@ import pytest
 
 from salt_core.dynamics import pack_model
 from salt_core.forces import DRAG_YADE_HYDRO
-from salt_core.integrate import E, ERROR_ORDER, ORDER, dense_state, dp5_step, next_step_size
+from salt_core.integrate import (E, ERROR_ORDER, ORDER, dense_coefficients, dense_eval, dense_state, dp5_step,
+                                  next_step_size)
 from salt_core.motion import MODE_FREE, N_CTX, mass_properties, rhs
 
 D, RHO_S, RHO_F, NU, G = 5e-3, 2650.0, 998.2, 1.004e-6, 9.81
@@ -189,3 +190,24 @@ def test_error_norm_is_the_scaled_rms():
 def test_next_step_size(err, factor):
     """h_new = h min(5, max(0.2, 0.9 err^(-1/5))): safety 0.9, growth limited to [0.2, 5]."""
     assert next_step_size(1e-3, err) == pytest.approx(factor * 1e-3, rel=1e-12)
+
+
+def test_dense_coefficients_evaluate_the_same_interpolant():
+    """dense_coefficients + dense_eval (the kernel's way: once per step, then many points) give dense_state's
+    values to round-off, and a 9-component output takes the first nine of a longer state."""
+    model = fall_model()
+    st = Stepper(model)
+    y0 = exact_state(model, 0.01)
+    st.step(y0, 0.01)
+    Q = np.empty((9, 4))
+    dense_coefficients(0.01, st.K, Q)
+    a, b = np.empty(9), np.empty(9)
+    for s in np.linspace(0.0, 1.0, 11):
+        dense_state(y0, 0.01, st.K, s, a)
+        dense_eval(y0, Q, s, b)
+        np.testing.assert_allclose(b, a, rtol=1e-14, atol=1e-16)
+    longer = np.concatenate([y0, [1.0, 2.0]])
+    q_long = np.vstack([Q, np.zeros((2, 4))])
+    dense_eval(longer, q_long, 0.5, b)
+    dense_state(y0, 0.01, st.K, 0.5, a)
+    np.testing.assert_allclose(b, a, rtol=1e-14, atol=1e-16)
