@@ -47,7 +47,10 @@ def dp5_step(mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work):
     """One Dormand–Prince step of size ``h`` from ``y`` (f0 = f(y)). Returns the scaled RMS error norm.
 
     ``K`` (7, 9) receives the stages (K[6] = f(y_new)), ``y_new`` (9,) the 5th-order solution; ``work`` (9,) is
-    scratch. The error is scaled per component by atol[i] + rtol max(|y_i|, |y_new_i|).
+    scratch. The error is scaled per component by atol[i] + rtol max(|y_i|, |y_new_i|), except the horizontal
+    positions x, z (i = 0, 2): the physics does not change along them, so their scale is atol[i] + rtol |Δ| with Δ
+    the step's own displacement. Scaled by |x| the tolerance grew with the distance travelled (at jump 60, 6 m
+    downstream, a near-grazing landing was off by 1.3e-5 of the jump length).
     """
     n = y.shape[0]
     for i in range(n):
@@ -70,7 +73,10 @@ def dp5_step(mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work):
         acc = 0.0
         for j in range(7):
             acc += E[j] * K[j, i]
-        scale = atol[i] + rtol * max(abs(y[i]), abs(y_new[i]))
+        if i == 0 or i == 2:
+            scale = atol[i] + rtol * abs(y_new[i] - y[i])
+        else:
+            scale = atol[i] + rtol * max(abs(y[i]), abs(y_new[i]))
         q = h * acc / scale
         err2 += q * q
     return math.sqrt(err2 / n)

@@ -605,7 +605,9 @@ def jump_differences(run, ref: ReferenceRun) -> dict:
         ``n`` (int): jumps compared; ``length``, ``height`` (n,): |ref - run| / |ref| [-]; ``rebound_angle`` (n,):
         |ref - run| / |ref| [-] of the rebound angle at each landing (the post-collision velocity to the horizontal,
         computed by each from its own landing state); ``rebound_angle_deg`` (n,): the same difference [deg];
-        ``t_landing`` (n,): |ref - run| [s] of the landing times; ``same_spheres``: whether every collision up to
+        ``t_landing`` (n,): |ref - run| [s] of the landing times; ``landing_incidence`` (n,): |v_n|/|v| of the
+        reference's landing (a grazing landing, small |v_n|/|v|, moves the landing point by δ |v|/|v_n| for an
+        error δ normal to the sphere, so its jump length is ill-conditioned); ``same_spheres``: whether every collision up to
         the last compared landing hit the same entry and spheres in the same order.
     """
     mode = run.collisions[:, _tr.COLL_MODE]
@@ -638,5 +640,13 @@ def jump_differences(run, ref: ReferenceRun) -> dict:
         "rebound_angle": np.abs(th_ref - th_run) / np.abs(th_ref),
         "rebound_angle_deg": np.abs(th_ref - th_run),
         "t_landing": np.abs(jb[:, _tr.JUMP_T1] - ja[:, _tr.JUMP_T1]),
+        "landing_incidence": _incidence(fc[idx_ref[:n]]) if n else np.empty(0),
         "same_spheres": same,
     }
+
+
+def _incidence(rows):
+    """|v_n|/|v| of the incoming velocity at collision records ``rows`` against their normals."""
+    v = rows[:, _tr.COLL_VX:_tr.COLL_VZ + 1]
+    nrm = rows[:, _tr.COLL_NX:_tr.COLL_NZ + 1]
+    return np.abs(np.sum(v * nrm, axis=1)) / np.linalg.norm(v, axis=1)
