@@ -63,11 +63,11 @@ def model_vector(params: SaltationParams) -> np.ndarray:
     """The packed force-model vector of :mod:`salt_core.dynamics` for these parameters."""
     f = params.forces
     model = pack_model(d=params.particle.diameter, rho_s=params.particle.density, rho_f=params.fluid.density,
-                      nu=params.fluid.kinematic_viscosity, gravity=params.gravity_vector, u_star=params.flow.u_star,
-                      y_ref=params.y_ref, y_r=params.y_r, kappa=params.flow.kappa, drag_law=DRAG_LAWS[f.drag_law],
-                      c_l=f.lift_coefficient, c_m=f.added_mass_coefficient, drag=f.drag, shear_lift=f.shear_lift,
-                      magnus=f.magnus, added_mass=f.added_mass, fluid_accel=f.fluid_accel,
-                      spin_torque=f.spin_torque)
+                       nu=params.fluid.kinematic_viscosity, gravity=params.gravity_vector, u_star=params.flow.u_star,
+                       y_ref=params.y_ref, y_r=params.y_r, kappa=params.flow.kappa, drag_law=DRAG_LAWS[f.drag_law],
+                       c_l=f.lift_coefficient, c_m=f.added_mass_coefficient, drag=f.drag, shear_lift=f.shear_lift,
+                       magnus=f.magnus, added_mass=f.added_mass, fluid_accel=f.fluid_accel,
+                       spin_torque=f.spin_torque)
     return with_basset(model, f.basset_window, f.basset_history) if f.basset else model
 
 
