@@ -79,6 +79,16 @@ def _stats(values):
     return (float(np.median(x)), float(np.max(x))) if x.size else (math.nan, math.nan)
 
 
+def _fastest_run(params, ss):
+    """The run of ``params`` from SeedSequence ``ss`` and the fastest CPU time [s] of TIMING_REPEATS repeats."""
+    times = []
+    for _ in range(TIMING_REPEATS):
+        t0 = time.process_time()
+        run = simulate(params, np.random.default_rng(ss), record_path=False)
+        times.append(time.process_time() - t0)
+    return run, min(times)
+
+
 def salt_core_point(params, seeds, truth_method, truth_rtol):
     """salt_core runs at ``params`` from the seeds (SeedSequences), their replays, and the timing.
 
@@ -86,13 +96,9 @@ def salt_core_point(params, seeds, truth_method, truth_rtol):
     """
     runs, best = [], []
     for ss in seeds:
-        times = []
-        for _ in range(TIMING_REPEATS):
-            t0 = time.process_time()
-            run = simulate(params, np.random.default_rng(ss), record_path=False)
-            times.append(time.process_time() - t0)
+        run, cpu = _fastest_run(params, ss)
         runs.append(run)
-        best.append(min(times))
+        best.append(cpu)
     n_jumps = sum(len(r.jumps) for r in runs)
     refs = [replay(r, method=truth_method, rtol=truth_rtol, resync=True) for r in runs]
     diffs = [jump_differences(r, f) for r, f in zip(runs, refs)]
@@ -105,13 +111,9 @@ def steady_rate(params, seeds, jumps):
     p = params.replace(start={"velocity_rel": 1.0}, numerics={"max_jumps": jumps})
     n_jumps, cpu = 0, 0.0
     for ss in seeds:
-        times = []
-        for _ in range(TIMING_REPEATS):
-            t0 = time.process_time()
-            run = simulate(p, np.random.default_rng(ss), record_path=False)
-            times.append(time.process_time() - t0)
+        run, t = _fastest_run(p, ss)
         n_jumps += len(run.jumps)
-        cpu += min(times)
+        cpu += t
     return n_jumps / cpu, n_jumps
 
 

@@ -360,6 +360,12 @@ def derivatives(state, model, out):
 
 
 @kernel
+def path_fluid_acceleration_x(state, model):
+    """du_x/dt along the particle's path, v_y du_x/dy [m/s²] (the flow is steady and varies only with y)."""
+    return state[4] * log_law_gradient(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA])
+
+
+@kernel
 def _basset_derivatives(state, model, mass, fx, fy, fz, out):
     """dv/dt and the history derivatives dz_k/dt with the Basset force on (see the module docstring): the
     near-window part adds c_B beta to the mass, the modes add c_B sum w_k z_k."""
@@ -367,8 +373,7 @@ def _basset_derivatives(state, model, mass, fx, fy, fz, out):
     coef = model[b + B_COEF]
     beta = model[b + B_BETA]
     n = int(model[b + B_N])
-    # fluid velocity change along the path, du/dt = v_y du_x/dy (x only)
-    afx = state[4] * log_law_gradient(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA])
+    afx = path_fluid_acceleration_x(state, model)
     hx = 0.0
     hy = 0.0
     hz = 0.0

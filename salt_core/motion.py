@@ -21,10 +21,8 @@ import math
 import numpy as np
 
 from salt_core._jit import kernel
-from salt_core.dynamics import (M_ADDED_MASS_ON, M_C_M, M_D, M_GX, M_GY, M_GZ, M_KAPPA, M_RHO_F, M_RHO_S, M_U_STAR,
-                                M_Y_R, M_Y_REF, basset_window_mass, derivatives, hydro_force_torque,
-                                _fluid_accel_force_x)
-from salt_core.flow import log_law_gradient
+from salt_core.dynamics import (M_ADDED_MASS_ON, M_C_M, M_D, M_GX, M_GY, M_GZ, M_RHO_F, M_RHO_S, basset_window_mass,
+                                derivatives, hydro_force_torque, path_fluid_acceleration_x, _fluid_accel_force_x)
 
 MODE_FREE = 0
 MODE_ROLL = 1
@@ -75,8 +73,7 @@ def external_force_torque(state, model):
     fx += _fluid_accel_force_x(state[1], state[4], c_m, m_f, model)
     window = basset_window_mass(model)
     if window != 0.0:
-        fx += window * state[4] * log_law_gradient(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R],
-                                                   model[M_KAPPA])
+        fx += window * path_fluid_acceleration_x(state, model)
     b = m - m_f
     return fx + b * model[M_GX], fy + b * model[M_GY], fz + b * model[M_GZ], tx, ty, tz
 

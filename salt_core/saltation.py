@@ -14,7 +14,7 @@ import numpy as np
 
 from salt_core import bed as _bed
 from salt_core import trajectory as _tr
-from salt_core.dynamics import basset_modes, pack_model, with_basset
+from salt_core.dynamics import history_size, pack_model, with_basset
 from salt_core.forces import DRAG_LAWS
 from salt_core.params import SaltationParams
 
@@ -115,8 +115,7 @@ def absolute_tolerances(params: SaltationParams) -> np.ndarray:
     d_s = params.particle.diameter
     g = params.flow.gravity
     at = params.numerics.atol_rel
-    n_hist = 3 * len(basset_modes(params.forces.basset_window, params.forces.basset_history)[0]) \
-        if params.forces.basset else 0
+    n_hist = history_size(model_vector(params))
     # the Basset history components are velocities
     return np.array([at * d_s] * 3 + [at * math.sqrt(g * d_s)] * 3 + [at * math.sqrt(g / d_s)] * 3
                     + [at * math.sqrt(g * d_s)] * n_hist)

@@ -785,12 +785,14 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         n_cand = 0
         if in_zone:
             travel = TRAVEL_FRACTION * rc
+            # the particle in the sector's lattice frame, for the site searches below (the frame is the sector's:
+            # extensions keep it, and the release lift changes only y)
+            pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
             # extend the sector while it does not hold every sphere the particle can reach in this step
             # (a check that found every site within drawn_radius of drawn_x, drawn_z holds until the particle
             # has moved the slack out of it)
             need = rc + STEP_REACH * travel
             while not is_fixed and math.hypot(y[0] - drawn_x, y[2] - drawn_z) > drawn_radius - need:
-                pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
                 missing, mi, mj, drawn_radius = _missing_site(kind, d_b, pu, pw, grid, sites, need,
                                                               need + DRAWN_SLACK * rc)
                 drawn_x = y[0]
@@ -844,7 +846,6 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     if is_fixed:
                         clearance = _fixed_clearance(centres, y, rc)
                     else:
-                        pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
                         clearance = _clearance(kind, d_b, pu, pw, grid, sites, centres, undrawn_top, y,
                                                rc + STEP_REACH * want, rc)
                     clear_at = clearance
@@ -859,7 +860,6 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 if is_fixed:
                     n_cand = _fixed_candidates(centres, y[0], y[2], rc + STEP_REACH * travel, cand)
                 else:
-                    pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
                     n_cand = _candidates(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2],
                                          rc + STEP_REACH * travel, cand)
 
