@@ -154,3 +154,16 @@ def test_a_full_record_buffer_is_retried_with_larger_buffers(monkeypatch):
     assert again.status == ample.status and len(ample.collisions) > 5
     assert np.array_equal(again.collisions, ample.collisions)
     assert np.array_equal(again.sectors, ample.sectors, equal_nan=True)
+
+
+def test_a_run_far_downstream_makes_the_same_jumps():
+    """The physics does not change along x, so a release 1 km downstream flies the same jumps, to round-off of
+    the larger coordinate (ulp(1 km) ~ 1e-13 m): the error control must not loosen with |x| (it did, scaled by
+    rtol |x|: 3e-10 relative here, 1.3e-5 at a grazing landing 6 m downstream)."""
+    p = SaltationParams().replace(flow={"u_star": 0.1}, start={"velocity_rel": 1.0}, numerics={"max_jumps": 3})
+    s0 = initial_state(p)
+    near = simulate(p, 5, state0=s0)
+    s0[0] += 1000.0
+    far = simulate(p, 5, state0=s0)
+    np.testing.assert_allclose(far.jump("length")[:2], near.jump("length")[:2], rtol=1e-10)
+    np.testing.assert_allclose(far.jump("height")[:2], near.jump("height")[:2], rtol=1e-10)
