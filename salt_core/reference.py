@@ -317,13 +317,14 @@ class _Replay:
 
         The apex ends a segment, as it ends a step of salt_core's stepper: a flight that only just leaves the zone
         would otherwise cross y_high up and down inside one step, unseen. A segment that starts at the apex has no
-        apex event (it would fire again at its start). ``hit``: the spheres of a collision at ``t``.
+        apex event (it would fire again at its start) but ends at the next trough (v_y rising through zero), so a
+        flight that the lift carries up again has its second apex found too (the highest point is the largest
+        segment end). ``hit``: the spheres of a collision at ``t``.
         """
         events = [_level_event(self.y_high, True, 1 if in_zone else -1)]
         tags = [("exit" if in_zone else "entry", 0)]
-        if with_apex:
-            events.append(_event(lambda t, s: s[4], True, -1))
-            tags.append(("apex", 0))
+        events.append(_event(lambda t, s: s[4], True, -1 if with_apex else 1))
+        tags.append(("apex" if with_apex else "trough", 0))
         for i, level in enumerate(self.kinks):
             # the next crossing is away from the side the particle is on (at the level itself: where it goes)
             side = y[1] - level if abs(y[1] - level) > 1e-9 * self.rc else y[4]
@@ -461,6 +462,8 @@ class _Replay:
                 continue
             if kind == "apex":
                 with_apex = False
+                continue
+            if kind == "trough":
                 continue
             if kind == "entry":
                 in_zone = True
