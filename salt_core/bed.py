@@ -49,7 +49,11 @@ All randomness comes from one ``numpy.random.Generator`` argument ``rng``, in a 
 - :func:`draw_levels`: for each sphere in index order, ``rng.standard_normal()`` until ``|g| <= 3``; nothing is
   drawn when ``sigma == 0``;
 - :func:`draw_sector` = :func:`draw_frame`, then :func:`draw_levels` for the sites in :func:`base_sites` order;
-- :func:`extend_arrays` = :func:`draw_levels` for the new sites, in :func:`extension_sites` order.
+- :func:`extend_arrays` = :func:`draw_levels` for the new sites, in the order of the moved :func:`base_sites`.
+
+The saltation loop builds and extends sectors in place (:func:`draw_into`, :func:`extend_into`): into buffers it
+allocated once, with a hash grid of the sites (:func:`grid_insert`, :func:`grid_lookup`), so a bed entry allocates
+nothing. :func:`draw_sector` and :func:`extend_arrays` are the same kernels returning new arrays.
 
 The kernels (decorated with :func:`salt_core._jit.kernel`) take only floats, ints, arrays and the generator, run
 compiled (numba) or as plain Python, and give the same numbers both ways. The Python-level functions
@@ -74,8 +78,11 @@ __all__ = [
     "lattice_directions",
     "lattice_steps",
     "nearest_direction",
-    "extension_sites",
-    "new_sites",
+    "grid_insert",
+    "grid_clear",
+    "grid_lookup",
+    "draw_into",
+    "extend_into",
     "sites_near",
     "site_index",
     "sites_cover",
@@ -98,6 +105,8 @@ _HEX_A = np.sqrt(3.0) / 2.0
 _TWO_PI = 2.0 * np.pi
 # Truncation of the sphere-level normal law, in standard deviations (paper step 5).
 LEVEL_TRUNCATION = 3.0
+# Side of the hash grid of a sector's sites: site (i, j) sits in cell (i mod GRID, j mod GRID).
+GRID = 64
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -272,21 +281,41 @@ def lattice_steps(kind):
         Hexagonal: ``e1, e2, e2-e1, -e1, -e2, e1-e2`` (unrotated angles 0, 60, ..., 300 deg).
         Cubic: ``e1, e2, -e1, -e2`` (0, 90, 180, 270 deg).
     """
-    if kind == HEXAGONAL:
-        out = np.empty((6, 2), dtype=np.int64)
-        out[0, 0], out[0, 1] = 1, 0
-        out[1, 0], out[1, 1] = 0, 1
-        out[2, 0], out[2, 1] = -1, 1
-        out[3, 0], out[3, 1] = -1, 0
-        out[4, 0], out[4, 1] = 0, -1
-        out[5, 0], out[5, 1] = 1, -1
-    else:
-        out = np.empty((4, 2), dtype=np.int64)
-        out[0, 0], out[0, 1] = 1, 0
-        out[1, 0], out[1, 1] = 0, 1
-        out[2, 0], out[2, 1] = -1, 0
-        out[3, 0], out[3, 1] = 0, -1
+    n = _n_directions(kind)
+    out = np.empty((n, 2), dtype=np.int64)
+    for k in range(n):
+        out[k, 0], out[k, 1] = lattice_step(kind, k)
     return out
+
+
+@kernel
+def _n_directions(kind):
+    """Number of lattice directions: 6 hexagonal, 4 cubic."""
+    return 6 if kind == HEXAGONAL else 4
+
+
+@kernel
+def lattice_step(kind, k):
+    """Index step (di, dj) of lattice direction ``k`` (row ``k`` of :func:`lattice_steps`)."""
+    if kind == HEXAGONAL:
+        if k == 0:
+            return 1, 0
+        if k == 1:
+            return 0, 1
+        if k == 2:
+            return -1, 1
+        if k == 3:
+            return -1, 0
+        if k == 4:
+            return 0, -1
+        return 1, -1
+    if k == 0:
+        return 1, 0
+    if k == 1:
+        return 0, 1
+    if k == 2:
+        return -1, 0
+    return 0, -1
 
 
 @kernel(allocates=True)
@@ -303,16 +332,15 @@ def lattice_directions(kind):
     directions : ndarray of float64, shape (6, 2) hexagonal or (4, 2) cubic
         ``(u, w)`` per direction, unit length (the offset of the neighbour one step away, in units of d_b).
     """
-    steps = lattice_steps(kind)
-    out = np.empty((steps.shape[0], 2), dtype=np.float64)
-    for k in range(steps.shape[0]):
-        u, w = _lattice_uw(kind, steps[k, 0], steps[k, 1])
-        out[k, 0] = u
-        out[k, 1] = w
+    n = _n_directions(kind)
+    out = np.empty((n, 2), dtype=np.float64)
+    for k in range(n):
+        di, dj = lattice_step(kind, k)
+        out[k, 0], out[k, 1] = _lattice_uw(kind, di, dj)
     return out
 
 
-@kernel(allocates=True)
+@kernel
 def nearest_direction(kind, theta, vx, vz):
     """Index of the (rotated) lattice direction most nearly along the horizontal velocity.
 
@@ -336,89 +364,16 @@ def nearest_direction(kind, theta, vx, vz):
     s = np.sin(theta)
     vu = c * vx + s * vz
     vw = -s * vx + c * vz
-    dirs = lattice_directions(kind)
     best_k = 0
     best = -np.inf
-    for k in range(dirs.shape[0]):
-        dot = dirs[k, 0] * vu + dirs[k, 1] * vw
+    for k in range(_n_directions(kind)):
+        di, dj = lattice_step(kind, k)
+        du, dw = _lattice_uw(kind, di, dj)
+        dot = du * vu + dw * vw
         if dot > best:
             best = dot
             best_k = k
     return best_k
-
-
-@kernel(allocates=True)
-def extension_sites(kind, rings, ci, cj, di, dj):
-    """Sites of the base hexagon (square) re-centred two lattice steps from the footprint centre.
-
-    Parameters
-    ----------
-    kind : int
-        ``HEXAGONAL`` or ``CUBIC``.
-    rings : int
-        Rings of the base hexagon (square).
-    ci, cj : int
-        Current footprint centre (lattice index).
-    di, dj : int
-        Lattice step (a row of :func:`lattice_steps`).
-
-    Returns
-    -------
-    sites : ndarray of int64, shape (n, 2)
-        :func:`base_sites` translated to ``(ci + 2 di, cj + 2 dj)``, same order. Relative to the base hexagon
-        (square) at ``(ci, cj)`` exactly ``2 (2 rings + 1)`` of them are new (10 for ``rings=2``); pass them
-        through :func:`new_sites` to drop the ones the sector already has.
-    """
-    out = base_sites(kind, rings)
-    ni = ci + 2 * di
-    nj = cj + 2 * dj
-    for k in range(out.shape[0]):
-        out[k, 0] += ni
-        out[k, 1] += nj
-    return out
-
-
-@kernel(allocates=True)
-def new_sites(existing_sites, candidate_sites):
-    """Candidate sites that are not among the existing ones (nor repeated among the candidates).
-
-    Parameters
-    ----------
-    existing_sites : ndarray of int64, shape (n, 2)
-    candidate_sites : ndarray of int64, shape (m, 2)
-
-    Returns
-    -------
-    sites : ndarray of int64, shape (k, 2)
-        The new candidates, in candidate order. O(n m + m^2): meant for sector sizes (tens to hundreds).
-    """
-    m = candidate_sites.shape[0]
-    keep = np.zeros(m, dtype=np.bool_)
-    count = 0
-    for a in range(m):
-        ia = candidate_sites[a, 0]
-        ja = candidate_sites[a, 1]
-        found = False
-        for b in range(existing_sites.shape[0]):
-            if existing_sites[b, 0] == ia and existing_sites[b, 1] == ja:
-                found = True
-                break
-        if not found:
-            for b in range(a):
-                if keep[b] and candidate_sites[b, 0] == ia and candidate_sites[b, 1] == ja:
-                    found = True
-                    break
-        if not found:
-            keep[a] = True
-            count += 1
-    out = np.empty((count, 2), dtype=np.int64)
-    k = 0
-    for a in range(m):
-        if keep[a]:
-            out[k, 0] = candidate_sites[a, 0]
-            out[k, 1] = candidate_sites[a, 1]
-            k += 1
-    return out
 
 
 @kernel(allocates=True)
@@ -538,11 +493,62 @@ def site_centres(kind, d_b, ox, oz, theta, sites, levels):
     n = sites.shape[0]
     out = np.empty((n, 3), dtype=np.float64)
     for k in range(n):
-        sx, sz = site_xz(kind, d_b, ox, oz, theta, sites[k, 0], sites[k, 1])
-        out[k, 0] = sx
         out[k, 1] = levels[k]
-        out[k, 2] = sz
+    _place_sites(kind, d_b, ox, oz, theta, sites, out, 0, n)
     return out
+
+
+@kernel
+def _place_sites(kind, d_b, ox, oz, theta, sites, centres, lo, hi):
+    """The horizontal centres (x, z) of sites ``lo..hi-1`` into ``centres[:, 0]`` and ``centres[:, 2]``."""
+    for k in range(lo, hi):
+        centres[k, 0], centres[k, 2] = site_xz(kind, d_b, ox, oz, theta, sites[k, 0], sites[k, 1])
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# The hash grid of a sector's sites
+# ----------------------------------------------------------------------------------------------------------------
+
+
+@kernel
+def grid_lookup(grid, sites, i, j):
+    """Sphere index of site (i, j) from the hash grid (GRID x GRID int64, -1 for empty), or -1.
+
+    A cell holds the site inserted last, so a site whose cell was taken by one ``GRID`` lattice steps away is not
+    found: exact for sites within GRID/2 steps of each other (a particle's reach). :func:`_holds_site` is exact
+    everywhere."""
+    k = grid[i % GRID, j % GRID]
+    if k >= 0 and sites[k, 0] == i and sites[k, 1] == j:
+        return k
+    return -1
+
+
+@kernel
+def _holds_site(grid, sites, n, i, j):
+    """Whether sites[:n] hold (i, j): the grid decides unless the cell holds another site, then a scan does."""
+    k = grid[i % GRID, j % GRID]
+    if k < 0:
+        return False
+    if sites[k, 0] == i and sites[k, 1] == j:
+        return True
+    for m in range(n):
+        if sites[m, 0] == i and sites[m, 1] == j:
+            return True
+    return False
+
+
+@kernel
+def grid_insert(grid, sites, lo, hi):
+    """Enter sites ``lo..hi-1`` into the hash grid."""
+    for k in range(lo, hi):
+        grid[sites[k, 0] % GRID, sites[k, 1] % GRID] = k
+
+
+@kernel
+def grid_clear(grid, sites, n):
+    """Empty the cells of sites[:n] (the grid is then all -1 again, at the cost of n, not GRID^2)."""
+    for k in range(n):
+        grid[sites[k, 0] % GRID, sites[k, 1] % GRID] = -1
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -621,15 +627,19 @@ def draw_levels(rng, y0, sigma, out):
     out : ndarray of float64, shape (n,)
         Filled in place [m].
     """
-    if sigma == 0.0:
-        for k in range(out.shape[0]):
-            out[k] = y0
-        return
     for k in range(out.shape[0]):
+        out[k] = _draw_level(rng, y0, sigma)
+
+
+@kernel
+def _draw_level(rng, y0, sigma):
+    """One level of :func:`draw_levels` [m]."""
+    if sigma == 0.0:
+        return y0
+    g = rng.standard_normal()
+    while abs(g) > LEVEL_TRUNCATION:
         g = rng.standard_normal()
-        while abs(g) > LEVEL_TRUNCATION:
-            g = rng.standard_normal()
-        out[k] = y0 + sigma * g
+    return y0 + sigma * g
 
 
 @kernel(allocates=True)
@@ -661,12 +671,29 @@ def draw_sector(rng, kind, d_b, sigma, x_c, z_c, rings, y0_half_range):
     centres : ndarray of float64, shape (n, 3)
         ``(x, y, z)`` per sphere [m].
     """
-    ox, oz, theta, y0, shift_x, shift_z = draw_frame(rng, kind, d_b, x_c, z_c, y0_half_range)
-    sites = base_sites(kind, rings)
-    levels = np.empty(sites.shape[0], dtype=np.float64)
-    draw_levels(rng, y0, sigma, levels)
-    centres = site_centres(kind, d_b, ox, oz, theta, sites, levels)
+    base = base_sites(kind, rings)
+    sites = np.empty_like(base)
+    centres = np.empty((base.shape[0], 3), dtype=np.float64)
+    grid = -np.ones((GRID, GRID), dtype=np.int64)
+    ox, oz, theta, y0, shift_x, shift_z, n = draw_into(rng, kind, d_b, x_c, z_c, y0_half_range, sigma, base, sites,
+                                                      centres, grid)
     return ox, oz, theta, y0, shift_x, shift_z, sites, centres
+
+
+@kernel
+def draw_into(rng, kind, d_b, x_c, z_c, y0_half_range, sigma, base, sites, centres, grid):
+    """:func:`draw_sector` into buffers: the sites ``base`` (:func:`base_sites`) and their spheres into the first
+    rows of ``sites`` and ``centres``, entered into the empty hash ``grid``. Returns the frame (as
+    :func:`draw_frame`) and the sphere count."""
+    ox, oz, theta, y0, shift_x, shift_z = draw_frame(rng, kind, d_b, x_c, z_c, y0_half_range)
+    n = base.shape[0]
+    for k in range(n):
+        sites[k, 0] = base[k, 0]
+        sites[k, 1] = base[k, 1]
+        centres[k, 1] = _draw_level(rng, y0, sigma)
+    _place_sites(kind, d_b, ox, oz, theta, sites, centres, 0, n)
+    grid_insert(grid, sites, 0, n)
+    return ox, oz, theta, y0, shift_x, shift_z, n
 
 
 @kernel(allocates=True)
@@ -702,23 +729,40 @@ def extend_arrays(rng, kind, d_b, sigma, ox, oz, theta, y0, rings, sites, centre
     fi, fj : int
         New footprint centre.
     """
-    steps = lattice_steps(kind)
-    d = nearest_direction(kind, theta, vx, vz)
-    di = steps[d, 0]
-    dj = steps[d, 1]
-    added = new_sites(sites, extension_sites(kind, rings, fi, fj, di, dj))
-    levels = np.empty(added.shape[0], dtype=np.float64)
-    draw_levels(rng, y0, sigma, levels)
-    added_centres = site_centres(kind, d_b, ox, oz, theta, added, levels)
+    base = base_sites(kind, rings)
     n = sites.shape[0]
-    k = added.shape[0]
-    out_sites = np.empty((n + k, 2), dtype=np.int64)
-    out_centres = np.empty((n + k, 3), dtype=np.float64)
+    out_sites = np.empty((n + base.shape[0], 2), dtype=np.int64)
+    out_centres = np.empty((n + base.shape[0], 3), dtype=np.float64)
     out_sites[:n] = sites
-    out_sites[n:] = added
     out_centres[:n] = centres
-    out_centres[n:] = added_centres
-    return out_sites, out_centres, fi + 2 * di, fj + 2 * dj
+    grid = -np.ones((GRID, GRID), dtype=np.int64)
+    grid_insert(grid, out_sites, 0, n)
+    m, fi, fj = extend_into(rng, kind, d_b, sigma, ox, oz, theta, y0, base, out_sites, out_centres, n, grid, fi, fj,
+                            vx, vz)
+    return out_sites[:m].copy(), out_centres[:m].copy(), fi, fj
+
+
+@kernel
+def extend_into(rng, kind, d_b, sigma, ox, oz, theta, y0, base, sites, centres, n, grid, fi, fj, vx, vz):
+    """:func:`extend_arrays` in place: the new sites and spheres go to rows n.. of ``sites`` and ``centres`` (which
+    must have room for ``base.shape[0]`` more) and into the hash ``grid`` of sites[:n]. Returns the new sphere
+    count and footprint centre (count, fi, fj)."""
+    di, dj = lattice_step(kind, nearest_direction(kind, theta, vx, vz))
+    ni = fi + 2 * di
+    nj = fj + 2 * dj
+    m = n
+    for b in range(base.shape[0]):
+        i = base[b, 0] + ni
+        j = base[b, 1] + nj
+        if not _holds_site(grid, sites, n, i, j):
+            sites[m, 0] = i
+            sites[m, 1] = j
+            m += 1
+    for k in range(n, m):
+        centres[k, 1] = _draw_level(rng, y0, sigma)
+    _place_sites(kind, d_b, ox, oz, theta, sites, centres, n, m)
+    grid_insert(grid, sites, n, m)
+    return m, ni, nj
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -71,7 +71,6 @@ CLEAR_TRAVEL = 1.0       # in free flight clear of them, at most this fraction (
 DRAWN_SLACK = 1.0        # the search for missing sites looks this fraction of R_c beyond the reach (then skips)
 STEP_REACH = 1.5         # a step's path is taken as at most this multiple of h times the larger end speed
 CLEAR_MARGIN = 1.1       # a clear step's path is taken as at most this multiple of h times its largest speed
-GRID = 64                # hash grid of lattice sites (a site 64 steps away may reuse a cell: it is out of reach)
 MAX_CANDIDATES = 256     # spheres within reach of one step (and the largest fixed bed)
 STALL_TIME = 1e-6        # an event this fraction of collapse_gap_rel sqrt(d_s/g) after the last one passes no time
 MAX_STALLED = 16         # after this many such events a groove contact is taken whatever its normal forces
@@ -101,12 +100,12 @@ def _gap_and_rate(y, cx, cy, cz, rc):
 
 
 @kernel
-def _lift_clear(y, centres, rc):
-    """If the particle at ``y`` overlaps a sphere, lift it vertically until it overlaps none (it then touches the
-    highest one it must clear) and return True; else False."""
+def _lift_clear(y, centres, n, rc):
+    """If the particle at ``y`` overlaps one of the spheres centres[:n], lift it vertically until it overlaps none
+    (it then touches the highest one it must clear) and return True; else False."""
     inside = False
     top = y[1]
-    for k in range(centres.shape[0]):
+    for k in range(n):
         dx = y[0] - centres[k, 0]
         dz = y[2] - centres[k, 2]
         s2 = rc * rc - dx * dx - dz * dz
@@ -312,9 +311,9 @@ def _store_normal(normals, row, y, centres, k):
 
 
 @kernel
-def _record_spheres(sph, n_sph, sector, sites, centres, first):
-    """Append the sector's spheres first.. to the sphere records; returns the new record count."""
-    for k in range(first, sites.shape[0]):
+def _record_spheres(sph, n_sph, sector, sites, centres, first, n):
+    """Append the sector's spheres first..n-1 to the sphere records; returns the new record count."""
+    for k in range(first, n):
         sph[n_sph, SPH_SECTOR] = sector
         sph[n_sph, SPH_I] = sites[k, 0]
         sph[n_sph, SPH_J] = sites[k, 1]
@@ -323,21 +322,6 @@ def _record_spheres(sph, n_sph, sector, sites, centres, first):
         sph[n_sph, SPH_Z] = centres[k, 2]
         n_sph += 1
     return n_sph
-
-
-@kernel
-def _grid_slot(i, j):
-    return i % GRID, j % GRID
-
-
-@kernel
-def _lookup(grid, sites, i, j):
-    """Sphere index of lattice site (i, j) in the current sector, or -1."""
-    gi, gj = _grid_slot(i, j)
-    k = grid[gi, gj]
-    if k >= 0 and sites[k, 0] == i and sites[k, 1] == j:
-        return k
-    return -1
 
 
 @kernel
@@ -355,7 +339,7 @@ def _missing_site(kind, d_b, pu, pw, grid, sites, radius, search):
         for i in range(i_lo, i_hi + 1):
             su, sw = _bed._lattice_uw(kind, i, j)
             d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
-            if d2 <= best and _lookup(grid, sites, i, j) < 0:
+            if d2 <= best and _bed.grid_lookup(grid, sites, i, j) < 0:
                 best = d2
                 bi = i
                 bj = j
@@ -373,7 +357,7 @@ def _candidates(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
     for j in range(j_lo, j_hi + 1):
         i_lo, i_hi = _bed.row_span(kind, j, pu, pw, r)
         for i in range(i_lo, i_hi + 1):
-            k = _lookup(grid, sites, i, j)
+            k = _bed.grid_lookup(grid, sites, i, j)
             if k >= 0:
                 n = _take_if_near(centres, k, x, z, radius, out, n)
     return n
@@ -392,7 +376,7 @@ def _clearance(kind, d_b, pu, pw, grid, sites, centres, undrawn_top, y, radius, 
         for i in range(i_lo, i_hi + 1):
             su, sw = _bed._lattice_uw(kind, i, j)
             d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
-            k = _lookup(grid, sites, i, j)
+            k = _bed.grid_lookup(grid, sites, i, j)
             dy = y[1] - centres[k, 1] if k >= 0 else max(0.0, y[1] - undrawn_top)
             gap = math.sqrt(d2 * d_b * d_b + dy * dy) - rc
             if gap < best:
@@ -401,10 +385,11 @@ def _clearance(kind, d_b, pu, pw, grid, sites, centres, undrawn_top, y, radius, 
 
 
 @kernel
-def _fixed_clearance(centres, y, rc):
-    """The smallest gap [m] from the particle at ``y`` to a sphere of a fixed bed (a scan: a fixed bed is small)."""
+def _fixed_clearance(centres, n, y, rc):
+    """The smallest gap [m] from the particle at ``y`` to a sphere centres[:n] of a fixed bed (a scan: a fixed bed
+    is small)."""
     best = math.inf
-    for k in range(centres.shape[0]):
+    for k in range(n):
         g, r = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
         if g < best:
             best = g
@@ -423,10 +408,11 @@ def _take_if_near(centres, k, x, z, radius, out, n):
 
 
 @kernel
-def _fixed_candidates(centres, x, z, radius, out):
-    """Spheres of a fixed bed within horizontal ``radius`` of (x, z), by a scan (a fixed bed is small)."""
+def _fixed_candidates(centres, n_bed, x, z, radius, out):
+    """Spheres centres[:n_bed] of a fixed bed within horizontal ``radius`` of (x, z), by a scan (a fixed bed is
+    small)."""
     n = 0
-    for k in range(centres.shape[0]):
+    for k in range(n_bed):
         n = _take_if_near(centres, k, x, z, radius, out, n)
     return n
 
@@ -651,10 +637,13 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     w_in = np.empty(3)
     v_out = np.empty(3)
     w_out = np.empty(3)
-    grid = -np.ones((GRID, GRID), dtype=np.int64)
-
-    sites = np.empty((0, 2), dtype=np.int64)
-    centres = np.empty((0, 3))
+    grid = -np.ones((_bed.GRID, _bed.GRID), dtype=np.int64)
+    # the current sector, in buffers allocated once: its base hexagon (square) and room for every extension
+    base = _bed.base_sites(kind, rings)
+    capacity = max(base.shape[0] * (max_ext + 1), fixed.shape[0])
+    sites = np.zeros((capacity, 2), dtype=np.int64)
+    centres = np.zeros((capacity, 3))
+    n_sites = 0
     undrawn_top = 0.0   # highest centre [m] a sphere not yet drawn in the current sector can have
     drawn_x = drawn_z = 0.0
     drawn_radius = -math.inf   # every lattice site within this of (drawn_x, drawn_z) is drawn [m]
@@ -731,20 +720,19 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             z_c = y[2] + y[5] * tau + 0.5 * f0[5] * tau * tau
             if is_fixed:
                 ox = oz = theta = y0 = shx = shz = 0.0
-                sites = np.zeros((fixed.shape[0], 2), dtype=np.int64)
-                centres = fixed.copy()
+                n_sites = fixed.shape[0]
+                for k in range(n_sites):
+                    for i in range(3):
+                        centres[k, i] = fixed[k, i]
             else:
-                ox, oz, theta, y0, shx, shz, sites, centres = _bed.draw_sector(rng, kind, d_b, sigma, x_c, z_c,
-                                                                              rings, y0h)
+                ox, oz, theta, y0, shx, shz, n_sites = _bed.draw_into(rng, kind, d_b, x_c, z_c, y0h, sigma, base,
+                                                                      sites, centres, grid)
                 undrawn_top = y0 + _bed.LEVEL_TRUNCATION * sigma
-                for k in range(sites.shape[0]):
-                    gi, gj = _grid_slot(sites[k, 0], sites[k, 1])
-                    grid[gi, gj] = k
             drawn_radius = -math.inf
             clear_at = -math.inf
             fi = 0
             fj = 0
-            if n_sect >= sects.shape[0] or n_sph + sites.shape[0] > sph.shape[0]:
+            if n_sect >= sects.shape[0] or n_sph + n_sites > sph.shape[0]:
                 status = FAILED
                 reason = FAIL_BUFFER
                 break
@@ -760,7 +748,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             row[SECT_THETA] = theta
             row[SECT_Y0] = y0
             row[SECT_FIRST_SPHERE] = n_sph
-            row[SECT_N_SPHERES] = sites.shape[0]
+            row[SECT_N_SPHERES] = n_sites
             row[SECT_EXTENSIONS] = 0
             row[SECT_COLLISIONS] = 0
             row[SECT_OUTCOME] = ENTRY_OPEN
@@ -770,7 +758,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 row[SECT_STATE0 + i] = y[i]
                 row[SECT_EXIT + i] = np.nan
             row[SECT_T_EXIT] = np.nan
-            n_sph = _record_spheres(sph, n_sph, sector, sites, centres, 0)
+            n_sph = _record_spheres(sph, n_sph, sector, sites, centres, 0, n_sites)
             n_sect += 1
             n_ext_entry = 0
             entry_coll = 0
@@ -808,26 +796,23 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 mx, mz = _bed.site_xz(kind, d_b, ox, oz, theta, mi, mj)
                 dirx = mx - fx_c
                 dirz = mz - fz_c
-                n_old = sites.shape[0]
-                sites, centres, fi, fj = _bed.extend_arrays(rng, kind, d_b, sigma, ox, oz, theta, y0, rings,
-                                                            sites, centres, fi, fj, dirx, dirz)
-                if n_sph + sites.shape[0] - n_old > sph.shape[0]:
+                n_old = n_sites
+                if n_sph + base.shape[0] > sph.shape[0]:
                     status = FAILED
                     reason = FAIL_BUFFER
                     break
-                for k in range(n_old, sites.shape[0]):
-                    gi, gj = _grid_slot(sites[k, 0], sites[k, 1])
-                    grid[gi, gj] = k
-                n_sph = _record_spheres(sph, n_sph, sector, sites, centres, n_old)
+                n_sites, fi, fj = _bed.extend_into(rng, kind, d_b, sigma, ox, oz, theta, y0, base, sites, centres,
+                                                   n_sites, grid, fi, fj, dirx, dirz)
+                n_sph = _record_spheres(sph, n_sph, sector, sites, centres, n_old, n_sites)
                 n_ext_entry += 1
                 n_ext_total += 1
-                sects[sector, SECT_N_SPHERES] = sites.shape[0]
+                sects[sector, SECT_N_SPHERES] = n_sites
                 sects[sector, SECT_EXTENSIONS] = n_ext_entry
                 sects[sector, SECT_FI] = fi
                 sects[sector, SECT_FJ] = fj
             if status != RUNNING:
                 break
-            if t == cfg[P_T0] and sector == 0 and not is_fixed and _lift_clear(y, centres, rc):
+            if t == cfg[P_T0] and sector == 0 and not is_fixed and _lift_clear(y, centres, n_sites, rc):
                 # the release point lay inside a sphere of the release sector (as drawn and extended around
                 # it): lifted onto it
                 sects[0, SECT_STATE0 + 1] = y[1]
@@ -844,7 +829,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                                                  + (y[2] - clear_z) ** 2)
                 if clearance < STEP_REACH * want:
                     if is_fixed:
-                        clearance = _fixed_clearance(centres, y, rc)
+                        clearance = _fixed_clearance(centres, n_sites, y, rc)
                     else:
                         clearance = _clearance(kind, d_b, pu, pw, grid, sites, centres, undrawn_top, y,
                                                rc + STEP_REACH * want, rc)
@@ -858,7 +843,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 h = travel / speed
             if travel <= TRAVEL_FRACTION * rc:
                 if is_fixed:
-                    n_cand = _fixed_candidates(centres, y[0], y[2], rc + STEP_REACH * travel, cand)
+                    n_cand = _fixed_candidates(centres, n_sites, y[0], y[2], rc + STEP_REACH * travel, cand)
                 else:
                     n_cand = _candidates(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2],
                                          rc + STEP_REACH * travel, cand)
@@ -1015,9 +1000,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 build_now = True
             elif ev == EV_EXIT:
                 in_zone = False
-                for k in range(sites.shape[0] if not is_fixed else 0):
-                    gi, gj = _grid_slot(sites[k, 0], sites[k, 1])
-                    grid[gi, gj] = -1
+                if not is_fixed:
+                    _bed.grid_clear(grid, sites, n_sites)
                 sects[sector, SECT_OUTCOME] = ENTRY_LEFT
                 sects[sector, SECT_COLLISIONS] = entry_coll
                 sects[sector, SECT_T_EXIT] = t
@@ -1243,7 +1227,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if speed < v_rest:
                 n_t = 0
                 if is_fixed:
-                    n_c2 = _fixed_candidates(centres, y[0], y[2], rc * 1.01, cand)
+                    n_c2 = _fixed_candidates(centres, n_sites, y[0], y[2], rc * 1.01, cand)
                 else:
                     pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
                     n_c2 = _candidates(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2], rc * 1.01, cand)

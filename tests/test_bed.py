@@ -211,16 +211,34 @@ def test_nearest_direction(kind):
 @pytest.mark.parametrize("kind", KINDS)
 @pytest.mark.parametrize("rings", [1, 2, 3])
 def test_extension_adds_two_rows_of_new_sites(kind, rings):
+    """Along each lattice direction: the moved base hexagon (square) less the sites already held, in base order."""
     base = bed.base_sites(kind, rings)
-    for di, dj in bed.lattice_steps(kind):
-        cand = bed.extension_sites(kind, rings, 0, 0, di, dj)
-        assert len(cand) == len(base)
-        np.testing.assert_array_equal(cand, base + 2 * np.array([di, dj]))
-        added = bed.new_sites(base, cand)
-        assert len(added) == 2 * (2 * rings + 1)
-        assert not {tuple(s) for s in added} & {tuple(s) for s in base}
-    # new_sites drops duplicates among the candidates too.
-    assert len(bed.new_sites(base[:0], np.vstack([base, base]))) == len(base)
+    centres = bed.site_centres(kind, D_B, 0.0, 0.0, 0.0, base, np.zeros(len(base)))
+    for k, (di, dj) in enumerate(bed.lattice_steps(kind)):
+        u, w = bed.lattice_directions(kind)[k]
+        sites, _, fi, fj = bed.extend_arrays(np.random.default_rng(1), kind, D_B, SIGMA, 0.0, 0.0, 0.0, 0.0, rings,
+                                             base, centres, 0, 0, u, w)
+        assert (fi, fj) == (2 * di, 2 * dj)
+        moved = [tuple(s) for s in base + 2 * np.array([di, dj])]
+        expected = [s for s in moved if s not in {tuple(b) for b in base}]
+        assert len(expected) == 2 * (2 * rings + 1)
+        np.testing.assert_array_equal(sites[:len(base)], base)
+        assert [tuple(s) for s in sites[len(base):]] == expected
+
+
+def test_site_grid_is_exact_when_two_sites_share_a_cell():
+    """Sites GRID lattice steps apart share a hash cell: the lookup finds the one entered last, the membership test
+    of an extension finds both (a sector that ran that far must not draw an old site again)."""
+    sites = np.array([[0, 0], [bed.GRID, 0], [1, 0]], dtype=np.int64)
+    grid = -np.ones((bed.GRID, bed.GRID), dtype=np.int64)
+    bed.grid_insert(grid, sites, 0, 3)
+    assert bed.grid_lookup(grid, sites, bed.GRID, 0) == 1
+    assert bed.grid_lookup(grid, sites, 0, 0) == -1
+    assert bed.grid_lookup(grid, sites, 1, 0) == 2
+    assert bed._holds_site(grid, sites, 3, 0, 0) and bed._holds_site(grid, sites, 3, bed.GRID, 0)
+    assert not bed._holds_site(grid, sites, 3, 2 * bed.GRID, 0) and not bed._holds_site(grid, sites, 3, 2, 0)
+    bed.grid_clear(grid, sites, 3)
+    assert np.all(grid == -1)
 
 
 @pytest.mark.parametrize("kind", KINDS)
