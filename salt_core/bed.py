@@ -105,6 +105,9 @@ _HEX_A = np.sqrt(3.0) / 2.0
 _TWO_PI = 2.0 * np.pi
 # Truncation of the sphere-level normal law, in standard deviations (paper step 5).
 LEVEL_TRUNCATION = 3.0
+# Lattice directions as index steps, counter-clockwise from e1 (see lattice_steps)
+_HEX_STEPS = np.array([[1, 0], [0, 1], [-1, 1], [-1, 0], [0, -1], [1, -1]], dtype=np.int64)
+_CUBIC_STEPS = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]], dtype=np.int64)
 # Side of the hash grid of a sector's sites: site (i, j) sits in cell (i mod GRID, j mod GRID).
 GRID = 64
 
@@ -298,24 +301,8 @@ def _n_directions(kind):
 def lattice_step(kind, k):
     """Index step (di, dj) of lattice direction ``k`` (row ``k`` of :func:`lattice_steps`)."""
     if kind == HEXAGONAL:
-        if k == 0:
-            return 1, 0
-        if k == 1:
-            return 0, 1
-        if k == 2:
-            return -1, 1
-        if k == 3:
-            return -1, 0
-        if k == 4:
-            return 0, -1
-        return 1, -1
-    if k == 0:
-        return 1, 0
-    if k == 1:
-        return 0, 1
-    if k == 2:
-        return -1, 0
-    return 0, -1
+        return _HEX_STEPS[k, 0], _HEX_STEPS[k, 1]
+    return _CUBIC_STEPS[k, 0], _CUBIC_STEPS[k, 1]
 
 
 @kernel(allocates=True)
