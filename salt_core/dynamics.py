@@ -360,6 +360,14 @@ def derivatives(state, model, out):
 
 
 @kernel
+def particle_reynolds(state, model):
+    """Particle Reynolds number |u(y) - v| d / nu [-] of the state (the one the drag law reads)."""
+    urx = log_law_velocity(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA]) - state[3]
+    ur = math.sqrt(urx * urx + state[4] * state[4] + state[5] * state[5])
+    return ur * model[M_D] / model[M_NU]
+
+
+@kernel
 def path_fluid_acceleration_x(state, model):
     """du_x/dt along the particle's path, v_y du_x/dy [m/s²] (the flow is steady and varies only with y)."""
     return state[4] * log_law_gradient(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA])

@@ -36,6 +36,10 @@ DRAG_LAWS = {"schiller-naumann": DRAG_SCHILLER_NAUMANN, "yen": DRAG_YEN, "yade-h
 SPIN_RE_CROSSING = ((16.0 * math.pi - 32.1) / 6.45) ** 2
 
 
+#: Particle Reynolds number where the Schiller–Naumann law joins the Newton plateau; the drag jumps there by 0.4 %,
+#: so the saltation loop ends its integrator steps at the crossing (salt_core.trajectory)
+NEWTON_RE = 1000.0
+
 @kernel
 def drag_coefficient_re(re, law):
     """Product C_D·Re of a drag law, finite down to Re = 0.
@@ -57,7 +61,7 @@ def drag_coefficient_re(re, law):
     """
     if law == DRAG_SCHILLER_NAUMANN:
         # Newton plateau above Re = 1000 (C_D jumps there from 0.4384 to 0.44, the usual form of the law)
-        if re > 1000.0:
+        if re > NEWTON_RE:
             return 0.44 * re
         return 24.0 * (1.0 + 0.15 * re**0.687)
     if law == DRAG_YEN:
@@ -107,7 +111,7 @@ def drag_coefficient(re, law):
     """
     if re <= 0.0:
         return math.inf
-    if law == DRAG_SCHILLER_NAUMANN and re > 1000.0:
+    if law == DRAG_SCHILLER_NAUMANN and re > NEWTON_RE:
         return 0.44  # exactly the plateau value, not 0.44*re/re
     return drag_coefficient_re(re, law) / re
 

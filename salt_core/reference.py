@@ -247,7 +247,8 @@ def replay(run: Trajectory, *, method: str = "DOP853", rtol: float = 1e-12, atol
     atol : float or array_like (9,), optional
         Absolute tolerance [m, m/s, rad/s]; default :func:`reference_tolerances` (salt_core's, scaled to ``rtol``).
     state0 : array_like (9,), optional
-        Initial state; default the run's own release state (``run.state0``).
+        Initial state; default the state the run started from: its release state (``run.state0``), lifted as
+        the run lifted it when it lay inside a sphere of the release sector (``run.entry_state(0)``).
     max_jumps : int, optional
         Stop after this many jumps; default the run's ``numerics.max_jumps``.
     resync : bool
@@ -270,7 +271,10 @@ def replay(run: Trajectory, *, method: str = "DOP853", rtol: float = 1e-12, atol
     max_jumps = p.numerics.max_jumps if max_jumps is None else int(max_jumps)
     if max_jumps < 1:
         raise ValueError(f"`max_jumps` must be >= 1 (got {max_jumps})")
-    y = np.asarray(run.state0 if state0 is None else state0, dtype=float).copy()
+    if state0 is None:
+        released_in_zone = len(run.sectors) and run.sectors[0, _tr.SECT_T] == 0.0
+        state0 = run.entry_state(0) if released_in_zone else run.state0
+    y = np.asarray(state0, dtype=float).copy()
     if y.shape != (9,) or not np.isfinite(y).all():
         raise ValueError(f"`state0` must be 9 finite numbers (x, y, z [m], v [m/s], omega [rad/s]) (got {y!r})")
     replayer = _Replay(run, method, float(rtol), atol, max_jumps, resync)

@@ -6,9 +6,12 @@ layouts are the ``COLL_*``, ``JUMP_*``, ``SECT_*`` and ``SPH_*`` constants below
 Python shell that packs parameters, sizes the buffers and turns the records into a result object.
 
 Events are located by root-finding (Illinois) on the stepper's dense output: entry into and exit from the bed zone,
-falling below it (passed through), the flight apex, contact with any candidate sphere, the levels where the
-log-law forces have kinks (a step across one would lose the order unseen), and, in enduring contact, lift-off and
-the roll/slide transitions. In the bed zone a free-flight step may travel as far as the clearance to every sphere
+falling below it (passed through), the flight apex, contact with any candidate sphere, the breaks of the force law
+(the levels where the log-law forces have kinks, and the jump of the Schiller–Naumann drag at Re = 1000), and, in
+enduring contact, lift-off and the roll/slide transitions. A step that straddles a break loses the method's order
+where its error estimate cannot see it, so a step is aimed to end just past a kink level it would cross (on the
+parabola of the present vertical motion), and a step whose stages still straddle a break is taken again, shorter,
+to end there. In the bed zone a free-flight step may travel as far as the clearance to every sphere
 allows (conservative advancement: the gaps to the drawn spheres around the particle, and to the sites not yet drawn
 as if their sphere stood at the highest level it can have), up to ``CLEAR_TRAVEL`` of the contact distance, and
 then needs no contact search. Nearer the spheres, and in enduring contact, a step travels at most
@@ -25,8 +28,9 @@ import numpy as np
 from salt_core._jit import kernel
 from salt_core import bed as _bed
 from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
-from salt_core.dynamics import (M_D, M_DRAG_ON, M_GX, M_GY, M_GZ, M_MAGNUS_ON, M_SHEAR_LIFT_ON, M_U_STAR, M_Y_R,
-                                M_Y_REF, history_size)
+from salt_core.dynamics import (M_D, M_DRAG_LAW, M_DRAG_ON, M_GX, M_GY, M_GZ, M_MAGNUS_ON, M_SHEAR_LIFT_ON,
+                                M_U_STAR, M_Y_R, M_Y_REF, history_size, particle_reynolds)
+from salt_core.forces import DRAG_SCHILLER_NAUMANN, NEWTON_RE
 from salt_core.integrate import dense_coefficients, dense_eval, dp5_step, next_step_size
 from salt_core.motion import (C_C2X, C_CX, C_MU, C_RC, C_UREG, MODE_FREE, MODE_GROOVE, MODE_ROLL,
                               MODE_SLIDE, N_CTX, contact_forces, contact_slip, external_force_torque, groove_forces,
@@ -78,6 +82,9 @@ GROOVE_LET_GO = 1e-6     # groove normal forces below this fraction of the subme
 TOUCH_TOL = 1e-9         # relative gap under which spheres touch at one instant (simultaneous contacts)
 EV_NONE, EV_ENTRY, EV_EXIT, EV_BOTTOM, EV_APEX, EV_CONTACT, EV_LIFT, EV_SLIP, EV_GRIP = 0, 1, 2, 3, 4, 5, 6, 7, 8
 EV_KINK = 9   # 9, 10, 11: the centre crosses a level where the forces have a kink (see _kink_level)
+EV_DRAG_BREAK = 12   # the particle Reynolds number crosses NEWTON_RE, where the Schiller–Naumann drag jumps
+KINK_AIM = 1e-5          # a step toward a kink (or break) ends this fraction of itself past it
+KINK_REDO = 1.0 - 1e-4   # a kink or break found before this fraction of a step: the step is taken again to end there
 
 
 @kernel
@@ -128,6 +135,27 @@ def _dense_ready(ready, h, K, Q):
 
 
 @kernel
+def _time_to_level(dy, v, a):
+    """First time tau > 0 [s] at which dy + v tau + a tau^2 / 2 = 0 (a height dy [m] above a level, vertical velocity
+    v [m/s], acceleration a [m/s^2]), or inf if it never does."""
+    if abs(a) > 1e-300:
+        disc = v * v - 2.0 * a * dy
+        if disc < 0.0:
+            return math.inf
+        r1 = (-v - math.sqrt(disc)) / a
+        r2 = (-v + math.sqrt(disc)) / a
+        tau = math.inf
+        if r1 > 0.0:
+            tau = r1
+        if 0.0 < r2 < tau:
+            tau = r2
+        return tau
+    if v * dy < 0.0:
+        return -dy / v
+    return math.inf
+
+
+@kernel
 def _kink_level(q, model):
     """Centre height [m] of kink ``q`` of the force law: the log law is zero below y_ref + y_r, so the drag and
     Magnus force have a kink where the centre crosses that level (q = 0), and the shear lift where its sample
@@ -144,6 +172,8 @@ def _kink_level(q, model):
 @kernel
 def _scalar_event(ev, mode, y, model, ctx, cfg, slip):
     """Value of a scalar event function at state ``y`` (roots are the events)."""
+    if ev == EV_DRAG_BREAK:
+        return particle_reynolds(y, model) - NEWTON_RE
     if ev >= EV_KINK:
         return y[1] - _kink_level(ev - EV_KINK, model)
     if ev == EV_ENTRY or ev == EV_EXIT:
@@ -610,6 +640,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     if model[M_U_STAR] > 0.0 and (model[M_DRAG_ON] != 0.0 or model[M_MAGNUS_ON] != 0.0
                                   or model[M_SHEAR_LIFT_ON] != 0.0):
         n_kinks = 3 if model[M_SHEAR_LIFT_ON] != 0.0 else 1
+    drag_break = model[M_DRAG_ON] != 0.0 and int(model[M_DRAG_LAW]) == DRAG_SCHILLER_NAUMANN
 
     for i in range(info.shape[0]):
         info[i] = 0
@@ -699,23 +730,10 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             build_now = False
             # constant-acceleration extrapolation of the path to the contact level of a sphere at y = 0
             tau = 0.0
-            ay = f0[4]
-            dy = y[1] - rc
-            if dy > 0.0:
-                if abs(ay) > 1e-300:
-                    disc = y[4] * y[4] - 2.0 * ay * dy
-                    if disc >= 0.0:
-                        r1 = (-y[4] - math.sqrt(disc)) / ay
-                        r2 = (-y[4] + math.sqrt(disc)) / ay
-                        tau = 1e300
-                        if r1 > 0.0:
-                            tau = r1
-                        if 0.0 < r2 < tau:
-                            tau = r2
-                        if tau == 1e300:
-                            tau = 0.0
-                elif y[4] < 0.0:
-                    tau = -dy / y[4]
+            if y[1] > rc:
+                tau = _time_to_level(y[1] - rc, y[4], f0[4])
+                if tau == math.inf:
+                    tau = 0.0
             x_c = y[0] + y[3] * tau + 0.5 * f0[3] * tau * tau
             z_c = y[2] + y[5] * tau + 0.5 * f0[5] * tau * tau
             if is_fixed:
@@ -848,6 +866,16 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     n_cand = _candidates(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2],
                                          rc + STEP_REACH * travel, cand)
 
+        # a step that would cross a kink of the forces ends just past it (by KINK_AIM of the step, on the parabola
+        # of the present vertical motion): across a kink the error estimate is unreliable, and steps that straddle
+        # it are rejected again and again on their way to it
+        for q in range(n_kinks):
+            g0 = y[1] - _kink_level(q, model)
+            if TOUCH_TOL * rc < abs(g0) < h * (abs(y[4]) + 0.5 * abs(f0[4]) * h):
+                tau = _time_to_level(g0, y[4], f0[4])
+                if tau * (1.0 + KINK_AIM) < h:
+                    h = tau * (1.0 + KINK_AIM)
+
         # ---- one step ----------------------------------------------------------------------------------------
         ctx_mode = mode
         err = dp5_step(ctx_mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work)
@@ -921,6 +949,15 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     s = _locate_scalar(EV_KINK + q, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
                     if s < s_ev:
                         s_ev, ev = s, EV_KINK + q
+        if drag_break:
+            # the drag law's jump at Re = NEWTON_RE is a break of the forces like a kink: steps end there
+            g0 = _scalar_event(EV_DRAG_BREAK, mode, y, model, ctx, cfg, slip)
+            g1 = _scalar_event(EV_DRAG_BREAK, mode, y_new, model, ctx, cfg, slip)
+            if abs(g0) > TOUCH_TOL * NEWTON_RE and (g0 > 0.0) != (g1 > 0.0):
+                q_ready = _dense_ready(q_ready, h, K, Q)
+                s = _locate_scalar(EV_DRAG_BREAK, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
+                if s < s_ev:
+                    s_ev, ev = s, EV_DRAG_BREAK
         if in_zone:
             vmax = max(speed, math.sqrt(y_new[3] ** 2 + y_new[4] ** 2 + y_new[5] ** 2))
             reach = STEP_REACH * h * vmax + 1e-12 * rc
@@ -947,6 +984,13 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 if s < s_ev:
                     s_ev, ev, ev_k = s, EV_CONTACT, k
 
+        if ev >= EV_KINK and s_ev < KINK_REDO and s_ev * h > 1e-12 * max(1.0, abs(t)):
+            # the step's stages straddle a kink the parabola did not foresee, so neither its end nor its dense
+            # output keeps the method's order there: take it again, ending at the kink, every stage on one side
+            h *= s_ev * (1.0 + KINK_AIM)
+            n_steps -= 1
+            n_rej += 1
+            continue
         if ev == EV_NONE:
             stalled = 0
             t += h

@@ -170,3 +170,19 @@ def test_a_flight_with_two_apexes_has_the_higher_one_as_its_height():
     d = jump_differences(run, ref)
     assert d["n"] == len(run.jumps)
     assert d["height"][twice].max() < 1e-6, d["height"][twice]
+
+
+@pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
+def test_the_replay_starts_from_a_release_the_run_lifted_out_of_a_sphere():
+    """A release point inside a raised sphere of the release sector is lifted onto it by the run; the replay must
+    start from there too (from the original point it started inside the sphere, and its rewind of the missed
+    contact indexed before the segment's start and raised)."""
+    p = SaltationParams().replace(flow={"u_star": 0.04}, particle={"diameter": 1e-3}, start={"velocity_rel": 1.0},
+                                  numerics={"max_jumps": 3, "t_max": 2.0})
+    run = next(r for r in (simulate(p, seed, record_path=False) for seed in range(200))
+               if r.entry_state(0)[1] > r.state0[1])
+    ref = replay(run, method="DOP853", rtol=1e-10, resync=True)
+    assert ref.status in REFERENCE_STATUS and ref.status != "failed", ref.message
+    t_run, t_ref, same = _landing_rows_agree(run, ref)
+    assert len(t_ref) >= 1 and same
+    assert abs(t_run[0] - t_ref[0]) <= 1e-6 * t_run[0]

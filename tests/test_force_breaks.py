@@ -1,0 +1,75 @@
+"""Breaks of the force law: where the forces are not smooth, an integrator step that straddles the break loses its
+order, and its error estimate cannot tell. The loop therefore ends its steps at every break, as at an event, and
+takes a step again when its stages straddled one:
+
+- the kinks of the flow: the log law is zero below y_ref + y_r, so the drag and Magnus force have a kink where the
+  centre crosses that level, and the shear lift where its sample points at y -+ d_s/2 do;
+- the jump of the Schiller–Naumann drag at Re = 1000 (C_D from 0.4384 to the Newton 0.44).
+
+Each test releases a grain over a row of bed spheres on a path through a break and compares its first landing with
+:func:`salt_core.reference.replay` (DOP853 at rtol 1e-12, whose error control shrinks its steps onto the break).
+"""
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from salt_core import trajectory as tr
+from salt_core.dynamics import derivatives_py, particle_reynolds
+from salt_core.flow import log_law_velocity
+from salt_core.forces import NEWTON_RE
+from salt_core.params import SaltationParams
+from salt_core.reference import replay
+from salt_core.saltation import model_vector, simulate
+
+D = 0.005
+# bed spheres along x at the level y_bed: a grain on them has its centre at y_bed + (d_s + d_b)/2 or higher
+def _row(y_bed):
+    return np.array([[k * D, y_bed, 0.0] for k in range(-20, 100)])
+
+
+def _params():
+    # rtol 1e-8, whatever the default: the breaks' error stands out of the integration error there
+    return SaltationParams().replace(flow={"u_star": 0.1}, numerics={"max_jumps": 2, "rtol": 1e-8})
+
+
+def _first_landing_difference(p, state0, y_bed):
+    """|Δt| [s] and |Δr| [m] between salt_core's first collision on the row at ``y_bed`` and the replay's."""
+    run = simulate(p, 0, state0=state0, bed=_row(y_bed))
+    ref = replay(run, method="DOP853", rtol=1e-12, max_jumps=1)
+    a, b = run.collisions[0], ref.collisions[0]
+    assert a[tr.COLL_SPHERE] == b[tr.COLL_SPHERE]
+    dr = np.linalg.norm(a[tr.COLL_X:tr.COLL_Z + 1] - b[tr.COLL_X:tr.COLL_Z + 1])
+    return abs(a[tr.COLL_T] - b[tr.COLL_T]), dr, run
+
+
+def test_a_flight_through_the_drag_jump_at_re_1000_lands_where_the_reference_does():
+    """Thrown up from 20 mm at 0.1 m/s behind the flow (Re = 1570), the grain slows to Re < 1000 near its apex and
+    passes Re = 1000 again on its way down. Measured: the landing agrees to 3.7e-9 m and 2.9e-9 s; with steps
+    across the jump (before it was a break) 2.9e-7 m and 3.2e-7 s off."""
+    p = _params()
+    model = model_vector(p)
+    y = 0.02
+    state0 = np.array([0.0, y, 0.0, log_law_velocity(y, 0.1, p.y_ref, p.y_r, p.flow.kappa) - 0.1, 0.3, 0, 0, 0, 0])
+    # the path crosses Re = 1000 twice (an independent solution, sampled)
+    sol = solve_ivp(lambda t, s: derivatives_py(t, s, model), (0.0, 0.15), state0, method="DOP853", rtol=1e-10,
+                    atol=1e-13, dense_output=True)
+    re = np.array([particle_reynolds(sol.sol(t), model) for t in np.linspace(0.0, 0.15, 301)])
+    assert np.count_nonzero(np.diff(np.sign(re - NEWTON_RE))) == 2
+    dt, dr, run = _first_landing_difference(p, state0, 0.0)
+    assert run.collisions[0, tr.COLL_T] > 0.15
+    assert dr < 2e-8 and dt < 2e-8, (dr, dt)
+
+
+def test_a_take_off_below_the_flow_kinks_lands_where_the_reference_does():
+    """A grain thrown up from 1 mm, below y_ref + y_r = 1.42 mm, crosses that kink and the shear lift's at 3.92 mm on
+    its way up and again on its way down to a row whose contact level is y = 0. Measured: the landing agrees to
+    1.7e-9 m and 3.6e-9 s; with steps cut at the kinks on their dense output (before the steps were aimed at the
+    kinks and taken again when they straddled one) 1.3e-7 m and 6.6e-8 s off."""
+    p = _params()
+    base = p.y_ref + p.y_r
+    y = 0.001
+    assert 0.0 < y < base
+    state0 = np.array([0.0, y, 0.0, 0.3, 0.45, 0.0, 0.0, 0.0, 0.0])
+    dt, dr, run = _first_landing_difference(p, state0, -D)
+    assert run.collisions[0, tr.COLL_T] > 0.05
+    assert dr < 2e-8 and dt < 2e-8, (dr, dt)
