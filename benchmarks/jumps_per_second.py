@@ -1,8 +1,8 @@
 """Jumps per second on one core: salt_core's compiled loop, and the same trajectories replayed by solve_ivp.
 
 salt_core: the full model without Basset (the default force set) at u* = 0.1 m/s and its default tolerance
-(rtol 1e-8). Reference: :func:`salt_core.reference.replay` of the very same runs (same beds, resynchronised at each
-collision, so it follows the same trajectories) with solve_ivp at the same rtol 1e-8, by RK45 (the same
+(rtol 1e-7). Reference: :func:`salt_core.reference.replay` of the very same runs (same beds, resynchronised at each
+collision, so it follows the same trajectories) with solve_ivp at the same rtol 1e-7, by RK45 (the same
 Dormand–Prince 5(4) pair as salt_core's stepper: the like-for-like comparison) and by DOP853 (8th order: more
 accurate at that rtol). Times are the CPU time of this process, pinned to one core (one thread: equal to the wall
 time on an idle core); the warm-up run that compiles or loads the kernels is excluded, and salt_core's time is the
@@ -22,7 +22,7 @@ from salt_core.reference import replay
 from salt_core.saltation import simulate
 
 REPEATS = 5
-RTOL = 1e-8
+RTOL = 1e-7
 
 
 def main():

@@ -59,7 +59,8 @@ def _sizes(preset):
         "jumps": preset.pick(tiny=4, quick=15, full=60),
         "rate_jumps": preset.pick(tiny=30, quick=300, full=1000),
         "salt_rtols": preset.pick(tiny=(1e-4, 1e-6, 1e-8), quick=SALT_RTOLS, full=SALT_RTOLS),
-        "ivp_rtols": preset.pick(tiny=(1e-8,), quick=(1e-6, 1e-8, 1e-10),
+        # (and salt_core's default rtol, always: the like-for-like ratio is taken there)
+        "ivp_rtols": preset.pick(tiny=(), quick=(1e-6, 1e-8, 1e-10),
                                  full=(1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11)),
         "tcs": preset.pick(tiny=(1e-4, 1e-5), quick=(1e-4, 3e-5, 1e-5, 3e-6), full=(1e-4, 3e-5, 1e-5, 3e-6, 1e-6)),
         "dt_fractions": preset.pick(tiny=(20, 50), quick=(20, 50, 200), full=(20, 50, 100, 200, 500)),
@@ -263,7 +264,7 @@ def run(preset, workdir) -> Section:
     ivp = []
     with Timer(section.timings, "solve_ivp replays (DOP853, RK45)"):
         for method in ("DOP853", "RK45"):
-            for rtol in size["ivp_rtols"]:
+            for rtol in sorted(set(size["ivp_rtols"]) | {default_rtol}, reverse=True):
                 t_jump, diff, statuses = ivp_point(default_runs, default_truths, method, rtol)
                 ivp.append({"method": method, "rtol": rtol, "time": t_jump, "diff": diff, "statuses": statuses})
 

@@ -76,7 +76,7 @@ DRAWN_SLACK = 1.0        # the search for missing sites looks this fraction of R
 STEP_REACH = 1.5         # a step's path is taken as at most this multiple of h times the larger end speed
 CLEAR_MARGIN = 1.1       # a clear step's path is taken as at most this multiple of h times its largest speed
 MAX_CANDIDATES = 256     # spheres within reach of one step (and the largest fixed bed)
-STALL_TIME = 1e-6        # an event this fraction of collapse_gap_rel sqrt(d_s/g) after the last one passes no time
+STALL_TIME = 1e-3        # an event this fraction of collapse_gap_rel sqrt(d_s/g) after the last one passes no time
 MAX_STALLED = 16         # after this many such events a groove contact is taken whatever its normal forces
 GROOVE_LET_GO = 1e-6     # groove normal forces below this fraction of the submerged weight count as zero
 TOUCH_TOL = 1e-9         # relative gap under which spheres touch at one instant (simultaneous contacts)
@@ -629,6 +629,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     v_rest = cfg[P_V_REST]
     collapse_dt = cfg[P_COLLAPSE_DT]
     stalled = 0
+    t_event = -math.inf   # time of the last event [s]
     record_path = cfg[P_RECORD_PATH] != 0.0
     d_s = model[0]
     a = 0.5 * d_s
@@ -992,7 +993,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             n_rej += 1
             continue
         if ev == EV_NONE:
-            stalled = 0
+            if t + h - t_event >= STALL_TIME * collapse_dt:
+                stalled = 0
             t += h
             for i in range(y.shape[0]):
                 y[i] = y_new[i]
@@ -1030,8 +1032,10 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         else:
             dense_eval(y, Q, s_ev, tmp)
             t += s_ev * h
-            # events that follow each other without time passing: the contact modes are cycling
-            stalled = stalled + 1 if s_ev * h < STALL_TIME * collapse_dt else 0
+            # events that follow each other without time passing: the contact modes are cycling (counted from
+            # the last event, not from the step's start: the steps between such events are as short as they)
+            stalled = stalled + 1 if t - t_event < STALL_TIME * collapse_dt else 0
+            t_event = t
             for i in range(y.shape[0]):
                 y[i] = tmp[i]
             h = max(next_step_size(h, err), 1e-6 * h)

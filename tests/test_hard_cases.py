@@ -238,15 +238,18 @@ def _touching_three(centres, rc):
 
 
 @pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
+@pytest.mark.parametrize("rtol", [1e-8, 1e-7, 3e-7])
 @pytest.mark.parametrize("spin", [(0.0, 0.0, 0.0), (-13.0, -7.6, -118.0)])
-def test_grain_at_rest_in_a_three_sphere_pocket_whose_motions_are_all_blocked_is_stuck(spin):
+def test_grain_at_rest_in_a_three_sphere_pocket_whose_motions_are_all_blocked_is_stuck(spin, rtol):
     """A 0.5 mm grain at rest against three spheres, one of them above its centre (the pocket of a random run
     at 1.2 u*c). The three normal forces cannot balance the flow (the upper sphere would have to pull), so
     friction does not hold it, but every motion the contact modes offer runs into a third sphere at once.
     Spinning, it once cycled through thousands of zero-time contacts until a buffer was full; at rest, a groove
-    that ran into the third sphere stopped every step after 1e-14 s until the collision cap. It is stuck."""
+    that ran into the third sphere stopped every step after 1e-14 s until the collision cap; and at rtol 1e-7
+    the cycle's events came 1.4e-14 s apart with a step between them, which reset the count of events without
+    time passing (they are now counted from the last event, and within 1e-9 sqrt(d_s/g)). It is stuck."""
     p = SaltationParams().replace(particle={"diameter": 0.5e-3}, bed={"diameter": 0.5e-3},
-                                  numerics={"max_jumps": 40})
+                                  numerics={"max_jumps": 40, "rtol": rtol})
     p = p.replace(flow={"u_star": 1.2 * p.critical_shear_velocity})
     rc = 0.5e-3
     bed = np.array([[0.0304, 0.0601, -0.4708], [0.4075, 0.4778, -0.1426], [0.3119, 0.0481, 0.3482]]) * 1e-3
