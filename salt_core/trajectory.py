@@ -657,6 +657,12 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     K = np.empty((7, n_state))
     Q = np.empty((n_state, 4))
     ev9 = np.empty(9)   # dense states for event functions, which read only the first nine
+    ev6 = np.empty(6)   # ... and for those that read only position and velocity (flight events, gap searches)
+    kink_at = np.empty(3)
+    for q in range(3):
+        kink_at[q] = _kink_level(q, model)
+    re_prev = math.nan  # the drag-break function at the step's start, when the last step ended there unchanged
+    re_end = math.nan
     ctx = np.zeros(N_CTX)
     ctx[C_RC] = rc
     ctx[C_MU] = mu
@@ -871,7 +877,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         # of the present vertical motion): across a kink the error estimate is unreliable, and steps that straddle
         # it are rejected again and again on their way to it
         for q in range(n_kinks):
-            g0 = y[1] - _kink_level(q, model)
+            g0 = y[1] - kink_at[q]
             if TOUCH_TOL * rc < abs(g0) < h * (abs(y[4]) + 0.5 * abs(f0[4]) * h):
                 tau = _time_to_level(g0, y[4], f0[4])
                 if tau * (1.0 + KINK_AIM) < h:
@@ -907,21 +913,21 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 if y_new[1] < y_high:
                     q_ready = _dense_ready(q_ready, h, K, Q)
                     s = _locate_scalar(EV_ENTRY, mode, y, Q, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
-                                       slip, ev9)
+                                       slip, ev6)
                     s_ev, ev = s, EV_ENTRY
             else:
                 if y_new[1] > y_high and y[1] <= y_high:
                     s = _locate_scalar(EV_EXIT, mode, y, Q, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
-                                       slip, ev9)
+                                       slip, ev6)
                     s_ev, ev = s, EV_EXIT
                 if y_new[1] < y_low:
                     s = _locate_scalar(EV_BOTTOM, mode, y, Q, 0.0, 1.0, y[1] - y_low, model, ctx, cfg,
-                                       slip, ev9)
+                                       slip, ev6)
                     if s < s_ev:
                         s_ev, ev = s, EV_BOTTOM
             if y[4] > 0.0 and y_new[4] <= 0.0:
                 q_ready = _dense_ready(q_ready, h, K, Q)
-                s = _locate_scalar(EV_APEX, mode, y, Q, 0.0, 1.0, y[4], model, ctx, cfg, slip, ev9)
+                s = _locate_scalar(EV_APEX, mode, y, Q, 0.0, 1.0, y[4], model, ctx, cfg, slip, ev6)
                 if s < s_ev:
                     s_ev, ev = s, EV_APEX
         else:
@@ -941,22 +947,23 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         s_ev, ev = s, sub
         if n_kinks > 0:
             for q in range(n_kinks):
-                g0 = _scalar_event(EV_KINK + q, mode, y, model, ctx, cfg, slip)
-                g1 = _scalar_event(EV_KINK + q, mode, y_new, model, ctx, cfg, slip)
+                g0 = y[1] - kink_at[q]
+                g1 = y_new[1] - kink_at[q]
                 # a step that starts on the level (just after this event; a contact projection may have
                 # nudged the centre back across it) has its kink at its start: nothing to end
                 if abs(g0) > TOUCH_TOL * rc and (g0 > 0.0) != (g1 > 0.0):
                     q_ready = _dense_ready(q_ready, h, K, Q)
-                    s = _locate_scalar(EV_KINK + q, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
+                    s = _locate_scalar(EV_KINK + q, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev6)
                     if s < s_ev:
                         s_ev, ev = s, EV_KINK + q
         if drag_break:
             # the drag law's jump at Re = NEWTON_RE is a break of the forces like a kink: steps end there
-            g0 = _scalar_event(EV_DRAG_BREAK, mode, y, model, ctx, cfg, slip)
-            g1 = _scalar_event(EV_DRAG_BREAK, mode, y_new, model, ctx, cfg, slip)
-            if abs(g0) > TOUCH_TOL * NEWTON_RE and (g0 > 0.0) != (g1 > 0.0):
+            g0 = re_prev if re_prev == re_prev else _scalar_event(EV_DRAG_BREAK, mode, y, model, ctx, cfg, slip)
+            re_end = _scalar_event(EV_DRAG_BREAK, mode, y_new, model, ctx, cfg, slip)
+            re_prev = math.nan
+            if abs(g0) > TOUCH_TOL * NEWTON_RE and (g0 > 0.0) != (re_end > 0.0):
                 q_ready = _dense_ready(q_ready, h, K, Q)
-                s = _locate_scalar(EV_DRAG_BREAK, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
+                s = _locate_scalar(EV_DRAG_BREAK, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev6)
                 if s < s_ev:
                     s_ev, ev = s, EV_DRAG_BREAK
         if in_zone:
@@ -965,8 +972,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if travel > TRAVEL_FRACTION * rc:
                 # a clear step: its path, at most h times the largest of the speeds at its ends and middle
                 # (with a margin), must stay within the clearance; else the same step, shortened
-                dense_eval(y, Q, 0.5, ev9)
-                vmid = math.sqrt(ev9[3] ** 2 + ev9[4] ** 2 + ev9[5] ** 2)
+                dense_eval(y, Q, 0.5, ev6)
+                vmid = math.sqrt(ev6[3] ** 2 + ev6[4] ** 2 + ev6[5] ** 2)
                 path_bound = CLEAR_MARGIN * h * max(vmax, vmid)
                 if path_bound > clearance:
                     h *= 0.9 * clearance / path_bound
@@ -981,7 +988,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 g_b, r_b = _gap_and_rate(y_new, centres[k, 0], centres[k, 1], centres[k, 2], rc)
                 if g_a > reach and g_b > reach:
                     continue
-                s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, reach, ev9)
+                s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, reach, ev6)
                 if s < s_ev:
                     s_ev, ev, ev_k = s, EV_CONTACT, k
 
@@ -1024,6 +1031,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             else:
                 for i in range(y.shape[0]):
                     f0[i] = K[6, i]
+                if drag_break:
+                    re_prev = re_end
             if y[1] > max_y:
                 max_y = y[1]
             h = next_step_size(h, err)
