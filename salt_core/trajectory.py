@@ -76,7 +76,7 @@ DRAWN_SLACK = 1.0        # the search for missing sites looks this fraction of R
 STEP_REACH = 1.5         # a step's path is taken as at most this multiple of h times the larger end speed
 CLEAR_MARGIN = 1.1       # a clear step's path is taken as at most this multiple of h times its largest speed
 MAX_CANDIDATES = 256     # spheres within reach of one step (and the largest fixed bed)
-STALL_TIME = 1e-3        # an event this fraction of collapse_gap_rel sqrt(d_s/g) after the last one passes no time
+STALL_MOVE = 1e-9        # an event after which the centre moved less than this fraction of d_s: nothing happened
 MAX_STALLED = 16         # after this many such events a groove contact is taken whatever its normal forces
 GROOVE_LET_GO = 1e-6     # groove normal forces below this fraction of the submerged weight count as zero
 TOUCH_TOL = 1e-9         # relative gap under which spheres touch at one instant (simultaneous contacts)
@@ -132,6 +132,17 @@ def _dense_ready(ready, h, K, Q):
     if not ready:
         dense_coefficients(h, K, Q)
     return True
+
+
+@kernel
+def _no_progress(y, x_last, y_last, z_last, d_s):
+    """Whether the centre at ``y`` moved less than STALL_MOVE d_s from the last event's (x_last, y_last, z_last):
+    then nothing happened since (contact modes that cycle without time passing, or with a grain at rest, a few
+    nanoseconds per cycle)."""
+    dx = y[0] - x_last
+    dy = y[1] - y_last
+    dz = y[2] - z_last
+    return dx * dx + dy * dy + dz * dz < (STALL_MOVE * d_s) ** 2
 
 
 @kernel
@@ -629,7 +640,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     v_rest = cfg[P_V_REST]
     collapse_dt = cfg[P_COLLAPSE_DT]
     stalled = 0
-    t_event = -math.inf   # time of the last event [s]
+    x_event = y_event = z_event = math.inf   # the centre [m] at the last event
     record_path = cfg[P_RECORD_PATH] != 0.0
     d_s = model[0]
     a = 0.5 * d_s
@@ -1000,7 +1011,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             n_rej += 1
             continue
         if ev == EV_NONE:
-            if t + h - t_event >= STALL_TIME * collapse_dt:
+            if not _no_progress(y_new, x_event, y_event, z_event, d_s):
                 stalled = 0
             t += h
             for i in range(y.shape[0]):
@@ -1041,10 +1052,12 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         else:
             dense_eval(y, Q, s_ev, tmp)
             t += s_ev * h
-            # events that follow each other without time passing: the contact modes are cycling (counted from
+            # events that follow each other while nothing happens: the contact modes are cycling (measured from
             # the last event, not from the step's start: the steps between such events are as short as they)
-            stalled = stalled + 1 if t - t_event < STALL_TIME * collapse_dt else 0
-            t_event = t
+            stalled = stalled + 1 if _no_progress(tmp, x_event, y_event, z_event, d_s) else 0
+            x_event = tmp[0]
+            y_event = tmp[1]
+            z_event = tmp[2]
             for i in range(y.shape[0]):
                 y[i] = tmp[i]
             h = max(next_step_size(h, err), 1e-6 * h)

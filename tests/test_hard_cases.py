@@ -247,7 +247,7 @@ def test_grain_at_rest_in_a_three_sphere_pocket_whose_motions_are_all_blocked_is
     Spinning, it once cycled through thousands of zero-time contacts until a buffer was full; at rest, a groove
     that ran into the third sphere stopped every step after 1e-14 s until the collision cap; and at rtol 1e-7
     the cycle's events came 1.4e-14 s apart with a step between them, which reset the count of events without
-    time passing (they are now counted from the last event, and within 1e-9 sqrt(d_s/g)). It is stuck."""
+    time passing (they are now counted from the last event, by the distance the centre moved). It is stuck."""
     p = SaltationParams().replace(particle={"diameter": 0.5e-3}, bed={"diameter": 0.5e-3},
                                   numerics={"max_jumps": 40, "rtol": rtol})
     p = p.replace(flow={"u_star": 1.2 * p.critical_shear_velocity})
@@ -260,6 +260,37 @@ def test_grain_at_rest_in_a_three_sphere_pocket_whose_motions_are_all_blocked_is
     assert len(run.collisions) < 1000
     assert np.linalg.norm(run.final_state[3:6]) < p.numerics.rest_speed_rel * math.sqrt(9.81 * 0.5e-3)
     assert np.linalg.norm(run.final_state[:3] - centre) < 1e-9 * rc
+
+
+# a pocket of a random run (0.5 mm grain and bed, 1.2 u*c, seed 37): the grain comes to rest against spheres 0-2
+SLOW_POCKET_STATE = np.array([7.0058782733615071e-02, 2.1103520561920107e-04, -7.5573848451404909e-03,
+                              3.4401536004620312e-05, 3.9645962736758116e-05, -1.1336579322319266e-05,
+                              -1.4547992559226508e+01, -1.3185228050342168e+01, -1.5778472840582964e+02])
+SLOW_POCKET_BED = np.array([[7.0457210315602453e-02, 4.5930425111995117e-04, -7.7294834882433196e-03],
+                            [7.0063045549843106e-02, 7.0161147747012522e-05, -8.0371101084078991e-03],
+                            [7.0387880230539254e-02, 1.7852056554211900e-05, -7.2343134777366966e-03],
+                            [6.9993715464779907e-02, -2.9079208413776599e-04, -7.5419400979012761e-03],
+                            [6.9924385379716708e-02, 3.0579849182620577e-04, -7.0467700873946531e-03],
+                            [6.9599550699020574e-02, 1.2354789581386265e-04, -7.8495667180658556e-03],
+                            [6.9530220613957361e-02, -1.3096464399881897e-04, -7.3543967075592334e-03]])
+
+
+@pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
+@pytest.mark.parametrize("rtol", [1e-8, 1e-7, 3e-7])
+def test_a_grain_at_rest_whose_contact_modes_cycle_nanoseconds_apart_is_stuck(rtol):
+    """Touching three spheres at 4e-5 m/s and spinning, the grain slows to rest while its contact modes cycle
+    (groove, three-sphere collision, groove) with events 1.6 and 6.3 ns apart: time passes, but the centre moves
+    by 1e-17 m per cycle. Counted as cycling by the time between the events, it ran to the collision cap at every
+    tolerance; counted by the distance moved (less than 1e-9 d_s), it is stuck after 68 collisions."""
+    p = SaltationParams().replace(particle={"diameter": 0.5e-3}, bed={"diameter": 0.5e-3},
+                                  numerics={"max_jumps": 40, "rtol": rtol})
+    p = p.replace(flow={"u_star": 1.2 * p.critical_shear_velocity})
+    gaps = np.linalg.norm(SLOW_POCKET_BED[:3] - SLOW_POCKET_STATE[:3], axis=1) - 0.5e-3
+    assert np.all(np.abs(gaps) < 1e-15)
+    run = simulate(p, 0, state0=SLOW_POCKET_STATE, bed=SLOW_POCKET_BED, record_path=False)
+    assert run.status == "stuck", run.message
+    assert len(run.collisions) < 200
+    assert np.linalg.norm(run.final_state[:3] - SLOW_POCKET_STATE[:3]) < 1e-3 * 0.5e-3
 
 
 @pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
