@@ -10,6 +10,11 @@ fastest of a few repeats. The replay stops where salt_core enters an enduring co
 its integration parts from the run's (say a flight that only just leaves the bed zone in one of them), so each
 code's rate counts its own jumps; salt_core's time also holds its enduring-contact phases.
 
+Then, in the same run, where salt_core's time goes: the integrator steps per jump (rejected ones included), the
+cost of one Dormand–Prince step (six right-hand sides) and of one right-hand side on a state of these runs, and the
+rate the steps alone would allow (the rest of a jump's time is event location, contact and site searches, and the
+loop).
+
 Run: .venv/bin/python benchmarks/jumps_per_second.py [u_star [jumps [runs]]]   (defaults 0.1 m/s, 100, 5)
 """
 
@@ -17,12 +22,58 @@ import os
 import sys
 import time
 
+import numba
+import numpy as np
+
+from salt_core import trajectory as tr
+from salt_core.integrate import dp5_step
+from salt_core.motion import MODE_FREE, N_CTX, rhs
 from salt_core.params import SaltationParams
 from salt_core.reference import replay
-from salt_core.saltation import simulate
+from salt_core.saltation import absolute_tolerances, model_vector, simulate
 
 REPEATS = 5
 RTOL = 1e-7
+KERNEL_CALLS = 1_000_000
+
+
+@numba.njit
+def _time_steps(n, y, model, atol, rtol, h):
+    """n Dormand–Prince steps of size h from the same state (the result is returned so none is optimised away)."""
+    ctx = np.zeros(N_CTX)
+    f0 = np.empty(y.shape[0])
+    rhs(MODE_FREE, y, model, ctx, f0)
+    K = np.empty((7, y.shape[0]))
+    y_new = np.empty(y.shape[0])
+    work = np.empty(y.shape[0])
+    acc = 0.0
+    for i in range(n):
+        acc += dp5_step(MODE_FREE, y, f0, h * (1.0 + 1e-12 * i), model, ctx, atol, rtol, K, y_new, work)
+    return acc
+
+
+@numba.njit
+def _time_rhs(n, y, model):
+    ctx = np.zeros(N_CTX)
+    out = np.empty(y.shape[0])
+    z = y.copy()
+    acc = 0.0
+    for i in range(n):
+        z[1] = y[1] * (1.0 + 1e-12 * i)
+        rhs(MODE_FREE, z, model, ctx, out)
+        acc += out[3]
+    return acc
+
+
+def _per_call(fun, *args):
+    """Seconds per call of a compiled timing loop: the fastest of REPEATS runs of KERNEL_CALLS calls."""
+    fun(10, *args)
+    best = float("inf")
+    for _ in range(REPEATS):
+        t0 = time.process_time()
+        fun(KERNEL_CALLS, *args)
+        best = min(best, time.process_time() - t0)
+    return best / KERNEL_CALLS
 
 
 def main():
@@ -50,6 +101,17 @@ def main():
     print(f"u* = {u_star} m/s (u*/u*c = {p.transport_stage:.2f}), {n_runs} runs of up to {jumps} jumps, one core")
     print(f"  salt_core            rtol {p.numerics.rtol:g}: {n_salt:6d} jumps in {cpu:8.3f} s = "
           f"{rate_salt:9.1f} jumps/s   (statuses {statuses})")
+    steps = sum(r.counters["steps"] + r.counters["rejected_steps"] for r in runs)
+    take_off = runs[0].collisions[0]   # position, and velocity and spin after the collision
+    y = np.concatenate([take_off[tr.COLL_X:tr.COLL_Z + 1], take_off[tr.COLL_VX1:tr.COLL_WZ1 + 1]])
+    model, atol = model_vector(p), absolute_tolerances(p)
+    t_step = _per_call(_time_steps, y, model, atol, p.numerics.rtol, 2e-3)
+    t_rhs = _per_call(_time_rhs, y, model)
+    per_jump = steps / n_salt
+    ceiling = f"{1.0 / (per_jump * t_step):,.0f}".replace(",", " ")
+    print(f"  where the time goes: {per_jump:.1f} steps per jump (rejected ones included), {t_step * 1e9:.0f} ns per "
+          f"step, {t_rhs * 1e9:.1f} ns per right-hand side;\n    the steps take {per_jump * t_step * 1e6:.1f} of "
+          f"the {1e6 / rate_salt:.1f} µs per jump (alone they would allow {ceiling} jumps/s)")
     for method in ("RK45", "DOP853"):
         replay(runs[0], method=method, rtol=RTOL, resync=True, max_jumps=1)   # imports and first calls
         t0 = time.process_time()
