@@ -368,6 +368,16 @@ def particle_reynolds(state, model):
 
 
 @kernel
+def rotational_reynolds(state, model):
+    """Rotational Reynolds number |Omega_r| (d/2)^2 / nu [-] of the state, Omega_r = omega - curl(u)/2 (the one the
+    spin torque reads)."""
+    orz = state[8] + 0.5 * log_law_gradient(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA])
+    om = math.sqrt(state[6] * state[6] + state[7] * state[7] + orz * orz)
+    r = 0.5 * model[M_D]
+    return om * r * r / model[M_NU]
+
+
+@kernel
 def path_fluid_acceleration_x(state, model):
     """du_x/dt along the particle's path, v_y du_x/dy [m/s²] (the flow is steady and varies only with y)."""
     return state[4] * log_law_gradient(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA])

@@ -7,8 +7,8 @@ Python shell that packs parameters, sizes the buffers and turns the records into
 
 Events are located by root-finding (Illinois) on the stepper's dense output: entry into and exit from the bed zone,
 falling below it (passed through), the flight apex, contact with any candidate sphere, the breaks of the force law
-(the levels where the log-law forces have kinks, and the jump of the Schiller–Naumann drag at Re = 1000), and, in
-enduring contact, lift-off and the roll/slide transitions. A step that straddles a break loses the method's order
+(the levels where the log-law forces have kinks, the jump of the Schiller–Naumann drag at Re = 1000 and the kink of
+the spin torque at Re_omega = 7.93), and, in enduring contact, lift-off and the roll/slide transitions. A step that straddles a break loses the method's order
 where its error estimate cannot see it, so a step is aimed to end just past a kink level it would cross (on the
 parabola of the present vertical motion), and a step whose stages still straddle a break is taken again, shorter,
 to end there. In the bed zone a free-flight step may travel as far as the clearance to every sphere
@@ -29,8 +29,9 @@ from salt_core._jit import kernel
 from salt_core import bed as _bed
 from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
 from salt_core.dynamics import (M_D, M_DRAG_LAW, M_DRAG_ON, M_GX, M_GY, M_GZ, M_MAGNUS_ON, M_SHEAR_LIFT_ON,
-                                M_U_STAR, M_Y_R, M_Y_REF, history_size, particle_reynolds)
-from salt_core.forces import DRAG_SCHILLER_NAUMANN, NEWTON_RE
+                                M_SPIN_TORQUE_ON, M_U_STAR, M_Y_R, M_Y_REF, history_size, particle_reynolds,
+                                rotational_reynolds)
+from salt_core.forces import DRAG_SCHILLER_NAUMANN, NEWTON_RE, SPIN_RE_CROSSING
 from salt_core.integrate import dense_coefficients, dense_eval, dp5_step, next_step_size
 from salt_core.motion import (C_C2X, C_CX, C_MU, C_RC, C_UREG, MODE_FREE, MODE_GROOVE, MODE_ROLL,
                               MODE_SLIDE, N_CTX, contact_forces, contact_slip, external_force_torque, groove_forces,
@@ -83,6 +84,7 @@ TOUCH_TOL = 1e-9         # relative gap under which spheres touch at one instant
 EV_NONE, EV_ENTRY, EV_EXIT, EV_BOTTOM, EV_APEX, EV_CONTACT, EV_LIFT, EV_SLIP, EV_GRIP = 0, 1, 2, 3, 4, 5, 6, 7, 8
 EV_KINK = 9   # 9, 10, 11: the centre crosses a level where the forces have a kink (see _kink_level)
 EV_DRAG_BREAK = 12   # the particle Reynolds number crosses NEWTON_RE, where the Schiller–Naumann drag jumps
+EV_SPIN_BREAK = 13   # the rotational Reynolds number crosses SPIN_RE_CROSSING, the kink of the spin torque
 KINK_AIM = 1e-5          # a step toward a kink (or break) ends this fraction of itself past it
 KINK_REDO = 1.0 - 1e-4   # a kink or break found before this fraction of a step: the step is taken again to end there
 
@@ -185,6 +187,8 @@ def _scalar_event(ev, mode, y, model, ctx, cfg, slip):
     """Value of a scalar event function at state ``y`` (roots are the events)."""
     if ev == EV_DRAG_BREAK:
         return particle_reynolds(y, model) - NEWTON_RE
+    if ev == EV_SPIN_BREAK:
+        return rotational_reynolds(y, model) - SPIN_RE_CROSSING
     if ev >= EV_KINK:
         return y[1] - _kink_level(ev - EV_KINK, model)
     if ev == EV_ENTRY or ev == EV_EXIT:
@@ -652,7 +656,11 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     if model[M_U_STAR] > 0.0 and (model[M_DRAG_ON] != 0.0 or model[M_MAGNUS_ON] != 0.0
                                   or model[M_SHEAR_LIFT_ON] != 0.0):
         n_kinks = 3 if model[M_SHEAR_LIFT_ON] != 0.0 else 1
-    drag_break = model[M_DRAG_ON] != 0.0 and int(model[M_DRAG_LAW]) == DRAG_SCHILLER_NAUMANN
+    # breaks of the force law away from fixed levels: the drag jump at Re = NEWTON_RE, the spin torque's kink
+    break_on = np.zeros(2, dtype=np.bool_)
+    break_on[0] = model[M_DRAG_ON] != 0.0 and int(model[M_DRAG_LAW]) == DRAG_SCHILLER_NAUMANN
+    break_on[1] = model[M_SPIN_TORQUE_ON] != 0.0
+    break_scale = np.array([NEWTON_RE, SPIN_RE_CROSSING])
 
     for i in range(info.shape[0]):
         info[i] = 0
@@ -672,8 +680,9 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     kink_at = np.empty(3)
     for q in range(3):
         kink_at[q] = _kink_level(q, model)
-    re_prev = math.nan  # the drag-break function at the step's start, when the last step ended there unchanged
-    re_end = math.nan
+    # the break functions at the step's start (when the last step ended there, unchanged) and at its end
+    break_prev = np.full(2, np.nan)
+    break_end = np.full(2, np.nan)
     ctx = np.zeros(N_CTX)
     ctx[C_RC] = rc
     ctx[C_MU] = mu
@@ -967,16 +976,21 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     s = _locate_scalar(EV_KINK + q, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev6)
                     if s < s_ev:
                         s_ev, ev = s, EV_KINK + q
-        if drag_break:
-            # the drag law's jump at Re = NEWTON_RE is a break of the forces like a kink: steps end there
-            g0 = re_prev if re_prev == re_prev else _scalar_event(EV_DRAG_BREAK, mode, y, model, ctx, cfg, slip)
-            re_end = _scalar_event(EV_DRAG_BREAK, mode, y_new, model, ctx, cfg, slip)
-            re_prev = math.nan
-            if abs(g0) > TOUCH_TOL * NEWTON_RE and (g0 > 0.0) != (re_end > 0.0):
-                q_ready = _dense_ready(q_ready, h, K, Q)
-                s = _locate_scalar(EV_DRAG_BREAK, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev6)
-                if s < s_ev:
-                    s_ev, ev = s, EV_DRAG_BREAK
+        for b in range(2):
+            # the drag law's jump and the spin torque's kink are breaks of the forces like the kinks of the flow:
+            # steps end there, in free flight (in enduring contact the motion can follow a break, and its steps
+            # would end at every one of them)
+            if break_on[b] and mode == MODE_FREE:
+                g0 = break_prev[b]
+                if g0 != g0:
+                    g0 = _scalar_event(EV_DRAG_BREAK + b, mode, y, model, ctx, cfg, slip)
+                break_end[b] = _scalar_event(EV_DRAG_BREAK + b, mode, y_new, model, ctx, cfg, slip)
+                break_prev[b] = np.nan
+                if abs(g0) > TOUCH_TOL * break_scale[b] and (g0 > 0.0) != (break_end[b] > 0.0):
+                    q_ready = _dense_ready(q_ready, h, K, Q)
+                    s = _locate_scalar(EV_DRAG_BREAK + b, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
+                    if s < s_ev:
+                        s_ev, ev = s, EV_DRAG_BREAK + b
         if in_zone:
             vmax = max(speed, math.sqrt(y_new[3] ** 2 + y_new[4] ** 2 + y_new[5] ** 2))
             reach = STEP_REACH * h * vmax + 1e-12 * rc
@@ -1042,8 +1056,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             else:
                 for i in range(y.shape[0]):
                     f0[i] = K[6, i]
-                if drag_break:
-                    re_prev = re_end
+                for b in range(2):
+                    break_prev[b] = break_end[b]
             if y[1] > max_y:
                 max_y = y[1]
             h = next_step_size(h, err)
@@ -1055,6 +1069,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             # events that follow each other while nothing happens: the contact modes are cycling (measured from
             # the last event, not from the step's start: the steps between such events are as short as they)
             stalled = stalled + 1 if _no_progress(tmp, x_event, y_event, z_event, d_s) else 0
+            for b in range(2):
+                break_prev[b] = np.nan   # the state changes here (and a contact mode may follow)
             x_event = tmp[0]
             y_event = tmp[1]
             z_event = tmp[2]

@@ -4,19 +4,21 @@ takes a step again when its stages straddled one:
 
 - the kinks of the flow: the log law is zero below y_ref + y_r, so the drag and Magnus force have a kink where the
   centre crosses that level, and the shear lift where its sample points at y -+ d_s/2 do;
-- the jump of the Schiller–Naumann drag at Re = 1000 (C_D from 0.4384 to the Newton 0.44).
+- the jump of the Schiller–Naumann drag at Re = 1000 (C_D from 0.4384 to the Newton 0.44);
+- the kink of the spin torque at Re_omega = 7.93, where the law of Dennis et al. joins the Stokes rotlet.
 
 Each test releases a grain over a row of bed spheres on a path through a break and compares its first landing with
 :func:`salt_core.reference.replay` (DOP853 at rtol 1e-12, whose error control shrinks its steps onto the break).
 """
 
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 from salt_core import trajectory as tr
-from salt_core.dynamics import derivatives_py, particle_reynolds
+from salt_core.dynamics import derivatives_py, particle_reynolds, rotational_reynolds
 from salt_core.flow import log_law_velocity
-from salt_core.forces import NEWTON_RE
+from salt_core.forces import NEWTON_RE, SPIN_RE_CROSSING
 from salt_core.params import SaltationParams
 from salt_core.reference import replay
 from salt_core.saltation import model_vector, simulate
@@ -73,3 +75,27 @@ def test_a_take_off_below_the_flow_kinks_lands_where_the_reference_does():
     dt, dr, run = _first_landing_difference(p, state0, -D)
     assert run.collisions[0, tr.COLL_T] > 0.05
     assert dr < 2e-8 and dt < 2e-8, (dr, dt)
+
+
+@pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
+def test_a_flight_through_the_kink_of_the_spin_torque_lands_where_the_reference_does():
+    """A 0.5 mm grain thrown from 3 mm with 400 rad/s of spin: its spin decays (in about 10 ms) through
+    Re_omega = 7.93, 127 rad/s here. Measured: the landing on a row of 0.5 mm spheres agrees to 1.3e-11 m and
+    4.4e-11 s; with steps across the kink 2.0e-9 m and 2.6e-9 s off (for 0.5 mm grains the kink set the median
+    jump error at rtol 1e-7: 1e-7 with steps across it, 3e-9 with steps ending there)."""
+    d = 0.5e-3
+    p = SaltationParams().replace(particle={"diameter": d}, bed={"diameter": d}, flow={"u_star": 0.03},
+                                  numerics={"max_jumps": 2, "rtol": 1e-8})
+    model = model_vector(p)
+    state0 = np.array([0.0, 0.003, 0.0, 0.1, 0.1, 0.0, 0.0, 0.0, -400.0])
+    sol = solve_ivp(lambda t, s: derivatives_py(t, s, model), (0.0, 0.04), state0, method="DOP853", rtol=1e-10,
+                    atol=1e-13, dense_output=True)
+    re_w = np.array([rotational_reynolds(sol.sol(t), model) for t in np.linspace(0.0, 0.04, 401)])
+    assert np.count_nonzero(np.diff(np.sign(re_w - SPIN_RE_CROSSING))) == 1
+    run = simulate(p, 0, state0=state0, bed=np.array([[k * d, 0.0, 0.0] for k in range(-20, 200)]))
+    ref = replay(run, method="DOP853", rtol=1e-12, max_jumps=1)
+    a, b = run.collisions[0], ref.collisions[0]
+    assert a[tr.COLL_SPHERE] == b[tr.COLL_SPHERE] and a[tr.COLL_T] > 0.04
+    dr = np.linalg.norm(a[tr.COLL_X:tr.COLL_Z + 1] - b[tr.COLL_X:tr.COLL_Z + 1])
+    dt = abs(a[tr.COLL_T] - b[tr.COLL_T])
+    assert dr < 2e-10 and dt < 2e-10, (dr, dt)
