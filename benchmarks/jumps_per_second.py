@@ -6,7 +6,7 @@ collision, so it follows the same trajectories) with solve_ivp at the same rtol 
 Dormand–Prince 5(4) pair as salt_core's stepper: the like-for-like comparison) and by DOP853 (8th order: more
 accurate at that rtol). Times are the CPU time of this process, pinned to one core (one thread: equal to the wall
 time on an idle core); the warm-up run that compiles or loads the kernels is excluded, and salt_core's time is the
-fastest of a few repeats. The replay stops where salt_core enters an enduring contact (out of its scope) or where
+fastest of 20 repeats. The replay stops where salt_core enters an enduring contact (out of its scope) or where
 its integration parts from the run's (say a flight that only just leaves the bed zone in one of them), so each
 code's rate counts its own jumps; salt_core's time also holds its enduring-contact phases.
 
@@ -32,9 +32,10 @@ from salt_core.params import SaltationParams
 from salt_core.reference import replay
 from salt_core.saltation import absolute_tolerances, model_vector, simulate
 
-REPEATS = 5
+REPEATS = 20   # salt_core runs take milliseconds: the fastest of many repeats rides out bursts of machine noise
 RTOL = 1e-7
 KERNEL_CALLS = 1_000_000
+KERNEL_REPEATS = 5
 
 
 @numba.njit
@@ -66,10 +67,10 @@ def _time_rhs(n, y, model):
 
 
 def _per_call(fun, *args):
-    """Seconds per call of a compiled timing loop: the fastest of REPEATS runs of KERNEL_CALLS calls."""
+    """Seconds per call of a compiled timing loop: the fastest of KERNEL_REPEATS runs of KERNEL_CALLS calls."""
     fun(10, *args)
     best = float("inf")
-    for _ in range(REPEATS):
+    for _ in range(KERNEL_REPEATS):
         t0 = time.process_time()
         fun(KERNEL_CALLS, *args)
         best = min(best, time.process_time() - t0)
