@@ -11,7 +11,9 @@ falling below it (passed through), the flight apex, contact with any candidate s
 the spin torque at Re_omega = 7.93), and, in enduring contact, lift-off and the roll/slide transitions. A step that straddles a break loses the method's order
 where its error estimate cannot see it, so a step is aimed to end just past a kink level it would cross (on the
 parabola of the present vertical motion), and a step whose stages still straddle a break is taken again, shorter,
-to end there. In the bed zone a free-flight step may travel as far as the clearance to every sphere
+to end there. Above a kink the log term is a logarithm singular y_r below it, whose Taylor series converges only
+within the centre's height above that level: a step moves the centre at most ``SINGULAR_ROOM`` of it, so that
+right after a kink, where y_r is all the room there is, the error estimate still holds. In the bed zone a free-flight step may travel as far as the clearance to every sphere
 allows (conservative advancement: the gaps to the drawn spheres around the particle, and to the sites not yet drawn
 as if their sphere stood at the highest level it can have), up to ``CLEAR_TRAVEL`` of the contact distance, and
 then needs no contact search. Nearer the spheres, and in enduring contact, a step travels at most
@@ -87,6 +89,7 @@ EV_DRAG_BREAK = 12   # the particle Reynolds number crosses NEWTON_RE, where the
 EV_SPIN_BREAK = 13   # the rotational Reynolds number crosses SPIN_RE_CROSSING, the kink of the spin torque
 KINK_AIM = 1e-5          # a step toward a kink (or break) ends this fraction of itself past it
 KINK_REDO = 1.0 - 1e-4   # a kink or break found before this fraction of a step: the step is taken again to end there
+SINGULAR_ROOM = 0.5      # a step moves the centre at most this fraction of its height above a log term's singular level
 
 
 @kernel
@@ -680,6 +683,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     kink_at = np.empty(3)
     for q in range(3):
         kink_at[q] = _kink_level(q, model)
+    y_r = model[M_Y_R]
     # the break functions at the step's start (when the last step ended there, unchanged) and at its end
     break_prev = np.full(2, np.nan)
     break_end = np.full(2, np.nan)
@@ -898,6 +902,13 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         # it are rejected again and again on their way to it
         for q in range(n_kinks):
             g0 = y[1] - kink_at[q]
+            if g0 > -TOUCH_TOL * rc:
+                # above its kink the log term is analytic only within g0 + y_r of the centre (its logarithm is
+                # singular y_r below the kink): a step that moves farther than a fraction of that has an error
+                # estimate that does not hold, and right after the kink y_r is all the room there is
+                room = SINGULAR_ROOM * (g0 + y_r)
+                if h * (abs(y[4]) + 0.5 * abs(f0[4]) * h) > room:
+                    h = min(h, _time_to_level(-room, abs(y[4]), abs(f0[4])))
             if TOUCH_TOL * rc < abs(g0) < h * (abs(y[4]) + 0.5 * abs(f0[4]) * h):
                 tau = _time_to_level(g0, y[4], f0[4])
                 if tau * (1.0 + KINK_AIM) < h:

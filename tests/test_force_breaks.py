@@ -99,3 +99,30 @@ def test_a_flight_through_the_kink_of_the_spin_torque_lands_where_the_reference_
     dr = np.linalg.norm(a[tr.COLL_X:tr.COLL_Z + 1] - b[tr.COLL_X:tr.COLL_Z + 1])
     dt = abs(a[tr.COLL_T] - b[tr.COLL_T])
     assert dr < 2e-10 and dt < 2e-10, (dr, dt)
+
+
+@pytest.mark.parametrize("height_rel, velocity, spin", [
+    (0.30, (0.473, 0.573, -0.331), (-67.0, -86.0, -233.0)),   # take-offs of two jumps whose height was worst
+    (0.68, (0.147, 0.299, -0.627), (-30.0, -70.0, -110.0)),   # at rtol 1e-6 (u* = 0.1 m/s, seeds 4 and 14)
+])
+def test_a_rise_through_the_shear_lift_kink_keeps_the_tolerance_on_its_way_to_the_apex(height_rel, velocity, spin):
+    """Above the shear lift's kink its bottom sample's velocity is (u*/kappa) ln(1 + s/y_r), s the height above
+    the kink: a logarithm whose Taylor series converges only within s + y_r. A step out of the kink that rose
+    several y_r had an error its estimate could not see. Steps now move the centre at most half its height above
+    that singular level. Measured at rtol 1e-6 (where it stands out; the path to the apex against an independent
+    DOP853 solution at rtol 1e-13): the largest height error 1.1e-8 and 5.1e-9 m of a 10 mm rise, 1.4e-7 and
+    9.4e-8 m before, at 2 to 3 more steps on the rise."""
+    p = SaltationParams().replace(flow={"u_star": 0.1}, numerics={"max_jumps": 1, "rtol": 1e-6})
+    model = model_vector(p)
+    kink = p.y_ref + p.y_r + 0.5 * D
+    state0 = np.array((0.0, height_rel * D, 0.0) + velocity + spin)
+    assert state0[1] < kink
+    run = simulate(p, 0, state0=state0, bed=_row(-0.5 * D), record_path=True)
+    t, y = run.path[:, 0], run.path[:, 2]
+    sol = solve_ivp(lambda t, s: derivatives_py(t, s, model), (0.0, t[-1]), state0, method="DOP853", rtol=1e-13,
+                    atol=1e-20, dense_output=True)
+    ref = sol.sol(t)
+    rising = np.nonzero(ref[4] >= 0.0)[0]
+    assert ref[1, rising[-1]] > kink + D   # the path rises well past the kink
+    err = np.abs(y[rising] - ref[1, rising]).max()
+    assert err < 3e-8, err
