@@ -30,6 +30,11 @@ DRAG_YEN = 1
 DRAG_YADE_HYDRO = 2
 #: Drag-law names accepted by the Python helpers and the params module, with their kernel codes.
 DRAG_LAWS = {"schiller-naumann": DRAG_SCHILLER_NAUMANN, "yen": DRAG_YEN, "yade-hydro": DRAG_YADE_HYDRO}
+#: The two branches of the Schiller–Naumann law, each continued across Re = 1000 (codes for the kernels only, not
+#: user choices): the saltation loop integrates each step with the branch of the side of the jump it started on,
+#: and switches at the located crossing, so that no step has stages on both sides of the discontinuity.
+DRAG_SN_BELOW = 3   # 24/Re (1 + 0.15 Re^0.687) at every Re
+DRAG_SN_ABOVE = 4   # the Newton 0.44 at every Re
 
 #: Re_ω at which the Stokes rotlet 16π/Re_ω and the Dennis et al. law 6.45/√Re_ω + 32.1/Re_ω cross:
 #: 16π/Re = 6.45/√Re + 32.1/Re  <=>  √Re = (16π − 32.1)/6.45, Re_ω ≈ 7.93.
@@ -64,6 +69,10 @@ def drag_coefficient_re(re, law):
         if re > NEWTON_RE:
             return 0.44 * re
         return 24.0 * (1.0 + 0.15 * re**0.687)
+    if law == DRAG_SN_BELOW:
+        return 24.0 * (1.0 + 0.15 * re**0.687)
+    if law == DRAG_SN_ABOVE:
+        return 0.44 * re
     if law == DRAG_YEN:
         # 0.208/(1 + 1e4 Re^-0.5) * Re written as 0.208 Re^1.5/(Re^0.5 + 1e4): no division by sqrt(0)
         s = math.sqrt(re)
@@ -111,7 +120,7 @@ def drag_coefficient(re, law):
     """
     if re <= 0.0:
         return math.inf
-    if law == DRAG_SCHILLER_NAUMANN and re > NEWTON_RE:
+    if (law == DRAG_SCHILLER_NAUMANN and re > NEWTON_RE) or law == DRAG_SN_ABOVE:
         return 0.44  # exactly the plateau value, not 0.44*re/re
     return drag_coefficient_re(re, law) / re
 

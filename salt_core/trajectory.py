@@ -8,12 +8,15 @@ Python shell that packs parameters, sizes the buffers and turns the records into
 Events are located by root-finding (Illinois) on the stepper's dense output: entry into and exit from the bed zone,
 falling below it (passed through), the flight apex, contact with any candidate sphere, the breaks of the force law
 (the levels where the log-law forces have kinks, the jump of the Schiller–Naumann drag at Re = 1000 and the kink of
-the spin torque at Re_omega = 7.93), and, in enduring contact, lift-off and the roll/slide transitions. A step that straddles a break loses the method's order
-where its error estimate cannot see it, so a step is aimed to end just past a kink level it would cross (on the
-parabola of the present vertical motion), and a step whose stages still straddle a break is taken again, shorter,
-to end there. Above a kink the log term is a logarithm singular y_r below it, whose Taylor series converges only
-within the centre's height above that level: a step moves the centre at most ``SINGULAR_ROOM`` of it, so that
-right after a kink, where y_r is all the room there is, the error estimate still holds. In the bed zone a free-flight step may travel as far as the clearance to every sphere
+the spin torque at Re_omega = 7.93), and, in enduring contact, lift-off and the roll/slide transitions. A step that
+straddles a break loses the method's order where its error estimate cannot see it. At a kink a step is aimed to
+end just past the kink level it would cross (on the parabola of the present vertical motion), and a step whose
+stages still straddle a kink is taken again, shorter, to end there. The drag's jump is a switch of the law
+instead: in free flight each step integrates with the branch of the side it started on, continued across
+Re = 1000, and the law changes at the located crossing (a step ending just past a jump would still have its last
+stages on the other law). Above a kink the log term is a logarithm singular y_r below it, whose Taylor series
+converges only within the centre's height above that level: a step moves the centre at most ``SINGULAR_ROOM`` of
+it, so that right after a kink, where y_r is all the room there is, the error estimate still holds. In the bed zone a free-flight step may travel as far as the clearance to every sphere
 allows (conservative advancement: the gaps to the drawn spheres around the particle, and to the sites not yet drawn
 as if their sphere stood at the highest level it can have), up to ``CLEAR_TRAVEL`` of the contact distance, and
 then needs no contact search. Nearer the spheres, and in enduring contact, a step travels at most
@@ -33,7 +36,7 @@ from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
 from salt_core.dynamics import (M_D, M_DRAG_LAW, M_DRAG_ON, M_GX, M_GY, M_GZ, M_MAGNUS_ON, M_SHEAR_LIFT_ON,
                                 M_SPIN_TORQUE_ON, M_U_STAR, M_Y_R, M_Y_REF, history_size, particle_reynolds,
                                 rotational_reynolds)
-from salt_core.forces import DRAG_SCHILLER_NAUMANN, NEWTON_RE, SPIN_RE_CROSSING
+from salt_core.forces import DRAG_SCHILLER_NAUMANN, DRAG_SN_ABOVE, DRAG_SN_BELOW, NEWTON_RE, SPIN_RE_CROSSING
 from salt_core.integrate import dense_coefficients, dense_eval, dp5_step, next_step_size
 from salt_core.motion import (C_C2X, C_CX, C_MU, C_RC, C_UREG, MODE_FREE, MODE_GROOVE, MODE_ROLL,
                               MODE_SLIDE, N_CTX, contact_forces, contact_slip, external_force_torque, groove_forces,
@@ -169,6 +172,18 @@ def _time_to_level(dy, v, a):
     if v * dy < 0.0:
         return -dy / v
     return math.inf
+
+
+@kernel
+def _set_drag_side(flight, model, mode, y, sided):
+    """The drag law the stepper integrates with, into ``flight`` (a copy of ``model``): with ``sided`` (the
+    Schiller–Naumann law in free flight) the branch of the side of Re = 1000 the state ``y`` is on, continued across
+    it, so that a step may straddle the jump with every stage on one law (the crossing is an event, where the side
+    changes); otherwise the model's own law."""
+    law = model[M_DRAG_LAW]
+    if sided and mode == MODE_FREE:
+        law = DRAG_SN_ABOVE if particle_reynolds(y, model) > NEWTON_RE else DRAG_SN_BELOW
+    flight[M_DRAG_LAW] = law
 
 
 @kernel
@@ -664,6 +679,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     break_on[0] = model[M_DRAG_ON] != 0.0 and int(model[M_DRAG_LAW]) == DRAG_SCHILLER_NAUMANN
     break_on[1] = model[M_SPIN_TORQUE_ON] != 0.0
     break_scale = np.array([NEWTON_RE, SPIN_RE_CROSSING])
+    # the model the stepper integrates with: the drag law's side of its jump at Re = NEWTON_RE (_set_drag_side)
+    flight = model.copy()
 
     for i in range(info.shape[0]):
         info[i] = 0
@@ -745,7 +762,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
 
     in_zone = y[1] < y_high
     build_now = in_zone
-    rhs(mode, y, model, ctx, f0)
+    _set_drag_side(flight, model, mode, y, break_on[0])
+    rhs(mode, y, flight, ctx, f0)
     n_rhs += 1
     h = 1e-3 * math.sqrt(d_s / 9.81)
     if h > h_max:
@@ -865,7 +883,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 # the release point lay inside a sphere of the release sector (as drawn and extended around
                 # it): lifted onto it
                 sects[0, SECT_STATE0 + 1] = y[1]
-                rhs(mode, y, model, ctx, f0)
+                _set_drag_side(flight, model, mode, y, break_on[0])
+                rhs(mode, y, flight, ctx, f0)
                 n_rhs += 1
             # conservative advancement: in free flight a step whose path is shorter than the clearance to every
             # sphere, drawn or not yet drawn, touches none and may go further
@@ -916,7 +935,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
 
         # ---- one step ----------------------------------------------------------------------------------------
         ctx_mode = mode
-        err = dp5_step(ctx_mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work)
+        err = dp5_step(ctx_mode, y, f0, h, flight, ctx, atol, rtol, K, y_new, work)
         n_rhs += 6
         if not (err <= 1.0):  # also catches NaN
             n_rej += 1
@@ -1028,7 +1047,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 if s < s_ev:
                     s_ev, ev, ev_k = s, EV_CONTACT, k
 
-        if ev >= EV_KINK and s_ev < KINK_REDO and s_ev * h > 1e-12 * max(1.0, abs(t)):
+        if ev >= EV_KINK and ev != EV_DRAG_BREAK and s_ev < KINK_REDO and s_ev * h > 1e-12 * max(1.0, abs(t)):
             # the step's stages straddle a kink the parabola did not foresee, so neither its end nor its dense
             # output keeps the method's order there: take it again, ending at the kink, every stage on one side
             h *= s_ev * (1.0 + KINK_AIM)
@@ -1062,7 +1081,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         slip[0] = ucx / uc
                         slip[1] = ucy / uc
                         slip[2] = ucz / uc
-                rhs(mode, y, model, ctx, f0)
+                _set_drag_side(flight, model, mode, y, break_on[0])
+                rhs(mode, y, flight, ctx, f0)
                 n_rhs += 1
             else:
                 for i in range(y.shape[0]):
@@ -1309,7 +1329,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                             contact_k2 = -1
                 if status == STUCK:
                     sects[sector, SECT_OUTCOME] = ENTRY_STUCK
-            rhs(mode, y, model, ctx, f0)
+            _set_drag_side(flight, model, mode, y, break_on[0])
+            rhs(mode, y, flight, ctx, f0)
             n_rhs += 1
 
         if record_path and n_path < path.shape[0]:

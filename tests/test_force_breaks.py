@@ -126,3 +126,27 @@ def test_a_rise_through_the_shear_lift_kink_keeps_the_tolerance_on_its_way_to_th
     assert ref[1, rising[-1]] > kink + D   # the path rises well past the kink
     err = np.abs(y[rising] - ref[1, rising]).max()
     assert err < 3e-8, err
+
+
+def test_a_step_across_the_drag_jump_integrates_one_law_and_the_law_changes_at_the_crossing():
+    """A 2 mm grain on 5 mm spheres rises through Re = 1000 (the take-off of the worst jump of a sweep at rtol 5e-7,
+    u* = 0.08 m/s, seed 4). Steps that ended just past the jump still had their last stages on the other law, and
+    the path error grew from 1e-10 to 1e-8 m within three steps of the crossing. Each step now integrates the
+    branch of its own side, continued across the jump, and the law changes at the located crossing. Measured at
+    rtol 5e-7 against an independent DOP853 solution at rtol 1e-13: the largest error up to the apex 1.3e-9 m,
+    6.2e-8 m before (the sweep's worst height error 7.6e-6 before, 8.7e-7 now)."""
+    p = SaltationParams().replace(particle={"diameter": 0.002}, flow={"u_star": 0.08},
+                                  numerics={"max_jumps": 1, "rtol": 5e-7})
+    model = model_vector(p)
+    d = p.particle.diameter
+    state0 = np.array([0.0, 1.639 * d, 0.0, 0.0781, 0.4704, -0.1543, -40.09, -77.62, -250.39])
+    run = simulate(p, 0, state0=state0, bed=_row(-0.3 * D), record_path=True)
+    t, r = run.path[:, 0], run.path[:, 1:4]
+    sol = solve_ivp(lambda t, s: derivatives_py(t, s, model), (0.0, t[-1]), state0, method="DOP853", rtol=1e-13,
+                    atol=1e-20, dense_output=True)
+    ref = sol.sol(t)
+    rising = np.nonzero(ref[4] >= 0.0)[0]
+    re = np.array([particle_reynolds(ref[:, k], model) for k in rising])
+    assert re[0] > NEWTON_RE > re[-1]   # the rise crosses the jump
+    err = np.linalg.norm(r[rising] - ref[:3, rising].T, axis=1).max()
+    assert err < 6e-9, err

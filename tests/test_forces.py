@@ -7,7 +7,8 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from salt_core.forces import (DRAG_LAWS, DRAG_SCHILLER_NAUMANN, DRAG_YADE_HYDRO, DRAG_YEN, SPIN_RE_CROSSING,
+from salt_core.forces import (DRAG_LAWS, DRAG_SCHILLER_NAUMANN, DRAG_SN_ABOVE, DRAG_SN_BELOW, DRAG_YADE_HYDRO,
+                              DRAG_YEN, NEWTON_RE, SPIN_RE_CROSSING,
                               drag_coefficient, drag_coefficient_re, drag_force, magnus_force, rotation_coefficient,
                               rotation_coefficient_re, settling_velocity, shear_lift_force, spin_torque)
 
@@ -53,6 +54,17 @@ def test_schiller_naumann_jump_at_1000_is_the_known_small_one():
     below = drag_coefficient(1000.0, DRAG_SCHILLER_NAUMANN)
     assert below == pytest.approx(0.024 * (1.0 + 0.15 * 1000.0**0.687), rel=1e-15)
     assert 0.0 < 0.44 - below < 0.0018  # 0.4383 -> 0.44, a 0.4 % step
+
+
+@pytest.mark.parametrize("re", [1e-3, 1.0, 200.0, 999.999, 1000.0, 1000.001, 3000.0])
+def test_the_two_branches_of_schiller_naumann_are_the_law_on_their_side_and_its_continuation_beyond(re):
+    """The saltation loop integrates a step with the branch of its side of Re = 1000, continued across the jump."""
+    below = 24.0 * (1.0 + 0.15 * re**0.687)
+    assert drag_coefficient_re(re, DRAG_SN_BELOW) == below
+    assert drag_coefficient_re(re, DRAG_SN_ABOVE) == 0.44 * re
+    assert drag_coefficient(re, DRAG_SN_ABOVE) == 0.44
+    side = DRAG_SN_ABOVE if re > NEWTON_RE else DRAG_SN_BELOW
+    assert drag_coefficient_re(re, side) == drag_coefficient_re(re, DRAG_SCHILLER_NAUMANN)
 
 
 def test_yen_reference_value():
