@@ -92,6 +92,7 @@ EV_DRAG_BREAK = 12   # the particle Reynolds number crosses NEWTON_RE, where the
 EV_SPIN_BREAK = 13   # the rotational Reynolds number crosses SPIN_RE_CROSSING, the kink of the spin torque
 KINK_AIM = 1e-5          # a step toward a kink (or break) ends this fraction of itself past it
 KINK_REDO = 1.0 - 1e-4   # a kink or break found before this fraction of a step: the step is taken again to end there
+EXCURSION_BAND = 0.05    # a step with both ends within this fraction of Re = 1000 is searched for an excursion across
 SINGULAR_ROOM = 0.5      # a step moves the centre at most this fraction of its height above a log term's singular level
 
 
@@ -256,6 +257,41 @@ def _locate_scalar(ev, mode, y0, Q, sa, sb, ga, model, ctx, cfg, slip, tmp):
             break
     # the far side of the root: the next step starts past the event, so it cannot fire again at the restart
     return sb
+
+
+@kernel
+def _seen_from_side(ev, mode, y0, Q, s, side, model, ctx, cfg, slip, tmp):
+    """side * g(s): the scalar event function at the fraction ``s`` of the step, positive on the ``side`` (+-1)."""
+    dense_eval(y0, Q, s, tmp)
+    return side * _scalar_event(ev, mode, tmp, model, ctx, cfg, slip)
+
+
+@kernel
+def _excursion_across(ev, mode, y0, Q, side, model, ctx, cfg, slip, tmp):
+    """The fraction just past the first crossing of a brief excursion of the event function across zero, between
+    two ends of the step on ``side``, or 2.0 if there is none: side * g falls at the start and rises at the end,
+    and its minimum, found by bisection on the sign of its slope (differences on the dense output), is below zero."""
+    ds = 1e-6
+    g0 = _seen_from_side(ev, mode, y0, Q, 0.0, side, model, ctx, cfg, slip, tmp)
+    if _seen_from_side(ev, mode, y0, Q, ds, side, model, ctx, cfg, slip, tmp) >= g0:
+        return 2.0
+    if _seen_from_side(ev, mode, y0, Q, 1.0, side, model, ctx, cfg, slip, tmp) <= _seen_from_side(
+            ev, mode, y0, Q, 1.0 - ds, side, model, ctx, cfg, slip, tmp):
+        return 2.0
+    lo = 0.0
+    hi = 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        gm = _seen_from_side(ev, mode, y0, Q, mid, side, model, ctx, cfg, slip, tmp)
+        if gm < 0.0:
+            return _locate_scalar(ev, mode, y0, Q, 0.0, mid, side * g0, model, ctx, cfg, slip, tmp)
+        if _seen_from_side(ev, mode, y0, Q, mid + ds, side, model, ctx, cfg, slip, tmp) < gm:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo < 4.0 * ds:
+            break
+    return 2.0
 
 
 @kernel
@@ -1016,7 +1052,22 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     g0 = _scalar_event(EV_DRAG_BREAK + b, mode, y, model, ctx, cfg, slip)
                 break_end[b] = _scalar_event(EV_DRAG_BREAK + b, mode, y_new, model, ctx, cfg, slip)
                 break_prev[b] = np.nan
-                if abs(g0) > TOUCH_TOL * break_scale[b] and (g0 > 0.0) != (break_end[b] > 0.0):
+                if b == 0 and flight[M_DRAG_LAW] != model[M_DRAG_LAW]:
+                    # the step integrated the branch of its side of the drag's jump: an end on the other side is
+                    # the crossing, also when the step starts on the jump (just after the crossing before it)
+                    side = 1.0 if flight[M_DRAG_LAW] == DRAG_SN_ABOVE else -1.0
+                    crossed = side * break_end[b] < 0.0 and side * g0 >= 0.0
+                    if (side * g0 > 0.0 and side * break_end[b] > 0.0
+                            and max(side * g0, side * break_end[b]) < EXCURSION_BAND * NEWTON_RE):
+                        # both ends on the branch's side, near the jump: a brief excursion across it between them
+                        # (Re 998.6 -> 1000.7 -> 999.8 in one step of a 2 mm grain) is a crossing too
+                        q_ready = _dense_ready(q_ready, h, K, Q)
+                        s = _excursion_across(EV_DRAG_BREAK, mode, y, Q, side, model, ctx, cfg, slip, ev9)
+                        if s < s_ev:
+                            s_ev, ev = s, EV_DRAG_BREAK
+                else:
+                    crossed = abs(g0) > TOUCH_TOL * break_scale[b] and (g0 > 0.0) != (break_end[b] > 0.0)
+                if crossed:
                     q_ready = _dense_ready(q_ready, h, K, Q)
                     s = _locate_scalar(EV_DRAG_BREAK + b, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
                     if s < s_ev:
@@ -1089,6 +1140,13 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     f0[i] = K[6, i]
                 for b in range(2):
                     break_prev[b] = break_end[b]
+                if flight[M_DRAG_LAW] != model[M_DRAG_LAW] and (flight[M_DRAG_LAW] == DRAG_SN_ABOVE) != (
+                        break_end[0] > 0.0):
+                    # a step that started a round-off across the jump from its branch's side ends on the other:
+                    # the law follows from here
+                    _set_drag_side(flight, model, mode, y, True)
+                    rhs(mode, y, flight, ctx, f0)
+                    n_rhs += 1
             if y[1] > max_y:
                 max_y = y[1]
             h = next_step_size(h, err)

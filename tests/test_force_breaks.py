@@ -150,3 +150,28 @@ def test_a_step_across_the_drag_jump_integrates_one_law_and_the_law_changes_at_t
     assert re[0] > NEWTON_RE > re[-1]   # the rise crosses the jump
     err = np.linalg.norm(r[rising] - ref[:3, rising].T, axis=1).max()
     assert err < 6e-9, err
+
+
+def test_a_brief_excursion_across_the_drag_jump_within_one_step_is_found():
+    """A 2 mm grain whose Re rises from 979 to 1000.7 and falls back below 1000 within 1.1 ms (the take-off of the
+    worst jump of a sweep at rtol 1e-6, u* = 0.08 m/s, seed 3): a step of 1.6 ms had both its ends below the jump
+    and was integrated with the law below it throughout. A step whose ends lie near the jump on the same side is
+    searched for the minimum distance to it on the dense output. Measured at rtol 1e-6 against an independent
+    DOP853 solution at rtol 1e-13: the largest error up to the apex 2.2e-9 m, 8.9e-5 m with each step on the law
+    of its ends' side and no search."""
+    p = SaltationParams().replace(particle={"diameter": 0.002}, flow={"u_star": 0.08},
+                                  numerics={"max_jumps": 1, "rtol": 1e-6})
+    model = model_vector(p)
+    d = p.particle.diameter
+    state0 = np.array([0.0, 1.42951463 * d, 0.0, 0.21383268, 0.42158153, -0.1072642, 111.04583421, 31.91462935,
+                       -214.3207699])
+    run = simulate(p, 0, state0=state0, bed=_row(-0.3 * D), record_path=True)
+    t, r = run.path[:, 0], run.path[:, 1:4]
+    sol = solve_ivp(lambda t, s: derivatives_py(t, s, model), (0.0, t[-1]), state0, method="DOP853", rtol=1e-13,
+                    atol=1e-20, dense_output=True)
+    re = np.array([particle_reynolds(sol.sol(s), model) for s in np.linspace(0.0, 0.006, 61)])
+    assert re[0] < NEWTON_RE < re.max() < 1.001 * NEWTON_RE and re[-1] < NEWTON_RE   # the brief excursion
+    ref = sol.sol(t)
+    rising = np.nonzero(ref[4] >= 0.0)[0]
+    err = np.linalg.norm(r[rising] - ref[:3, rising].T, axis=1).max()
+    assert err < 1e-8, err
