@@ -764,6 +764,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     drawn_radius = -math.inf   # every lattice site within this of (drawn_x, drawn_z) is drawn [m]
     clear_x = clear_y = clear_z = 0.0
     clear_at = -math.inf       # the clearance [m] at (clear_x, clear_y, clear_z): no sphere nearer
+    clear_exact = math.inf     # the same when it was the gap to a sphere or site found, not the search's cap, and no
+                               # sphere was drawn since (then the clearance is at most it plus the distance moved)
     travel = 0.0
     clearance = 0.0
     ox = oz = theta = y0 = 0.0
@@ -833,6 +835,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 undrawn_top = y0 + _bed.LEVEL_TRUNCATION * sigma
             drawn_radius = -math.inf
             clear_at = -math.inf
+            clear_exact = math.inf
             fi = 0
             fj = 0
             if n_sect >= sects.shape[0] or n_sph + n_sites > sph.shape[0]:
@@ -908,6 +911,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                                                    n_sites, grid, fi, fj, dirx, dirz)
                 n_sph = _record_spheres(sph, n_sph, sector, sites, centres, n_old, n_sites)
                 n_ext_entry += 1
+                clear_exact = math.inf
                 n_ext_total += 1
                 sects[sector, SECT_N_SPHERES] = n_sites
                 sects[sector, SECT_EXTENSIONS] = n_ext_entry
@@ -929,15 +933,18 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if mode == MODE_FREE and want > travel:
                 # the clearance found at an earlier point, less the distance since (spheres do not move, and
                 # one drawn since stands no higher than undrawn_top), unless that falls short of the step
-                clearance = clear_at - math.sqrt((y[0] - clear_x) ** 2 + (y[1] - clear_y) ** 2
-                                                 + (y[2] - clear_z) ** 2)
-                if clearance < STEP_REACH * want:
+                moved = math.sqrt((y[0] - clear_x) ** 2 + (y[1] - clear_y) ** 2 + (y[2] - clear_z) ** 2)
+                clearance = clear_at - moved
+                # ... and it is at most the one found there plus the distance since: if that allows no clear step,
+                # searching again cannot either (the particle near the spheres: every step)
+                if clearance < STEP_REACH * want and clear_exact + moved > STEP_REACH * travel:
                     if is_fixed:
                         clearance = _fixed_clearance(centres, n_sites, y, rc)
                     else:
                         clearance = _clearance(kind, d_b, pu, pw, grid, sites, centres, undrawn_top, y,
                                                rc + STEP_REACH * want, rc)
                     clear_at = clearance
+                    clear_exact = clearance if clearance < STEP_REACH * want else math.inf
                     clear_x = y[0]
                     clear_y = y[1]
                     clear_z = y[2]
