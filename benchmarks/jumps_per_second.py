@@ -1,8 +1,8 @@
 """Jumps per second on one core: salt_core's compiled loop, and the same trajectories replayed by solve_ivp.
 
 salt_core: the full model without Basset (the default force set) at u* = 0.1 m/s and its default tolerance
-(rtol 1e-7). Reference: :func:`salt_core.reference.replay` of the very same runs (same beds, resynchronised at each
-collision, so it follows the same trajectories) with solve_ivp at the same rtol 1e-7, by RK45 (the same
+(rtol 3e-7). Reference: :func:`salt_core.reference.replay` of the very same runs (same beds, resynchronised at each
+collision, so it follows the same trajectories) with solve_ivp at the same rtol 3e-7, by RK45 (the same
 Dormand–Prince 5(4) pair as salt_core's stepper: the like-for-like comparison) and by DOP853 (8th order: more
 accurate at that rtol). Times are the CPU time of this process, pinned to one core (one thread: equal to the wall
 time on an idle core); the warm-up run that compiles or loads the kernels is excluded, and salt_core's time is the
@@ -33,7 +33,7 @@ from salt_core.reference import replay
 from salt_core.saltation import absolute_tolerances, model_vector, simulate
 
 REPEATS = 20   # salt_core runs take milliseconds: the fastest of many repeats rides out bursts of machine noise
-RTOL = 1e-7
+RTOL = 3e-7
 KERNEL_CALLS = 1_000_000
 KERNEL_REPEATS = 5
 

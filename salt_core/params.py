@@ -181,7 +181,7 @@ class Forces(_Group):
 class Numerics(_Group):
     """Integrator tolerances, limits and the thresholds of the sticking criterion."""
     _section = "numerics"
-    rtol: float = _p(1e-7, "1", "relative tolerance of the flight integrator", (1e-13, 1e-2, True, True))
+    rtol: float = _p(3e-7, "1", "relative tolerance of the flight integrator", (1e-13, 1e-2, True, True))
     atol_rel: float = _p(1e-8, "1", "absolute tolerance, in units of d_s, d_s*sqrt(g/d_s) for velocities",
                          (1e-14, 1e-2, True, True))
     t_max: float = _p(30.0, "s", "time limit of a trajectory", (1e-3, 1e5, True, True))

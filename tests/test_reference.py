@@ -1,8 +1,8 @@
 """salt_core against its solve_ivp replay (salt_core.reference), and the replay against a closed form.
 
 Measured on the runs of the acceptance test (u* = 0.1 m/s, u*/u*c = 1.53, 20 jumps each, salt_core at its default
-rtol 1e-7 against DOP853 at rtol 1e-12, resynchronised at each collision): jump length differs by at most
-3.8e-7 relative (median ~1e-8), height by at most 1.0e-6, collision times by at most 4.3e-7 of the interval since
+rtol 3e-7 against DOP853 at rtol 1e-12, resynchronised at each collision): jump length differs by at most
+4.0e-7 relative (median ~2e-8), height by at most 1.6e-6, collision times by at most 1.6e-6 of the interval since
 the previous collision, and every collision hits the same sphere. Seed 5 has a take-off below the shear-lift kink
 (y = y_ref + y_r + d_s/2); such flights were off by up to 1.8e-5 while steps crossed the kinks of the flow profile
 (and by 3e-6 while they straddled them), see tests/test_force_breaks.py.
@@ -39,7 +39,7 @@ def test_jumps_agree_with_the_dop853_replay_at_the_default_tolerance(seed):
     """Acceptance: jump length and height within 1e-5 relative; same collisions, at the same times."""
     p = saltating()
     run = simulate(p, seed, record_path=False)
-    assert p.numerics.rtol == 1e-7 and 1.4 < p.transport_stage < 1.6
+    assert p.numerics.rtol == 3e-7 and 1.4 < p.transport_stage < 1.6
     ref = replay(run, method="DOP853", rtol=1e-12, resync=True)
     assert ref.status == "max_jumps", ref.message
     d = jump_differences(run, ref)
@@ -124,7 +124,7 @@ def test_replay_stops_near_a_site_the_run_did_not_build():
 
 def test_tolerances_keep_salt_cores_ratio():
     p = saltating()
-    assert np.allclose(reference_tolerances(p, 1e-12), absolute_tolerances(p) * 1e-5, rtol=1e-15)   # from 1e-7
+    assert np.allclose(reference_tolerances(p, 1e-12), absolute_tolerances(p) * (1e-12 / 3e-7), rtol=1e-15)
 
 
 def test_statuses_have_messages():
