@@ -997,10 +997,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         s_ev = 2.0
         ev = EV_NONE
         ev_k = -1
-        # the dense-output polynomial: at once where it is nearly always needed, else at the first event
-        q_ready = in_zone or mode != MODE_FREE
-        if q_ready:
-            dense_coefficients(h, K, Q)
+        # the dense-output polynomial: at its first use (many steps need none: no event, no sphere near)
+        q_ready = False
         if mode == MODE_FREE:
             if not in_zone:
                 if y_new[1] < y_high:
@@ -1010,10 +1008,12 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     s_ev, ev = s, EV_ENTRY
             else:
                 if y_new[1] > y_high and y[1] <= y_high:
+                    q_ready = _dense_ready(q_ready, h, K, Q)
                     s = _locate_scalar(EV_EXIT, mode, y, Q, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
                                        slip, ev6)
                     s_ev, ev = s, EV_EXIT
                 if y_new[1] < y_low:
+                    q_ready = _dense_ready(q_ready, h, K, Q)
                     s = _locate_scalar(EV_BOTTOM, mode, y, Q, 0.0, 1.0, y[1] - y_low, model, ctx, cfg,
                                        slip, ev6)
                     if s < s_ev:
@@ -1028,6 +1028,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             g1 = _scalar_event(EV_LIFT, mode, y_new, model, ctx, cfg, slip)
             # (not while the modes cycle: the contact then holds for this step, see MAX_STALLED)
             if g0 > 0.0 and g1 <= 0.0 and stalled < MAX_STALLED:
+                q_ready = _dense_ready(q_ready, h, K, Q)
                 s = _locate_scalar(EV_LIFT, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
                 s_ev, ev = s, EV_LIFT
             if mode != MODE_GROOVE:
@@ -1035,6 +1036,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 g0 = _scalar_event(sub, mode, y, model, ctx, cfg, slip)
                 g1 = _scalar_event(sub, mode, y_new, model, ctx, cfg, slip)
                 if g0 > 0.0 and g1 <= 0.0:
+                    q_ready = _dense_ready(q_ready, h, K, Q)
                     s = _locate_scalar(sub, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
                     if s < s_ev:
                         s_ev, ev = s, sub
@@ -1085,6 +1087,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if travel > TRAVEL_FRACTION * rc:
                 # a clear step: its path, at most h times the largest of the speeds at its ends and middle
                 # (with a margin), must stay within the clearance; else the same step, shortened
+                q_ready = _dense_ready(q_ready, h, K, Q)
                 dense_eval(y, Q, 0.5, ev6)
                 vmid = math.sqrt(ev6[3] ** 2 + ev6[4] ** 2 + ev6[5] ** 2)
                 path_bound = CLEAR_MARGIN * h * max(vmax, vmid)
@@ -1101,6 +1104,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 g_b, r_b = _gap_and_rate(y_new, centres[k, 0], centres[k, 1], centres[k, 2], rc)
                 if g_a > reach and g_b > reach:
                     continue
+                q_ready = _dense_ready(q_ready, h, K, Q)
                 s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, reach, ev6)
                 if s < s_ev:
                     s_ev, ev, ev_k = s, EV_CONTACT, k
@@ -1160,6 +1164,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if h > h_max:
                 h = h_max
         else:
+            q_ready = _dense_ready(q_ready, h, K, Q)
             dense_eval(y, Q, s_ev, tmp)
             t += s_ev * h
             # events that follow each other while nothing happens: the contact modes are cycling (measured from
