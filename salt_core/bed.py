@@ -110,6 +110,7 @@ _HEX_STEPS = np.array([[1, 0], [0, 1], [-1, 1], [-1, 0], [0, -1], [1, -1]], dtyp
 _CUBIC_STEPS = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]], dtype=np.int64)
 # Side of the hash grid of a sector's sites: site (i, j) sits in cell (i mod GRID, j mod GRID).
 GRID = 64
+GRID_MASK = GRID - 1   # i & GRID_MASK is Python's i % GRID for every int, negative ones too (GRID a power of 2)
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -199,10 +200,15 @@ def site_xz(kind, d_b, ox, oz, theta, i, j):
 @kernel
 def _to_lattice_frame(d_b, ox, oz, theta, x, z):
     """Point (x, z) [m] as the unrotated offset (u, w) from the origin, in units of d_b (inverse of site_xz)."""
+    return _to_turned_frame(d_b, ox, oz, np.cos(theta), np.sin(theta), x, z)
+
+
+@kernel
+def _to_turned_frame(d_b, ox, oz, c, s, x, z):
+    """:func:`_to_lattice_frame` with the rotation's cosine and sine given (a loop that asks often computes them
+    once per sector)."""
     dx = (x - ox) / d_b
     dz = (z - oz) / d_b
-    c = np.cos(theta)
-    s = np.sin(theta)
     return c * dx + s * dz, -s * dx + c * dz
 
 
@@ -504,7 +510,7 @@ def grid_lookup(grid, sites, i, j):
     A cell holds the site inserted last, so a site whose cell was taken by one ``GRID`` lattice steps away is not
     found: exact for sites within GRID/2 steps of each other (a particle's reach). :func:`_holds_site` is exact
     everywhere."""
-    k = grid[i % GRID, j % GRID]
+    k = grid[i & GRID_MASK, j & GRID_MASK]
     if k >= 0 and sites[k, 0] == i and sites[k, 1] == j:
         return k
     return -1
@@ -513,7 +519,7 @@ def grid_lookup(grid, sites, i, j):
 @kernel
 def _holds_site(grid, sites, n, i, j):
     """Whether sites[:n] hold (i, j): the grid decides unless the cell holds another site, then a scan does."""
-    k = grid[i % GRID, j % GRID]
+    k = grid[i & GRID_MASK, j & GRID_MASK]
     if k < 0:
         return False
     if sites[k, 0] == i and sites[k, 1] == j:
@@ -528,14 +534,14 @@ def _holds_site(grid, sites, n, i, j):
 def grid_insert(grid, sites, lo, hi):
     """Enter sites ``lo..hi-1`` into the hash grid."""
     for k in range(lo, hi):
-        grid[sites[k, 0] % GRID, sites[k, 1] % GRID] = k
+        grid[sites[k, 0] & GRID_MASK, sites[k, 1] & GRID_MASK] = k
 
 
 @kernel
 def grid_clear(grid, sites, n):
     """Empty the cells of sites[:n] (the grid is then all -1 again, at the cost of n, not GRID^2)."""
     for k in range(n):
-        grid[sites[k, 0] % GRID, sites[k, 1] % GRID] = -1
+        grid[sites[k, 0] & GRID_MASK, sites[k, 1] & GRID_MASK] = -1
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -769,6 +769,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     travel = 0.0
     clearance = 0.0
     ox = oz = theta = y0 = 0.0
+    cos_theta = 1.0
+    sin_theta = 0.0
     fi = fj = 0
     sector = -1
     n_ext_entry = 0
@@ -833,6 +835,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 ox, oz, theta, y0, shx, shz, n_sites = _bed.draw_into(rng, kind, d_b, x_c, z_c, y0h, sigma, base,
                                                                       sites, centres, grid)
                 undrawn_top = y0 + _bed.LEVEL_TRUNCATION * sigma
+            cos_theta = math.cos(theta)
+            sin_theta = math.sin(theta)
             drawn_radius = -math.inf
             clear_at = -math.inf
             clear_exact = math.inf
@@ -881,7 +885,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             travel = TRAVEL_FRACTION * rc
             # the particle in the sector's lattice frame, for the site searches below (the frame is the sector's:
             # extensions keep it, and the release lift changes only y)
-            pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
+            pu, pw = _bed._to_turned_frame(d_b, ox, oz, cos_theta, sin_theta, y[0], y[2])
             # extend the sector while it does not hold every sphere the particle can reach in this step
             # (a check that found every site within drawn_radius of drawn_x, drawn_z holds until the particle
             # has moved the slack out of it)
@@ -1417,7 +1421,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 if is_fixed:
                     n_c2 = _fixed_candidates(centres, n_sites, y[0], y[2], rc * 1.01, cand)
                 else:
-                    pu, pw = _bed._to_lattice_frame(d_b, ox, oz, theta, y[0], y[2])
+                    pu, pw = _bed._to_turned_frame(d_b, ox, oz, cos_theta, sin_theta, y[0], y[2])
                     n_c2 = _candidates(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2], rc * 1.01, cand)
                 for c in range(n_c2):
                     k = cand[c]
