@@ -46,7 +46,7 @@ except OSError:      # an unreadable home: run with numba's default cache locati
 HAVE_NUMBA = _numba is not None
 
 
-def kernel(func=None, *, allocates=False):
+def kernel(func=None, *, allocates=False, inline=False):
     """Compile ``func`` in nopython mode with an on-disk cache, or return it unchanged without numba.
 
     A kernel works on the arrays it is given and never creates one, so it is compiled without numba's
@@ -55,10 +55,12 @@ def kernel(func=None, *, allocates=False):
     declared ``@kernel(allocates=True)``, and so is any kernel that calls one.
     """
     if func is None:
-        return lambda f: kernel(f, allocates=allocates)
+        return lambda f: kernel(f, allocates=allocates, inline=inline)
     if _numba is None:
         return func
     options = dict(cache=True, fastmath=False, error_model="numpy")
     if not allocates:
         options["_nrt"] = False
+    if inline:
+        options["inline"] = "always"
     return _numba.njit(**options)(func)

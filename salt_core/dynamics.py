@@ -234,7 +234,7 @@ def unpack_model(model):
     return out
 
 
-@kernel
+@kernel(inline=True)
 def hydro_force_torque(x, y, z, vx, vy, vz, wx, wy, wz, model):
     """Hydrodynamic force F_D + F_L + F_M and torque on the sphere, for the switched-on terms.
 
@@ -314,7 +314,7 @@ def _fluid_accel_force_x(y, vy, c_m, m_f, model):
     return 0.0
 
 
-@kernel
+@kernel(inline=True)
 def derivatives(state, model, out):
     """Right-hand side of the equations of motion, d(state)/dt.
 
