@@ -326,6 +326,40 @@ def _locate_gap(y0, Q, sa, sb, cx, cy, cz, rc, off, tmp):
 
 
 @kernel
+def _chord_deviation(Q):
+    """A bound [m] of the distance between the dense output's path of a step and its chord (the straight line between
+    its ends): p(s) - chord(s) = sum_k Q_k (s^k - s) for k = 2..4, and |s^k - s| <= 1/4, 2/(3 sqrt 3), 3/4^(4/3)."""
+    d2 = 0.0
+    for i in range(3):
+        d = 0.25 * abs(Q[i, 1]) + 0.3849002 * abs(Q[i, 2]) + 0.4724704 * abs(Q[i, 3])
+        d2 += d * d
+    return math.sqrt(d2)
+
+
+@kernel
+def _path_misses(y0, Q, cx, cy, cz, rc, deviation):
+    """Whether the step's path stays farther than rc from the centre (cx, cy, cz): its chord does by more than the
+    path's ``deviation`` from it (with a margin), so that the gap search could find nothing."""
+    ax = y0[0]
+    ay = y0[1]
+    az = y0[2]
+    bx = Q[0, 0] + Q[0, 1] + Q[0, 2] + Q[0, 3]   # the chord, to the dense output's end
+    by = Q[1, 0] + Q[1, 1] + Q[1, 2] + Q[1, 3]
+    bz = Q[2, 0] + Q[2, 1] + Q[2, 2] + Q[2, 3]
+    px = cx - ax
+    py = cy - ay
+    pz = cz - az
+    bb = bx * bx + by * by + bz * bz
+    u = 0.0
+    if bb > 0.0:
+        u = min(1.0, max(0.0, (px * bx + py * by + pz * bz) / bb))
+    dx = px - u * bx
+    dy = py - u * by
+    dz = pz - u * bz
+    return math.sqrt(dx * dx + dy * dy + dz * dz) - deviation > rc * (1.0 + 1e-9) + 1e-15
+
+
+@kernel
 def _first_gap_root(y0, Q, cx, cy, cz, rc, reach, tmp):
     """First fraction in [0, 1] of the step at which the gap to one sphere closes while approaching, or 2.0.
 
@@ -1100,6 +1134,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     n_steps -= 1
                     n_rej += 1
                     continue
+            deviation = -1.0   # of the step's path from its chord [m], once a sphere needs it
             for c in range(n_cand):
                 k = cand[c]
                 if mode != MODE_FREE and (k == contact_k or (mode == MODE_GROOVE and k == contact_k2)):
@@ -1109,6 +1144,10 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 if g_a > reach and g_b > reach:
                     continue
                 q_ready = _dense_ready(q_ready, h, K, Q)
+                if deviation < 0.0:
+                    deviation = _chord_deviation(Q)
+                if _path_misses(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, deviation):
+                    continue
                 s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, reach, ev6)
                 if s < s_ev:
                     s_ev, ev, ev_k = s, EV_CONTACT, k

@@ -167,3 +167,33 @@ def test_a_run_far_downstream_makes_the_same_jumps():
     far = simulate(p, 5, state0=s0)
     np.testing.assert_allclose(far.jump("length")[:2], near.jump("length")[:2], rtol=1e-10)
     np.testing.assert_allclose(far.jump("height")[:2], near.jump("height")[:2], rtol=1e-10)
+
+
+# --- the chord test of the contact search -------------------------------------------------------------------------
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from salt_core.trajectory import _chord_deviation, _path_misses
+
+coefficient = st.floats(min_value=-5e-3, max_value=5e-3, allow_nan=False, allow_subnormal=False)
+
+
+@settings(max_examples=300, deadline=None)
+@given(q=st.lists(coefficient, min_size=12, max_size=12), centre=st.tuples(coefficient, coefficient, coefficient),
+       rc=st.floats(min_value=1e-4, max_value=5e-3))
+def test_a_sphere_the_chord_test_skips_is_never_reached_by_the_path(q, centre, rc):
+    """The search skips a sphere whose centre lies farther from the step's chord than rc plus the bound of the path's
+    deviation from the chord: then no point of the dense-output path comes within rc of it (sampled densely), and
+    the bound holds at every sample."""
+    Q = np.zeros((6, 4))
+    Q[:3] = np.array(q).reshape(3, 4)
+    y0 = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    s = np.linspace(0.0, 1.0, 2001)
+    path = np.array([[y0[i] + si * (Q[i, 0] + si * (Q[i, 1] + si * (Q[i, 2] + si * Q[i, 3]))) for i in range(3)]
+                     for si in s])
+    chord = np.outer(s, path[-1] - path[0]) + path[0]
+    deviation = _chord_deviation(Q)
+    assert np.linalg.norm(path - chord, axis=1).max() <= deviation * (1.0 + 1e-12) + 1e-18
+    if _path_misses(y0, Q, centre[0], centre[1], centre[2], rc, deviation):
+        assert np.linalg.norm(path - np.array(centre), axis=1).min() > rc
