@@ -22,7 +22,8 @@ as if their sphere stood at the highest level it can have), up to ``CLEAR_TRAVEL
 then needs no contact search. Nearer the spheres, and in enduring contact, a step travels at most
 ``TRAVEL_FRACTION`` of the contact distance and the gap to every candidate sphere is sampled on the dense output
 with a minimum search between samples, so that a grazing contact is not missed however long the integrator would
-like its steps to be. Candidates come from the lattice (the sites around the particle, looked up in a small hash
+like its steps to be; a sphere that the step's chord passes farther than the contact distance plus a bound of the
+path's deviation from the chord needs no search. Candidates come from the lattice (the sites around the particle, looked up in a small hash
 grid), never from a scan of the whole sector.
 """
 
@@ -76,7 +77,7 @@ ENTRY_OPEN, ENTRY_LEFT, ENTRY_STUCK, ENTRY_PASSED, ENTRY_ENDED = 0, 1, 2, 3, 4
  I_N_EXT) = range(11)
 N_INFO = 11
 
-TRAVEL_FRACTION = 0.25   # near the bed spheres a step moves at most this fraction of the contact distance
+TRAVEL_FRACTION = 0.5   # near the bed spheres a step moves at most this fraction of the contact distance
 CLEAR_TRAVEL = 1.0       # in free flight clear of them, at most this fraction (conservative advancement)
 DRAWN_SLACK = 1.0        # the search for missing sites looks this fraction of R_c beyond the reach (then skips)
 STEP_REACH = 1.5         # a step's path is taken as at most this multiple of h times the larger end speed
@@ -1385,6 +1386,12 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                                 elif normal > second_normal:
                                     second, second_normal = p, normal
                         groove = False
+                        if second < 0 and stalled >= MAX_STALLED and n_t >= 2:
+                            # the contact modes cycle without time passing between spheres not both pressed
+                            # (sliding on one runs into the other, and on that one into the first): their groove,
+                            # whatever its forces, for one step
+                            best = 0 if best < 0 else best
+                            second = 1 if best == 0 else 0
                         if second >= 0:
                             # pressed against two spheres at once: slide along the groove if both push back
                             # (or, when the contact modes cycle without time passing, whatever they do); a

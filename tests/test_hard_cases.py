@@ -325,3 +325,20 @@ def test_a_jump_takes_off_where_the_particle_lets_go_of_the_sphere_it_rolled_on(
 def test_fixed_bed_is_validated(bed, message):
     with pytest.raises(ValueError, match=message):
         simulate(_still(), 0, bed=bed)
+
+
+@pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
+def test_a_grain_sliding_between_two_spheres_whose_modes_cycle_without_time_passing_goes_on():
+    """A 1 mm grain on the cubic bed (u* = 0.0225 m/s, seed 6; found by a 1 600-run sweep): sliding on one sphere
+    ran into a second, and sliding on that one into the first, at 1.6 mm/s. Neither pressed the grain at once, so
+    no groove was tried, and the contact events followed each other at one instant up to the collision cap
+    (failed, 4 090 collisions). After MAX_STALLED such events the groove of the two touching spheres is now taken
+    for one step, whatever its forces: the run ends stuck after 18 jumps and 202 collisions. (A seed's run: the
+    cycle is reached with the numerics of the day; the test still asks that this run ends with a physical status.)"""
+    d = 1e-3
+    p = SaltationParams().replace(particle={"diameter": d}, bed={"diameter": d, "kind": "cubic"},
+                                  flow={"u_star": 0.05 * 0.45}, start={"velocity_rel": 1.0},
+                                  numerics={"max_jumps": 50, "t_max": 10.0})
+    run = simulate(p, 6, record_path=False)
+    assert run.status in ("stuck", "max_jumps", "time_limit"), run.message
+    assert run.counters["collisions"] < 1000

@@ -152,12 +152,13 @@ def test_messages(kwargs, match):
 def test_a_flight_with_two_apexes_has_the_higher_one_as_its_height():
     """The lift can carry a falling grain up again, to a second apex higher than the first. The replay ends a
     segment at each apex and, after one, at the next trough; before that it looked for no apex in the segment
-    after an apex and reported such a jump 3.3e-4 low here (seed 12, jump 14; the run's height is right: an
-    independent solve_ivp of that flight at rtol 1e-13 gives it to 3e-7)."""
+    after an apex and reported such a jump 3.3e-4 low (then at u* = 0.1 m/s, seed 12, jump 14; the run's height
+    was right: an independent solve_ivp of that flight at rtol 1e-13 gave it to 3e-7). Such flights are rare: here
+    u* = 0.15 m/s, seed 0, jump 23."""
     # (rtol pinned: the seed's sequence of flights depends on it)
-    p = SaltationParams().replace(flow={"u_star": U_STAR}, start={"velocity_rel": 1.0},
-                                  numerics={"max_jumps": 16, "rtol": 1e-8})
-    run = simulate(p, 12)
+    p = SaltationParams().replace(flow={"u_star": 0.15}, start={"velocity_rel": 1.0},
+                                  numerics={"max_jumps": 30, "rtol": 1e-8})
+    run = simulate(p, 0)
     y_high = bed_zone(p)[1]
     t, y = run.path[:, 0], run.path[:, 2]
     twice = []
