@@ -9,22 +9,22 @@ Events are located by root-finding (Illinois) on the stepper's dense output: ent
 falling below it (passed through), the flight apex, contact with any candidate sphere, the breaks of the force law
 (the levels where the log-law forces have kinks, the jump of the Schiller–Naumann drag at Re = 1000 and the kink of
 the spin torque at Re_omega = 7.93), and, in enduring contact, lift-off and the roll/slide transitions. A step that
-straddles a break loses the method's order where its error estimate cannot see it. At a kink a step is aimed to
-end just past the kink level it would cross (on the parabola of the present vertical motion), and a step whose
-stages still straddle a kink is taken again, shorter, to end there. The drag's jump is a switch of the law
-instead: in free flight each step integrates with the branch of the side it started on, continued across
-Re = 1000, and the law changes at the located crossing (a step ending just past a jump would still have its last
-stages on the other law). Above a kink the log term is a logarithm singular y_r below it, whose Taylor series
-converges only within the centre's height above that level: a step moves the centre at most ``SINGULAR_ROOM`` of
-it, so that right after a kink, where y_r is all the room there is, the error estimate still holds. In the bed zone a free-flight step may travel as far as the clearance to every sphere
-allows (conservative advancement: the gaps to the drawn spheres around the particle, and to the sites not yet drawn
-as if their sphere stood at the highest level it can have), up to ``CLEAR_TRAVEL`` of the contact distance, and
-then needs no contact search. Nearer the spheres, and in enduring contact, a step travels at most
-``TRAVEL_FRACTION`` of the contact distance and the gap to every candidate sphere is sampled on the dense output
-with a minimum search between samples, so that a grazing contact is not missed however long the integrator would
-like its steps to be; a sphere that the step's chord passes farther than the contact distance plus a bound of the
-path's deviation from the chord needs no search. Candidates come from the lattice (the sites around the particle, looked up in a small hash
-grid), never from a scan of the whole sector.
+straddles a break loses the method's order where its error estimate cannot see it. At a kink a step is aimed to end
+just past the kink level it would cross (on the parabola of the present vertical motion), and a step whose stages
+still straddle a kink is taken again, shorter, to end there. The drag's jump is a switch of the law instead: in free
+flight each step integrates with the branch of the side it started on, continued across Re = 1000, and the law
+changes at the located crossing (a step ending just past a jump would still have its last stages on the other law).
+Above a kink the log term is a logarithm singular y_r below it, whose Taylor series converges only within the
+centre's height above that level: a step moves the centre at most ``SINGULAR_ROOM`` of it, so that right after a
+kink, where y_r is all the room there is, the error estimate still holds. In the bed zone a free-flight step may
+travel as far as the clearance to every sphere allows (conservative advancement: the gaps to the drawn spheres
+around the particle, and to the sites not yet drawn as if their sphere stood at the highest level it can have), up
+to ``CLEAR_TRAVEL`` of the contact distance, and then needs no contact search. Nearer the spheres, and in enduring
+contact, a step travels at most ``TRAVEL_FRACTION`` of the contact distance and the gap to every candidate sphere is
+sampled on the dense output with a minimum search between samples, so that a grazing contact is not missed however
+long the integrator would like its steps to be; a sphere that the step's chord passes farther than the contact
+distance plus a bound of the path's deviation from the chord needs no search. Candidates come from the lattice (the
+sites around the particle, looked up in a small hash grid), never from a scan of the whole sector.
 """
 
 import math
