@@ -2,7 +2,7 @@
 
 Measured on the runs of the acceptance test (u* = 0.1 m/s, u*/u*c = 1.53, 20 jumps each, salt_core at its default
 rtol 3e-7 against DOP853 at rtol 1e-12, resynchronised at each collision): jump length differs by at most
-4.0e-7 relative (median ~2e-8), height by at most 1.6e-6, collision times by at most 1.6e-6 of the interval since
+1.4e-7 relative (median ~2e-8), height by at most 3.6e-7, collision times by at most 1.5e-6 of the interval since
 the previous collision, and every collision hits the same sphere. Seed 5 has a take-off below the shear-lift kink
 (y = y_ref + y_r + d_s/2); such flights were off by up to 1.8e-5 while steps crossed the kinks of the flow profile
 (and by 3e-6 while they straddled them), see tests/test_force_breaks.py.
