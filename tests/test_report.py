@@ -19,7 +19,7 @@ from html.parser import HTMLParser
 
 import pytest
 
-from comparisons import report
+from comparisons import report, sequences
 from comparisons.html import PNG_MAGIC
 from comparisons.report import ReportResult, write_report, yade_version
 from comparisons.sections import Check, Figure, Preset, Section, Table, figure_png
@@ -426,6 +426,6 @@ def test_the_whole_report_with_the_real_parts(tmp_path):
     # here it must judge the fraction it states)
     agree = checks[("sequences", "the sequence of bed spheres agrees in most entries")]
     k, n = (int(v) for v in agree.value.split(" = ")[0].split("/"))
-    assert agree.passed == (n > 0 and k / n > 0.5), agree.value
+    assert agree.passed == (n > 0 and k / n > sequences.AGREEMENT_TOLERANCE), agree.value
     agreement = [c for (key, name), c in checks.items() if key == "sticking" and "vs YADE" in name]
     assert agreement and all(c.passed for c in agreement), [c.value for c in agreement]
