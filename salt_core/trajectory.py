@@ -91,8 +91,8 @@ EV_NONE, EV_ENTRY, EV_EXIT, EV_BOTTOM, EV_APEX, EV_CONTACT, EV_LIFT, EV_SLIP, EV
 EV_KINK = 9   # 9, 10, 11: the centre crosses a level where the forces have a kink (see _kink_level)
 EV_DRAG_BREAK = 12   # the particle Reynolds number crosses NEWTON_RE, where the Schiller–Naumann drag jumps
 EV_SPIN_BREAK = 13   # the rotational Reynolds number crosses SPIN_RE_CROSSING, the kink of the spin torque
-KINK_AIM = 1e-5          # a step toward a kink (or break) ends this fraction of itself past it
-KINK_REDO = 1.0 - 1e-4   # a kink or break found before this fraction of a step: the step is taken again to end there
+KINK_AIM = 1e-5          # a step toward a kink (the flow's or the spin torque's) ends this fraction of itself past it
+KINK_REDO = 1.0 - 1e-4   # a kink (or the spin torque's) found before this fraction of a step: taken again to end there
 EXCURSION_BAND = 0.05    # a step with both ends within this fraction of Re = 1000 is searched for an excursion across
 SINGULAR_ROOM = 0.5      # a step moves the centre at most this fraction of its height above a log term's singular level
 
@@ -186,6 +186,14 @@ def _set_drag_side(flight, model, mode, y, sided):
     if sided and mode == MODE_FREE:
         law = DRAG_SN_ABOVE if particle_reynolds(y, model) > NEWTON_RE else DRAG_SN_BELOW
     flight[M_DRAG_LAW] = law
+
+
+@kernel
+def _restart(mode, y, model, flight, ctx, f0, sided):
+    """f0 = f(y) for the next step, with the drag law that step integrates (:func:`_set_drag_side` into
+    ``flight``): every restart of the stepper sets the side, so a free-flight step always has it."""
+    _set_drag_side(flight, model, mode, y, sided)
+    rhs(mode, y, flight, ctx, f0)
 
 
 @kernel
@@ -749,7 +757,6 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     break_on = np.zeros(2, dtype=np.bool_)
     break_on[0] = model[M_DRAG_ON] != 0.0 and int(model[M_DRAG_LAW]) == DRAG_SCHILLER_NAUMANN
     break_on[1] = model[M_SPIN_TORQUE_ON] != 0.0
-    break_scale = np.array([NEWTON_RE, SPIN_RE_CROSSING])
     # the model the stepper integrates with: the drag law's side of its jump at Re = NEWTON_RE (_set_drag_side)
     flight = model.copy()
 
@@ -837,8 +844,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
 
     in_zone = y[1] < y_high
     build_now = in_zone
-    _set_drag_side(flight, model, mode, y, break_on[0])
-    rhs(mode, y, flight, ctx, f0)
+    _restart(mode, y, model, flight, ctx, f0, break_on[0])
     n_rhs += 1
     h = 1e-3 * math.sqrt(d_s / 9.81)
     if h > h_max:
@@ -962,8 +968,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 # the release point lay inside a sphere of the release sector (as drawn and extended around
                 # it): lifted onto it
                 sects[0, SECT_STATE0 + 1] = y[1]
-                _set_drag_side(flight, model, mode, y, break_on[0])
-                rhs(mode, y, flight, ctx, f0)
+                _restart(mode, y, model, flight, ctx, f0, break_on[0])
                 n_rhs += 1
             # conservative advancement: in free flight a step whose path is shorter than the clearance to every
             # sphere, drawn or not yet drawn, touches none and may go further
@@ -1100,9 +1105,9 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     g0 = _scalar_event(EV_DRAG_BREAK + b, mode, y, model, ctx, cfg, slip)
                 break_end[b] = _scalar_event(EV_DRAG_BREAK + b, mode, y_new, model, ctx, cfg, slip)
                 break_prev[b] = np.nan
-                if b == 0 and flight[M_DRAG_LAW] != model[M_DRAG_LAW]:
-                    # the step integrated the branch of its side of the drag's jump: an end on the other side is
-                    # the crossing, also when the step starts on the jump (just after the crossing before it)
+                if b == 0:
+                    # the step integrated the branch of its side of the drag's jump (_restart): an end on the other
+                    # side is the crossing, also when the step starts on the jump (just after the crossing before it)
                     side = 1.0 if flight[M_DRAG_LAW] == DRAG_SN_ABOVE else -1.0
                     crossed = side * break_end[b] < 0.0 and side * g0 >= 0.0
                     if (side * g0 > 0.0 and side * break_end[b] > 0.0
@@ -1114,7 +1119,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         if s < s_ev:
                             s_ev, ev = s, EV_DRAG_BREAK
                 else:
-                    crossed = abs(g0) > TOUCH_TOL * break_scale[b] and (g0 > 0.0) != (break_end[b] > 0.0)
+                    crossed = abs(g0) > TOUCH_TOL * SPIN_RE_CROSSING and (g0 > 0.0) != (break_end[b] > 0.0)
                 if crossed:
                     q_ready = _dense_ready(q_ready, h, K, Q)
                     s = _locate_scalar(EV_DRAG_BREAK + b, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev9)
@@ -1187,20 +1192,17 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         slip[0] = ucx / uc
                         slip[1] = ucy / uc
                         slip[2] = ucz / uc
-                _set_drag_side(flight, model, mode, y, break_on[0])
-                rhs(mode, y, flight, ctx, f0)
+                _restart(mode, y, model, flight, ctx, f0, break_on[0])
                 n_rhs += 1
             else:
                 for i in range(y.shape[0]):
                     f0[i] = K[6, i]
                 for b in range(2):
                     break_prev[b] = break_end[b]
-                if flight[M_DRAG_LAW] != model[M_DRAG_LAW] and (flight[M_DRAG_LAW] == DRAG_SN_ABOVE) != (
-                        break_end[0] > 0.0):
+                if break_on[0] and (flight[M_DRAG_LAW] == DRAG_SN_ABOVE) != (break_end[0] > 0.0):
                     # a step that started a round-off across the jump from its branch's side ends on the other:
                     # the law follows from here
-                    _set_drag_side(flight, model, mode, y, True)
-                    rhs(mode, y, flight, ctx, f0)
+                    _restart(mode, y, model, flight, ctx, f0, break_on[0])
                     n_rhs += 1
             if y[1] > max_y:
                 max_y = y[1]
@@ -1449,8 +1451,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                             contact_k2 = -1
                 if status == STUCK:
                     sects[sector, SECT_OUTCOME] = ENTRY_STUCK
-            _set_drag_side(flight, model, mode, y, break_on[0])
-            rhs(mode, y, flight, ctx, f0)
+            _restart(mode, y, model, flight, ctx, f0, break_on[0])
             n_rhs += 1
 
         if record_path and n_path < path.shape[0]:
