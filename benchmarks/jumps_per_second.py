@@ -25,6 +25,7 @@ import time
 import numba
 import numpy as np
 
+from comparisons.speed import fastest_run
 from salt_core import trajectory as tr
 from salt_core.integrate import dp5_step
 from salt_core.motion import MODE_FREE, N_CTX, rhs
@@ -89,11 +90,7 @@ def main():
     simulate(p.replace(numerics={"max_jumps": 2}), 0, record_path=False)   # compile / load the cache
     runs, cpu = [], 0.0
     for seed in range(1, n_runs + 1):
-        best = float("inf")
-        for _ in range(REPEATS):
-            t0 = time.process_time()
-            run = simulate(p, seed, record_path=False)
-            best = min(best, time.process_time() - t0)
+        run, best = fastest_run(p, seed, REPEATS)
         runs.append(run)
         cpu += best
     n_salt = sum(len(r.jumps) for r in runs)

@@ -80,12 +80,13 @@ def _stats(values):
     return (float(np.median(x)), float(np.max(x))) if x.size else (math.nan, math.nan)
 
 
-def _fastest_run(params, ss):
-    """The run of ``params`` from SeedSequence ``ss`` and the fastest CPU time [s] of TIMING_REPEATS repeats."""
+def fastest_run(params, seed, repeats=TIMING_REPEATS):
+    """The run of ``params`` from ``seed`` (an int or a SeedSequence) and the fastest CPU time [s] of ``repeats``
+    repeats of it (runs take milliseconds: the fastest rides out bursts of machine noise)."""
     times = []
-    for _ in range(TIMING_REPEATS):
+    for _ in range(repeats):
         t0 = time.process_time()
-        run = simulate(params, np.random.default_rng(ss), record_path=False)
+        run = simulate(params, np.random.default_rng(seed), record_path=False)
         times.append(time.process_time() - t0)
     return run, min(times)
 
@@ -97,7 +98,7 @@ def salt_core_point(params, seeds, truth_method, truth_rtol):
     """
     runs, best = [], []
     for ss in seeds:
-        run, cpu = _fastest_run(params, ss)
+        run, cpu = fastest_run(params, ss)
         runs.append(run)
         best.append(cpu)
     n_jumps = sum(len(r.jumps) for r in runs)
@@ -112,7 +113,7 @@ def steady_rate(params, seeds, jumps):
     p = params.replace(start={"velocity_rel": 1.0}, numerics={"max_jumps": jumps})
     n_jumps, cpu = 0, 0.0
     for ss in seeds:
-        run, t = _fastest_run(p, ss)
+        run, t = fastest_run(p, ss)
         n_jumps += len(run.jumps)
         cpu += t
     return n_jumps / cpu, n_jumps
