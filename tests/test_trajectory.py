@@ -7,12 +7,15 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 from salt_core.dynamics import derivatives_py
 from salt_core.motion import mass_properties
 from salt_core.params import SaltationParams
 from salt_core.saltation import STATUS_MESSAGES, bed_zone, initial_state, model_vector, simulate
+from salt_core.trajectory import _chord_deviation, _path_misses
 
 ENDINGS = set(STATUS_MESSAGES)
 
@@ -170,11 +173,6 @@ def test_a_run_far_downstream_makes_the_same_jumps():
 
 
 # --- the chord test of the contact search -------------------------------------------------------------------------
-
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
-from salt_core.trajectory import _chord_deviation, _path_misses
 
 coefficient = st.floats(min_value=-5e-3, max_value=5e-3, allow_nan=False, allow_subnormal=False)
 
