@@ -101,6 +101,18 @@ def test_a_flight_through_the_kink_of_the_spin_torque_lands_where_the_reference_
     assert dr < 2e-10 and dt < 2e-10, (dr, dt)
 
 
+def _rise(p, state0, y_bed):
+    """salt_core's path from ``state0`` over the row at ``y_bed`` (x, y, z at its step ends), an independent DOP853
+    solution (rtol 1e-13) at those times and as a dense solution, and the indices of the path up to its apex."""
+    model = model_vector(p)
+    run = simulate(p, 0, state0=state0, bed=_row(y_bed), record_path=True)
+    t = run.path[:, 0]
+    sol = solve_ivp(lambda t, s: derivatives_py(t, s, model), (0.0, t[-1]), state0, method="DOP853", rtol=1e-13,
+                    atol=1e-20, dense_output=True)
+    ref = sol.sol(t)
+    return run.path[:, 1:4], ref, sol, np.nonzero(ref[4] >= 0.0)[0]
+
+
 @pytest.mark.parametrize("height_rel, velocity, spin", [
     (0.30, (0.473, 0.573, -0.331), (-67.0, -86.0, -233.0)),   # take-offs of two jumps whose height was worst
     (0.68, (0.147, 0.299, -0.627), (-30.0, -70.0, -110.0)),   # at rtol 1e-6 (u* = 0.1 m/s, seeds 4 and 14)
@@ -113,18 +125,12 @@ def test_a_rise_through_the_shear_lift_kink_keeps_the_tolerance_on_its_way_to_th
     DOP853 solution at rtol 1e-13): the largest height error 1.1e-8 and 5.1e-9 m of a 10 mm rise, 1.4e-7 and
     9.4e-8 m before, at 2 to 3 more steps on the rise."""
     p = SaltationParams().replace(flow={"u_star": 0.1}, numerics={"max_jumps": 1, "rtol": 1e-6})
-    model = model_vector(p)
     kink = p.y_ref + p.y_r + 0.5 * D
     state0 = np.array((0.0, height_rel * D, 0.0) + velocity + spin)
     assert state0[1] < kink
-    run = simulate(p, 0, state0=state0, bed=_row(-0.5 * D), record_path=True)
-    t, y = run.path[:, 0], run.path[:, 2]
-    sol = solve_ivp(lambda t, s: derivatives_py(t, s, model), (0.0, t[-1]), state0, method="DOP853", rtol=1e-13,
-                    atol=1e-20, dense_output=True)
-    ref = sol.sol(t)
-    rising = np.nonzero(ref[4] >= 0.0)[0]
+    r, ref, sol, rising = _rise(p, state0, -0.5 * D)
     assert ref[1, rising[-1]] > kink + D   # the path rises well past the kink
-    err = np.abs(y[rising] - ref[1, rising]).max()
+    err = np.abs(r[rising, 1] - ref[1, rising]).max()
     assert err < 3e-8, err
 
 
@@ -140,12 +146,7 @@ def test_a_step_across_the_drag_jump_integrates_one_law_and_the_law_changes_at_t
     model = model_vector(p)
     d = p.particle.diameter
     state0 = np.array([0.0, 1.639 * d, 0.0, 0.0781, 0.4704, -0.1543, -40.09, -77.62, -250.39])
-    run = simulate(p, 0, state0=state0, bed=_row(-0.3 * D), record_path=True)
-    t, r = run.path[:, 0], run.path[:, 1:4]
-    sol = solve_ivp(lambda t, s: derivatives_py(t, s, model), (0.0, t[-1]), state0, method="DOP853", rtol=1e-13,
-                    atol=1e-20, dense_output=True)
-    ref = sol.sol(t)
-    rising = np.nonzero(ref[4] >= 0.0)[0]
+    r, ref, sol, rising = _rise(p, state0, -0.3 * D)
     re = np.array([particle_reynolds(ref[:, k], model) for k in rising])
     assert re[0] > NEWTON_RE > re[-1]   # the rise crosses the jump
     err = np.linalg.norm(r[rising] - ref[:3, rising].T, axis=1).max()
@@ -165,13 +166,8 @@ def test_a_brief_excursion_across_the_drag_jump_within_one_step_is_found():
     d = p.particle.diameter
     state0 = np.array([0.0, 1.42951463 * d, 0.0, 0.21383268, 0.42158153, -0.1072642, 111.04583421, 31.91462935,
                        -214.3207699])
-    run = simulate(p, 0, state0=state0, bed=_row(-0.3 * D), record_path=True)
-    t, r = run.path[:, 0], run.path[:, 1:4]
-    sol = solve_ivp(lambda t, s: derivatives_py(t, s, model), (0.0, t[-1]), state0, method="DOP853", rtol=1e-13,
-                    atol=1e-20, dense_output=True)
+    r, ref, sol, rising = _rise(p, state0, -0.3 * D)
     re = np.array([particle_reynolds(sol.sol(s), model) for s in np.linspace(0.0, 0.006, 61)])
     assert re[0] < NEWTON_RE < re.max() < 1.001 * NEWTON_RE and re[-1] < NEWTON_RE   # the brief excursion
-    ref = sol.sol(t)
-    rising = np.nonzero(ref[4] >= 0.0)[0]
     err = np.linalg.norm(r[rising] - ref[:3, rising].T, axis=1).max()
     assert err < 1e-8, err
