@@ -79,7 +79,6 @@ N_INFO = 11
 
 TRAVEL_FRACTION = 0.5   # near the bed spheres a step moves at most this fraction of the contact distance
 CLEAR_TRAVEL = 1.0       # in free flight clear of them, at most this fraction (conservative advancement)
-DRAWN_SLACK = 1.0        # the search for missing sites looks this fraction of R_c beyond the reach (then skips)
 STEP_REACH = 1.5         # a step's path is taken as at most this multiple of h times the larger end speed
 CLEAR_MARGIN = 1.1       # a clear step's path is taken as at most this multiple of h times its largest speed
 MAX_CANDIDATES = 256     # spheres within reach of one step (and the largest fixed bed)
@@ -114,6 +113,15 @@ def _gap_and_rate(y, cx, cy, cz, rc):
     dz = y[2] - cz
     r = math.sqrt(dx * dx + dy * dy + dz * dz)
     return r - rc, (dx * y[3] + dy * y[4] + dz * y[5]) / r
+
+
+@kernel
+def _farther_than(y, centres, k, far2):
+    """Whether the centre at ``y`` lies farther than sqrt(far2) [m] from sphere k's centre (no square root)."""
+    dx = y[0] - centres[k, 0]
+    dy = y[1] - centres[k, 1]
+    dz = y[2] - centres[k, 2]
+    return dx * dx + dy * dy + dz * dz > far2
 
 
 @kernel
@@ -467,33 +475,15 @@ def _record_spheres(sph, n_sph, sector, sites, centres, first, n):
 
 
 @kernel
-def _missing_site(kind, d_b, pu, pw, grid, sites, radius, search):
-    """(found, i, j, distance): the lattice site nearest to the particle at lattice-frame (pu, pw) (units of d_b)
-    that the sector lacks, searched within ``search`` >= ``radius`` [m]; found if it lies within ``radius``.
-    ``distance`` [m] is its horizontal distance (``search`` if there is none): every site nearer is drawn."""
-    r = search / d_b
+def _near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
+    """The spheres of the sector within horizontal ``radius`` [m] of the particle at (x, z) [m], lattice frame
+    (pu, pw), into ``out``, and the site there nearest to the particle that the sector lacks (one traversal of the
+    lattice around the particle): (count, missing, i, j), with missing False (and i = j = 0) if it lacks none."""
+    r = radius / d_b
     best = r * r
+    missing = False
     bi = 0
     bj = 0
-    j_lo, j_hi = _bed.lattice_rows(kind, pw, r)
-    for j in range(j_lo, j_hi + 1):
-        i_lo, i_hi = _bed.row_span(kind, j, pu, pw, r)
-        for i in range(i_lo, i_hi + 1):
-            su, sw = _bed._lattice_uw(kind, i, j)
-            d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
-            if d2 <= best and _bed.grid_lookup(grid, sites, i, j) < 0:
-                best = d2
-                bi = i
-                bj = j
-    distance = math.sqrt(best) * d_b
-    return distance <= radius, bi, bj, distance
-
-
-@kernel
-def _candidates(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
-    """Sphere indices of the sector within horizontal ``radius`` [m] of the particle at (x, z) [m], lattice frame
-    (pu, pw), into ``out``; returns the count."""
-    r = radius / d_b
     n = 0
     j_lo, j_hi = _bed.lattice_rows(kind, pw, r)
     for j in range(j_lo, j_hi + 1):
@@ -502,7 +492,15 @@ def _candidates(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
             k = _bed.grid_lookup(grid, sites, i, j)
             if k >= 0:
                 n = _take_if_near(centres, k, x, z, radius, out, n)
-    return n
+            else:
+                su, sw = _bed._lattice_uw(kind, i, j)
+                d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
+                if d2 <= best:
+                    best = d2
+                    missing = True
+                    bi = i
+                    bj = j
+    return n, missing, bi, bj
 
 
 @kernel
@@ -802,8 +800,6 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     centres = np.zeros((capacity, 3))
     n_sites = 0
     undrawn_top = 0.0   # highest centre [m] a sphere not yet drawn in the current sector can have
-    drawn_x = drawn_z = 0.0
-    drawn_radius = -math.inf   # every lattice site within this of (drawn_x, drawn_z) is drawn [m]
     clear_x = clear_y = clear_z = 0.0
     clear_at = -math.inf       # the clearance [m] at (clear_x, clear_y, clear_z): no sphere nearer
     clear_exact = math.inf     # the same when it was the gap to a sphere or site found, not the search's cap, and no
@@ -878,7 +874,6 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 undrawn_top = y0 + _bed.LEVEL_TRUNCATION * sigma
             cos_theta = math.cos(theta)
             sin_theta = math.sin(theta)
-            drawn_radius = -math.inf
             clear_at = -math.inf
             clear_exact = math.inf
             fi = 0
@@ -927,15 +922,14 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             # the particle in the sector's lattice frame, for the site searches below (the frame is the sector's:
             # extensions keep it, and the release lift changes only y)
             pu, pw = _bed._to_turned_frame(d_b, ox, oz, cos_theta, sin_theta, y[0], y[2])
-            # extend the sector while it does not hold every sphere the particle can reach in this step
-            # (a check that found every site within drawn_radius of drawn_x, drawn_z holds until the particle
-            # has moved the slack out of it)
+            # the spheres this step can reach (if it is not a clear step, below), in a sector extended until it
+            # holds every one of them
             need = rc + STEP_REACH * travel
-            while not is_fixed and math.hypot(y[0] - drawn_x, y[2] - drawn_z) > drawn_radius - need:
-                missing, mi, mj, drawn_radius = _missing_site(kind, d_b, pu, pw, grid, sites, need,
-                                                              need + DRAWN_SLACK * rc)
-                drawn_x = y[0]
-                drawn_z = y[2]
+            if is_fixed:
+                n_cand = _fixed_candidates(centres, n_sites, y[0], y[2], need, cand)
+            while not is_fixed:
+                n_cand, missing, mi, mj = _near_sites(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2], need,
+                                                      cand)
                 if not missing:
                     break
                 if n_ext_entry >= max_ext:
@@ -996,12 +990,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     travel = min(clearance / STEP_REACH, want)
             if speed * h > travel:
                 h = travel / speed
-            if travel <= TRAVEL_FRACTION * rc:
-                if is_fixed:
-                    n_cand = _fixed_candidates(centres, n_sites, y[0], y[2], rc + STEP_REACH * travel, cand)
-                else:
-                    n_cand = _candidates(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2],
-                                         rc + STEP_REACH * travel, cand)
+            if travel > TRAVEL_FRACTION * rc:
+                n_cand = 0   # a clear step touches no sphere
 
         # a step that would cross a kink of the forces ends just past it (by KINK_AIM of the step, on the parabola
         # of the present vertical motion): across a kink the error estimate is unreliable, and steps that straddle
@@ -1128,6 +1118,9 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         if in_zone:
             vmax = max(speed, math.sqrt(y_new[3] ** 2 + y_new[4] ** 2 + y_new[5] ** 2))
             reach = STEP_REACH * h * vmax + 1e-12 * rc
+            # a sphere whose gap at both ends exceeds the reach cannot be touched: compared squared, with a margin
+            # that keeps the test on the safe side of round-off
+            far2 = (rc + reach) ** 2 * (1.0 + 1e-12)
             if travel > TRAVEL_FRACTION * rc:
                 # a clear step: its path, at most h times the largest of the speeds at its ends and middle
                 # (with a margin), must stay within the clearance; else the same step, shortened
@@ -1145,9 +1138,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 k = cand[c]
                 if mode != MODE_FREE and (k == contact_k or (mode == MODE_GROOVE and k == contact_k2)):
                     continue
-                g_a, r_a = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
-                g_b, r_b = _gap_and_rate(y_new, centres[k, 0], centres[k, 1], centres[k, 2], rc)
-                if g_a > reach and g_b > reach:
+                if _farther_than(y, centres, k, far2) and _farther_than(y_new, centres, k, far2):
                     continue
                 q_ready = _dense_ready(q_ready, h, K, Q)
                 if deviation < 0.0:
@@ -1469,7 +1460,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     n_c2 = _fixed_candidates(centres, n_sites, y[0], y[2], rc * 1.01, cand)
                 else:
                     pu, pw = _bed._to_turned_frame(d_b, ox, oz, cos_theta, sin_theta, y[0], y[2])
-                    n_c2 = _candidates(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2], rc * 1.01, cand)
+                    n_c2, missing, mi, mj = _near_sites(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2],
+                                                        rc * 1.01, cand)
                 for c in range(n_c2):
                     k = cand[c]
                     g, r = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
