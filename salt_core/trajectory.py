@@ -16,11 +16,8 @@ flight each step integrates with the branch of the side it started on, continued
 changes at the located crossing (a step ending just past a jump would still have its last stages on the other law).
 Above a kink the log term is a logarithm singular y_r below it, whose Taylor series converges only within the
 centre's height above that level: a step moves the centre at most ``SINGULAR_ROOM`` of it, so that right after a
-kink, where y_r is all the room there is, the error estimate still holds. In the bed zone a free-flight step may
-travel as far as the clearance to every sphere allows (conservative advancement: the gaps to the drawn spheres
-around the particle, and to the sites not yet drawn as if their sphere stood at the highest level it can have), up
-to ``CLEAR_TRAVEL`` of the contact distance, and then needs no contact search. Nearer the spheres, and in enduring
-contact, a step travels at most ``TRAVEL_FRACTION`` of the contact distance and the gap to every candidate sphere is
+kink, where y_r is all the room there is, the error estimate still holds. In the bed zone (free flight or enduring
+contact) a step travels at most ``TRAVEL_FRACTION`` of the contact distance, and the gap to every candidate sphere is
 sampled on the dense output with a minimum search between samples, so that a grazing contact is not missed however
 long the integrator would like its steps to be; a sphere that the step's chord passes farther than the contact
 distance plus a bound of the path's deviation from the chord needs no search. Candidates come from the lattice (the
@@ -77,10 +74,8 @@ ENTRY_OPEN, ENTRY_LEFT, ENTRY_STUCK, ENTRY_PASSED, ENTRY_ENDED = 0, 1, 2, 3, 4
  I_N_EXT) = range(11)
 N_INFO = 11
 
-TRAVEL_FRACTION = 0.5   # near the bed spheres a step moves at most this fraction of the contact distance
-CLEAR_TRAVEL = 1.0       # in free flight clear of them, at most this fraction (conservative advancement)
+TRAVEL_FRACTION = 0.75  # in the bed zone a step moves at most this fraction of the contact distance
 STEP_REACH = 1.5         # a step's path is taken as at most this multiple of h times the larger end speed
-CLEAR_MARGIN = 1.1       # a clear step's path is taken as at most this multiple of h times its largest speed
 MAX_CANDIDATES = 256     # spheres within reach of one step (and the largest fixed bed)
 STALL_MOVE = 1e-9        # an event after which the centre moved less than this fraction of d_s: nothing happened
 MAX_STALLED = 16         # after this many such events a groove contact is taken whatever its normal forces
@@ -504,39 +499,6 @@ def _near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
 
 
 @kernel
-def _clearance(kind, d_b, pu, pw, grid, sites, centres, undrawn_top, y, radius, rc):
-    """A lower bound [m] of the gap from the particle at ``y`` (lattice frame (pu, pw)) to every sphere of the
-    sector's lattice: the gaps to the drawn spheres within horizontal ``radius`` [m], to the sites not yet drawn
-    there as if their sphere stood at ``undrawn_top``, and ``radius - rc`` for everything farther."""
-    best = radius - rc
-    r = radius / d_b
-    j_lo, j_hi = _bed.lattice_rows(kind, pw, r)
-    for j in range(j_lo, j_hi + 1):
-        i_lo, i_hi = _bed.row_span(kind, j, pu, pw, r)
-        for i in range(i_lo, i_hi + 1):
-            su, sw = _bed._lattice_uw(kind, i, j)
-            d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
-            k = _bed.grid_lookup(grid, sites, i, j)
-            dy = y[1] - centres[k, 1] if k >= 0 else max(0.0, y[1] - undrawn_top)
-            gap = math.sqrt(d2 * d_b * d_b + dy * dy) - rc
-            if gap < best:
-                best = gap
-    return best
-
-
-@kernel
-def _fixed_clearance(centres, n, y, rc):
-    """The smallest gap [m] from the particle at ``y`` to a sphere centres[:n] of a fixed bed (a scan: a fixed bed
-    is small)."""
-    best = math.inf
-    for k in range(n):
-        g, r = _gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
-        if g < best:
-            best = g
-    return best
-
-
-@kernel
 def _take_if_near(centres, k, x, z, radius, out, n):
     """Append sphere ``k`` to ``out[:n]`` if its centre lies within horizontal ``radius`` of (x, z); the new n."""
     dx = centres[k, 0] - x
@@ -799,13 +761,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     sites = np.zeros((capacity, 2), dtype=np.int64)
     centres = np.zeros((capacity, 3))
     n_sites = 0
-    undrawn_top = 0.0   # highest centre [m] a sphere not yet drawn in the current sector can have
-    clear_x = clear_y = clear_z = 0.0
-    clear_at = -math.inf       # the clearance [m] at (clear_x, clear_y, clear_z): no sphere nearer
-    clear_exact = math.inf     # the same when it was the gap to a sphere or site found, not the search's cap, and no
-                               # sphere was drawn since (then the clearance is at most it plus the distance moved)
     travel = 0.0
-    clearance = 0.0
     ox = oz = theta = y0 = 0.0
     cos_theta = 1.0
     sin_theta = 0.0
@@ -871,11 +827,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             else:
                 ox, oz, theta, y0, shx, shz, n_sites = _bed.draw_into(rng, kind, d_b, x_c, z_c, y0h, sigma, base,
                                                                       sites, centres, grid)
-                undrawn_top = y0 + _bed.LEVEL_TRUNCATION * sigma
             cos_theta = math.cos(theta)
             sin_theta = math.sin(theta)
-            clear_at = -math.inf
-            clear_exact = math.inf
             fi = 0
             fj = 0
             if n_sect >= sects.shape[0] or n_sph + n_sites > sph.shape[0]:
@@ -922,8 +875,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             # the particle in the sector's lattice frame, for the site searches below (the frame is the sector's:
             # extensions keep it, and the release lift changes only y)
             pu, pw = _bed._to_turned_frame(d_b, ox, oz, cos_theta, sin_theta, y[0], y[2])
-            # the spheres this step can reach (if it is not a clear step, below), in a sector extended until it
-            # holds every one of them
+            # the spheres this step can reach, in a sector extended until it holds every one of them
             need = rc + STEP_REACH * travel
             if is_fixed:
                 n_cand = _fixed_candidates(centres, n_sites, y[0], y[2], need, cand)
@@ -950,7 +902,6 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                                                    n_sites, grid, fi, fj, dirx, dirz)
                 n_sph = _record_spheres(sph, n_sph, sector, sites, centres, n_old, n_sites)
                 n_ext_entry += 1
-                clear_exact = math.inf
                 n_ext_total += 1
                 sects[sector, SECT_N_SPHERES] = n_sites
                 sects[sector, SECT_EXTENSIONS] = n_ext_entry
@@ -964,34 +915,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 sects[0, SECT_STATE0 + 1] = y[1]
                 _restart(mode, y, model, flight, ctx, f0, break_on[0])
                 n_rhs += 1
-            # conservative advancement: in free flight a step whose path is shorter than the clearance to every
-            # sphere, drawn or not yet drawn, touches none and may go further
-            want = min(speed * h, CLEAR_TRAVEL * rc)
-            clearance = 0.0
-            if mode == MODE_FREE and want > travel:
-                # the clearance found at an earlier point, less the distance since (spheres do not move, and
-                # one drawn since stands no higher than undrawn_top), unless that falls short of the step
-                moved = math.sqrt((y[0] - clear_x) ** 2 + (y[1] - clear_y) ** 2 + (y[2] - clear_z) ** 2)
-                clearance = clear_at - moved
-                # ... and it is at most the one found there plus the distance since: if that allows no clear step,
-                # searching again cannot either (the particle near the spheres: every step)
-                if clearance < STEP_REACH * want and clear_exact + moved > STEP_REACH * travel:
-                    if is_fixed:
-                        clearance = _fixed_clearance(centres, n_sites, y, rc)
-                    else:
-                        clearance = _clearance(kind, d_b, pu, pw, grid, sites, centres, undrawn_top, y,
-                                               rc + STEP_REACH * want, rc)
-                    clear_at = clearance
-                    clear_exact = clearance if clearance < STEP_REACH * want else math.inf
-                    clear_x = y[0]
-                    clear_y = y[1]
-                    clear_z = y[2]
-                if clearance > STEP_REACH * travel:
-                    travel = min(clearance / STEP_REACH, want)
             if speed * h > travel:
                 h = travel / speed
-            if travel > TRAVEL_FRACTION * rc:
-                n_cand = 0   # a clear step touches no sphere
 
         # a step that would cross a kink of the forces ends just past it (by KINK_AIM of the step, on the parabola
         # of the present vertical motion): across a kink the error estimate is unreliable, and steps that straddle
@@ -1121,18 +1046,6 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             # a sphere whose gap at both ends exceeds the reach cannot be touched: compared squared, with a margin
             # that keeps the test on the safe side of round-off
             far2 = (rc + reach) ** 2 * (1.0 + 1e-12)
-            if travel > TRAVEL_FRACTION * rc:
-                # a clear step: its path, at most h times the largest of the speeds at its ends and middle
-                # (with a margin), must stay within the clearance; else the same step, shortened
-                q_ready = _dense_ready(q_ready, h, K, Q)
-                dense_eval(y, Q, 0.5, ev6)
-                vmid = math.sqrt(ev6[3] ** 2 + ev6[4] ** 2 + ev6[5] ** 2)
-                path_bound = CLEAR_MARGIN * h * max(vmax, vmid)
-                if path_bound > clearance:
-                    h *= 0.9 * clearance / path_bound
-                    n_steps -= 1
-                    n_rej += 1
-                    continue
             deviation = -1.0   # of the step's path from its chord [m], once a sphere needs it
             for c in range(n_cand):
                 k = cand[c]

@@ -153,22 +153,25 @@ def test_a_flight_with_two_apexes_has_the_higher_one_as_its_height():
     """The lift can carry a falling grain up again, to a second apex higher than the first. The replay ends a
     segment at each apex and, after one, at the next trough; before that it looked for no apex in the segment
     after an apex and reported such a jump 3.3e-4 low (then at u* = 0.1 m/s, seed 12, jump 14; the run's height
-    was right: an independent solve_ivp of that flight at rtol 1e-13 gave it to 3e-7). Such flights are rare: here
-    u* = 0.15 m/s, seed 0, jump 23."""
-    # (rtol pinned: the seed's sequence of flights depends on it)
+    was right: an independent solve_ivp of that flight at rtol 1e-13 gave it to 3e-7). Such flights are rare (one
+    in about 360 jumps at u* = 0.15 m/s), so the test takes the first of 40 seeds' runs that has one: which seed
+    that is changes with any change of the stepping."""
     p = SaltationParams().replace(flow={"u_star": 0.15}, start={"velocity_rel": 1.0},
                                   numerics={"max_jumps": 30, "rtol": 1e-8})
-    run = simulate(p, 0)
     y_high = bed_zone(p)[1]
-    t, y = run.path[:, 0], run.path[:, 2]
-    twice = []
-    for j, (t0, t1) in enumerate(run.jumps[:, [tr.JUMP_T0, tr.JUMP_T1]]):
-        inside = np.nonzero((t >= t0) & (t <= t1))[0]
-        ys = y[inside]
-        peaks = np.nonzero((ys[1:-1] > ys[:-2]) & (ys[1:-1] >= ys[2:]) & (ys[1:-1] > y_high))[0]
-        if len(peaks) >= 2 and ys[peaks[-1] + 1] > ys[peaks[0] + 1]:
-            twice.append(j)
-    assert twice, "no flight with a higher second apex in these jumps: choose another seed"
+    for seed in range(40):
+        run = simulate(p, seed)
+        t, y = run.path[:, 0], run.path[:, 2]
+        twice = []
+        for j, (t0, t1) in enumerate(run.jumps[:, [tr.JUMP_T0, tr.JUMP_T1]]):
+            inside = np.nonzero((t >= t0) & (t <= t1))[0]
+            ys = y[inside]
+            peaks = np.nonzero((ys[1:-1] > ys[:-2]) & (ys[1:-1] >= ys[2:]) & (ys[1:-1] > y_high))[0]
+            if len(peaks) >= 2 and ys[peaks[-1] + 1] > ys[peaks[0] + 1]:
+                twice.append(j)
+        if twice:
+            break
+    assert twice, "no flight with a higher second apex in 40 runs of 30 jumps"
     ref = replay(run, method="DOP853", rtol=1e-11, resync=True)
     d = jump_differences(run, ref)
     assert d["n"] == len(run.jumps)

@@ -160,16 +160,17 @@ def test_a_full_record_buffer_is_retried_with_larger_buffers(monkeypatch):
 
 
 def test_a_run_far_downstream_makes_the_same_jumps():
-    """The physics does not change along x, so a release 1 km downstream flies the same jumps, to round-off of
-    the larger coordinate (ulp(1 km) ~ 1e-13 m): the error control must not loosen with |x| (it did, scaled by
-    rtol |x|: 3e-10 relative here, 1.3e-5 at a grazing landing 6 m downstream)."""
-    p = SaltationParams().replace(flow={"u_star": 0.1}, start={"velocity_rel": 1.0}, numerics={"max_jumps": 3})
+    """The physics does not change along x, so a release 1 km downstream flies the same first jump, to round-off of
+    the larger coordinate (ulp(1 km) ~ 1e-13 m; 4e-11 relative measured): the error control must not loosen with
+    |x| (it did, scaled by rtol |x|: 1.5e-9 relative here, 1.3e-5 at a grazing landing 6 m downstream). Later jumps
+    are not compared: each collision with a rough sphere amplifies the round-off (6e-9 at the second jump)."""
+    p = SaltationParams().replace(flow={"u_star": 0.1}, start={"velocity_rel": 1.0}, numerics={"max_jumps": 1})
     s0 = initial_state(p)
     near = simulate(p, 5, state0=s0)
     s0[0] += 1000.0
     far = simulate(p, 5, state0=s0)
-    np.testing.assert_allclose(far.jump("length")[:2], near.jump("length")[:2], rtol=1e-10)
-    np.testing.assert_allclose(far.jump("height")[:2], near.jump("height")[:2], rtol=1e-10)
+    np.testing.assert_allclose(far.jump("length"), near.jump("length"), rtol=1e-10)
+    np.testing.assert_allclose(far.jump("height"), near.jump("height"), rtol=1e-10)
 
 
 # --- the chord test of the contact search -------------------------------------------------------------------------
