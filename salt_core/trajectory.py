@@ -956,6 +956,9 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         s_ev = 2.0
         ev = EV_NONE
         ev_k = -1
+        # the zone exit and the apex need no end of the step: they are taken where they lie, if the step gets there
+        s_exit = 2.0
+        s_apex = 2.0
         # the dense-output polynomial: at its first use (many steps need none: no event, no sphere near)
         q_ready = False
         if mode == MODE_FREE:
@@ -968,9 +971,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             else:
                 if y_new[1] > y_high and y[1] <= y_high:
                     q_ready = _dense_ready(q_ready, h, K, Q)
-                    s = _locate_scalar(EV_EXIT, mode, y, Q, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
-                                       slip, ev6)
-                    s_ev, ev = s, EV_EXIT
+                    s_exit = _locate_scalar(EV_EXIT, mode, y, Q, 0.0, 1.0, y[1] - y_high, model, ctx, cfg,
+                                            slip, ev6)
                 if y_new[1] < y_low:
                     q_ready = _dense_ready(q_ready, h, K, Q)
                     s = _locate_scalar(EV_BOTTOM, mode, y, Q, 0.0, 1.0, y[1] - y_low, model, ctx, cfg,
@@ -979,9 +981,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         s_ev, ev = s, EV_BOTTOM
             if y[4] > 0.0 and y_new[4] <= 0.0:
                 q_ready = _dense_ready(q_ready, h, K, Q)
-                s = _locate_scalar(EV_APEX, mode, y, Q, 0.0, 1.0, y[4], model, ctx, cfg, slip, ev6)
-                if s < s_ev:
-                    s_ev, ev = s, EV_APEX
+                s_apex = _locate_scalar(EV_APEX, mode, y, Q, 0.0, 1.0, y[4], model, ctx, cfg, slip, ev6)
         else:
             g0 = _scalar_event(EV_LIFT, mode, y, model, ctx, cfg, slip)
             g1 = _scalar_event(EV_LIFT, mode, y_new, model, ctx, cfg, slip)
@@ -1042,6 +1042,13 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         s_ev, ev = s, EV_DRAG_BREAK + b
         if in_zone:
             vmax = max(speed, math.sqrt(y_new[3] ** 2 + y_new[4] ** 2 + y_new[5] ** 2))
+            if h * vmax > travel * (1.0 + 1e-9):
+                # faster at its end than the travel allowed for (a grain falling from rest): its path may leave
+                # the candidates' reach, so the same step, shortened
+                h = travel / vmax
+                n_steps -= 1
+                n_rej += 1
+                continue
             reach = STEP_REACH * h * vmax + 1e-12 * rc
             # a sphere whose gap at both ends exceeds the reach cannot be touched: compared squared, with a margin
             # that keeps the test on the safe side of round-off
@@ -1069,6 +1076,29 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             n_steps -= 1
             n_rej += 1
             continue
+        if s_exit <= min(s_ev, 1.0):
+            # the step gets out of the zone: the entry ends there (the rest of the step is above every sphere)
+            dense_eval(y, Q, s_exit, ev9)
+            in_zone = False
+            if not is_fixed:
+                _bed.grid_clear(grid, sites, n_sites)
+            sects[sector, SECT_OUTCOME] = ENTRY_LEFT
+            sects[sector, SECT_COLLISIONS] = entry_coll
+            sects[sector, SECT_T_EXIT] = t + s_exit * h
+            for i in range(9):
+                sects[sector, SECT_EXIT + i] = ev9[i]
+            if entry_coll > 0:
+                left_zone = True
+        if s_apex <= min(s_ev, 1.0):
+            dense_eval(y, Q, s_apex, ev9)
+            if ev9[1] > max_y:
+                max_y = ev9[1]
+            if record_path and n_path < path.shape[0]:
+                path[n_path, 0] = t + s_apex * h
+                path[n_path, 1] = ev9[0]
+                path[n_path, 2] = ev9[1]
+                path[n_path, 3] = ev9[2]
+                n_path += 1
         if ev == EV_NONE:
             if not _no_progress(y_new, x_event, y_event, z_event, d_s):
                 stalled = 0
@@ -1135,17 +1165,6 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if ev == EV_ENTRY:
                 in_zone = True
                 build_now = True
-            elif ev == EV_EXIT:
-                in_zone = False
-                if not is_fixed:
-                    _bed.grid_clear(grid, sites, n_sites)
-                sects[sector, SECT_OUTCOME] = ENTRY_LEFT
-                sects[sector, SECT_COLLISIONS] = entry_coll
-                sects[sector, SECT_T_EXIT] = t
-                for i in range(9):
-                    sects[sector, SECT_EXIT + i] = y[i]
-                if entry_coll > 0:
-                    left_zone = True
             elif ev == EV_BOTTOM:
                 status = PASSED_THROUGH
                 sects[sector, SECT_OUTCOME] = ENTRY_PASSED

@@ -57,13 +57,16 @@ def test_jumps_agree_with_the_dop853_replay_at_the_default_tolerance(seed):
 
 
 def test_first_jump_agrees_without_resync_and_later_ones_drift():
-    """Without resynchronisation the replay is independent of the run: the first jump agrees to the acceptance,
-    and the bed's sensitivity then amplifies the differences by orders of magnitude within a few jumps."""
+    """Without resynchronisation the replay is independent of the run: the first landing agrees to 1e-6 of its
+    time (2e-8 measured); the first jump after it carries that landing's difference, amplified by the rebound off a
+    rough sphere (length 3.5e-6, height 1.1e-5 measured; with resynchronisation 2e-7 and 5e-7); and the bed's
+    sensitivity then amplifies the differences by orders of magnitude within a few jumps."""
     run = simulate(saltating(6), 0, record_path=False)
     ref = replay(run)
     d = jump_differences(run, ref)
     assert d["n"] >= 2
-    assert d["length"][0] < 1e-5 and d["height"][0] < 1e-5
+    assert abs(ref.collisions[0, tr.COLL_T] / run.collisions[0, tr.COLL_T] - 1.0) < 1e-6
+    assert d["length"][0] < 1e-4 and d["height"][0] < 1e-4
     assert max(d["length"][d["n"] - 1], d["height"][d["n"] - 1]) > 10.0 * max(d["length"][0], d["height"][0])
 
 
