@@ -17,11 +17,14 @@ changes at the located crossing (a step ending just past a jump would still have
 Above a kink the log term is a logarithm singular y_r below it, whose Taylor series converges only within the
 centre's height above that level: a step moves the centre at most ``SINGULAR_ROOM`` of it, so that right after a
 kink, where y_r is all the room there is, the error estimate still holds. In the bed zone (free flight or enduring
-contact) a step travels at most ``TRAVEL_FRACTION`` of the contact distance, and the gap to every candidate sphere is
-sampled on the dense output with a minimum search between samples, so that a grazing contact is not missed however
-long the integrator would like its steps to be; a sphere that the step's chord passes farther than the contact
-distance plus a bound of the path's deviation from the chord needs no search. Candidates come from the lattice (the
-sites around the particle, looked up in a small hash grid), never from a scan of the whole sector.
+contact) a step travels at most ``TRAVEL_FRACTION`` of the contact distance (at its start speed; a step whose path
+bound from its dense output exceeds ``STEP_REACH`` times that is taken again, shorter). After the step, its
+candidate spheres are the sector's spheres whose centres lie horizontally within the contact distance plus half the
+chord plus the path's deviation from the chord of the chord's midpoint (the sector is extended until it holds every
+site there), looked up in a small hash grid of the lattice, never by a scan of the whole sector. A candidate that
+the step's chord passes farther than the contact distance plus that deviation needs no search; for the others the
+gap is sampled on the dense output with a minimum search between samples, so that a grazing contact is not missed
+however long the integrator would like its steps to be.
 """
 
 import math
@@ -74,8 +77,8 @@ ENTRY_OPEN, ENTRY_LEFT, ENTRY_STUCK, ENTRY_PASSED, ENTRY_ENDED = 0, 1, 2, 3, 4
  I_N_EXT) = range(11)
 N_INFO = 11
 
-TRAVEL_FRACTION = 0.75  # in the bed zone a step moves at most this fraction of the contact distance
-STEP_REACH = 1.5         # a step's path is taken as at most this multiple of h times the larger end speed
+TRAVEL_FRACTION = 1.5   # in the bed zone a step moves at most this fraction of the contact distance
+STEP_REACH = 1.5         # a zone step whose path may be longer than this multiple of its travel is taken again
 MAX_CANDIDATES = 256     # spheres within reach of one step (and the largest fixed bed)
 STALL_MOVE = 1e-9        # an event after which the centre moved less than this fraction of d_s: nothing happened
 MAX_STALLED = 16         # after this many such events a groove contact is taken whatever its normal forces
@@ -108,15 +111,6 @@ def _gap_and_rate(y, cx, cy, cz, rc):
     dz = y[2] - cz
     r = math.sqrt(dx * dx + dy * dy + dz * dz)
     return r - rc, (dx * y[3] + dy * y[4] + dz * y[5]) / r
-
-
-@kernel
-def _farther_than(y, centres, k, far2):
-    """Whether the centre at ``y`` lies farther than sqrt(far2) [m] from sphere k's centre (no square root)."""
-    dx = y[0] - centres[k, 0]
-    dy = y[1] - centres[k, 1]
-    dz = y[2] - centres[k, 2]
-    return dx * dx + dy * dy + dz * dz > far2
 
 
 @kernel
@@ -349,6 +343,17 @@ def _chord_deviation(Q):
 
 
 @kernel
+def _path_speed_bound(Q):
+    """A bound [m] of |dp/ds| of the dense output's path p(s) over the step (s in [0, 1]), so also of its length:
+    |dp_i/ds| <= |Q_i1| + 2 |Q_i2| + 3 |Q_i3| + 4 |Q_i4| per component."""
+    b2 = 0.0
+    for i in range(3):
+        b = abs(Q[i, 0]) + 2.0 * abs(Q[i, 1]) + 3.0 * abs(Q[i, 2]) + 4.0 * abs(Q[i, 3])
+        b2 += b * b
+    return math.sqrt(b2)
+
+
+@kernel
 def _path_misses(y0, Q, cx, cy, cz, rc, deviation):
     """Whether the step's path stays farther than rc from the centre (cx, cy, cz): its chord does by more than the
     path's ``deviation`` from it (with a margin), so that the gap search could find nothing."""
@@ -507,6 +512,35 @@ def _take_if_near(centres, k, x, z, radius, out, n):
         out[n] = k
         n += 1
     return n
+
+
+@kernel
+def _extend_to_hold(x, z, radius, rng, kind, d_b, sigma, ox, oz, theta, cos_theta, sin_theta, y0, base, sites,
+                    centres, n_sites, grid, fi, fj, cand, sph, n_sph, sector, sects, max_ext, n_ext):
+    """Extend the current sector (paper: by the base's spheres, toward the missing site nearest to (x, z), the
+    direction the particle is going) until it holds every lattice site within horizontal ``radius`` [m] of (x, z)
+    [m]; its spheres there into ``cand``. Returns (n_cand, n_sites, fi, fj, n_sph, n_ext, reason), with reason
+    FAIL_NONE, or FAIL_EXTENSION_CAP / FAIL_BUFFER if the sector could not be extended (then the run fails)."""
+    pu, pw = _bed._to_turned_frame(d_b, ox, oz, cos_theta, sin_theta, x, z)
+    while True:
+        n_cand, missing, mi, mj = _near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, cand)
+        if not missing:
+            return n_cand, n_sites, fi, fj, n_sph, n_ext, FAIL_NONE
+        if n_ext >= max_ext:
+            return n_cand, n_sites, fi, fj, n_sph, n_ext, FAIL_EXTENSION_CAP
+        if n_sph + base.shape[0] > sph.shape[0]:
+            return n_cand, n_sites, fi, fj, n_sph, n_ext, FAIL_BUFFER
+        fx_c, fz_c = _bed.site_xz(kind, d_b, ox, oz, theta, fi, fj)
+        mx, mz = _bed.site_xz(kind, d_b, ox, oz, theta, mi, mj)
+        n_old = n_sites
+        n_sites, fi, fj = _bed.extend_into(rng, kind, d_b, sigma, ox, oz, theta, y0, base, sites, centres, n_sites,
+                                           grid, fi, fj, mx - fx_c, mz - fz_c)
+        n_sph = _record_spheres(sph, n_sph, sector, sites, centres, n_old, n_sites)
+        n_ext += 1
+        sects[sector, SECT_N_SPHERES] = n_sites
+        sects[sector, SECT_EXTENSIONS] = n_ext
+        sects[sector, SECT_FI] = fi
+        sects[sector, SECT_FJ] = fj
 
 
 @kernel
@@ -872,49 +906,21 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
         n_cand = 0
         if in_zone:
             travel = TRAVEL_FRACTION * rc
-            # the particle in the sector's lattice frame, for the site searches below (the frame is the sector's:
-            # extensions keep it, and the release lift changes only y)
-            pu, pw = _bed._to_turned_frame(d_b, ox, oz, cos_theta, sin_theta, y[0], y[2])
-            # the spheres this step can reach, in a sector extended until it holds every one of them
-            need = rc + STEP_REACH * travel
-            if is_fixed:
-                n_cand = _fixed_candidates(centres, n_sites, y[0], y[2], need, cand)
-            while not is_fixed:
-                n_cand, missing, mi, mj = _near_sites(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2], need,
-                                                      cand)
-                if not missing:
-                    break
-                if n_ext_entry >= max_ext:
+            if t == cfg[P_T0] and sector == 0 and not is_fixed:
+                # the release: the sector holds every sphere the particle could overlap, then the release point is
+                # lifted onto one it lies inside (as drawn and extended around it)
+                n_cand, n_sites, fi, fj, n_sph, n_ext, reason = _extend_to_hold(
+                    y[0], y[2], rc, rng, kind, d_b, sigma, ox, oz, theta, cos_theta, sin_theta, y0, base, sites,
+                    centres, n_sites, grid, fi, fj, cand, sph, n_sph, sector, sects, max_ext, n_ext_entry)
+                n_ext_total += n_ext - n_ext_entry
+                n_ext_entry = n_ext
+                if reason != FAIL_NONE:
                     status = FAILED
-                    reason = FAIL_EXTENSION_CAP
                     break
-                # toward the missing sphere nearest to the particle: the direction the particle is going
-                fx_c, fz_c = _bed.site_xz(kind, d_b, ox, oz, theta, fi, fj)
-                mx, mz = _bed.site_xz(kind, d_b, ox, oz, theta, mi, mj)
-                dirx = mx - fx_c
-                dirz = mz - fz_c
-                n_old = n_sites
-                if n_sph + base.shape[0] > sph.shape[0]:
-                    status = FAILED
-                    reason = FAIL_BUFFER
-                    break
-                n_sites, fi, fj = _bed.extend_into(rng, kind, d_b, sigma, ox, oz, theta, y0, base, sites, centres,
-                                                   n_sites, grid, fi, fj, dirx, dirz)
-                n_sph = _record_spheres(sph, n_sph, sector, sites, centres, n_old, n_sites)
-                n_ext_entry += 1
-                n_ext_total += 1
-                sects[sector, SECT_N_SPHERES] = n_sites
-                sects[sector, SECT_EXTENSIONS] = n_ext_entry
-                sects[sector, SECT_FI] = fi
-                sects[sector, SECT_FJ] = fj
-            if status != RUNNING:
-                break
-            if t == cfg[P_T0] and sector == 0 and not is_fixed and _lift_clear(y, centres, n_sites, rc):
-                # the release point lay inside a sphere of the release sector (as drawn and extended around
-                # it): lifted onto it
-                sects[0, SECT_STATE0 + 1] = y[1]
-                _restart(mode, y, model, flight, ctx, f0, break_on[0])
-                n_rhs += 1
+                if _lift_clear(y, centres, n_sites, rc):
+                    sects[0, SECT_STATE0 + 1] = y[1]
+                    _restart(mode, y, model, flight, ctx, f0, break_on[0])
+                    n_rhs += 1
             if speed * h > travel:
                 h = travel / speed
 
@@ -1041,31 +1047,40 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     if s < s_ev:
                         s_ev, ev = s, EV_DRAG_BREAK + b
         if in_zone:
-            vmax = max(speed, math.sqrt(y_new[3] ** 2 + y_new[4] ** 2 + y_new[5] ** 2))
-            if h * vmax > travel * (1.0 + 1e-9):
-                # faster at its end than the travel allowed for (a grain falling from rest): its path may leave
-                # the candidates' reach, so the same step, shortened
-                h = travel / vmax
+            q_ready = _dense_ready(q_ready, h, K, Q)
+            path_bound = _path_speed_bound(Q) * (1.0 + 1e-9) + 1e-12 * rc
+            if path_bound > STEP_REACH * travel:
+                # much faster at its end than at its start (a grain falling from its apex): the same step, shorter
+                h *= 0.9 * STEP_REACH * travel / path_bound
                 n_steps -= 1
                 n_rej += 1
                 continue
-            reach = STEP_REACH * h * vmax + 1e-12 * rc
-            # a sphere whose gap at both ends exceeds the reach cannot be touched: compared squared, with a margin
-            # that keeps the test on the safe side of round-off
-            far2 = (rc + reach) ** 2 * (1.0 + 1e-12)
-            deviation = -1.0   # of the step's path from its chord [m], once a sphere needs it
+            # candidates: the spheres within rc of the path, whose horizontal projection lies within half the chord
+            # plus the path's deviation from it of the chord's midpoint; the sector extended until it holds them all
+            deviation = _chord_deviation(Q)
+            bx = Q[0, 0] + Q[0, 1] + Q[0, 2] + Q[0, 3]
+            bz = Q[2, 0] + Q[2, 1] + Q[2, 2] + Q[2, 3]
+            mx = y[0] + 0.5 * bx
+            mz = y[2] + 0.5 * bz
+            radius = (rc + 0.5 * math.sqrt(bx * bx + bz * bz) + deviation) * (1.0 + 1e-9)
+            if is_fixed:
+                n_cand = _fixed_candidates(centres, n_sites, mx, mz, radius, cand)
+            else:
+                n_cand, n_sites, fi, fj, n_sph, n_ext, reason = _extend_to_hold(
+                    mx, mz, radius, rng, kind, d_b, sigma, ox, oz, theta, cos_theta, sin_theta, y0, base, sites,
+                    centres, n_sites, grid, fi, fj, cand, sph, n_sph, sector, sects, max_ext, n_ext_entry)
+                n_ext_total += n_ext - n_ext_entry
+                n_ext_entry = n_ext
+                if reason != FAIL_NONE:
+                    status = FAILED
+                    break
             for c in range(n_cand):
                 k = cand[c]
                 if mode != MODE_FREE and (k == contact_k or (mode == MODE_GROOVE and k == contact_k2)):
                     continue
-                if _farther_than(y, centres, k, far2) and _farther_than(y_new, centres, k, far2):
-                    continue
-                q_ready = _dense_ready(q_ready, h, K, Q)
-                if deviation < 0.0:
-                    deviation = _chord_deviation(Q)
                 if _path_misses(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, deviation):
                     continue
-                s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, reach, ev6)
+                s = _first_gap_root(y, Q, centres[k, 0], centres[k, 1], centres[k, 2], rc, path_bound, ev6)
                 if s < s_ev:
                     s_ev, ev, ev_k = s, EV_CONTACT, k
 
