@@ -191,9 +191,13 @@ def site_xz(kind, d_b, ox, oz, theta, i, j):
     x, z : float
         Site centre [m].
     """
+    return _site_xz_turned(kind, d_b, ox, oz, np.cos(theta), np.sin(theta), i, j)
+
+
+@kernel
+def _site_xz_turned(kind, d_b, ox, oz, c, s, i, j):
+    """:func:`site_xz` with the rotation's cosine and sine given (loops over sites compute them once)."""
     u, w = _lattice_uw(kind, i, j)
-    c = np.cos(theta)
-    s = np.sin(theta)
     return ox + d_b * (c * u - s * w), oz + d_b * (s * u + c * w)
 
 
@@ -406,11 +410,13 @@ def sites_near(kind, d_b, ox, oz, theta, x, z, radius):
         return np.empty((0, 2), dtype=np.int64)
     out = np.empty((nj * ni, 2), dtype=np.int64)
     r2 = radius * radius
+    c = np.cos(theta)
+    s = np.sin(theta)
     k = 0
     for j in range(j_lo, j_hi + 1):
         i_lo = int(np.floor(u - rr - skew * j)) - 1
         for i in range(i_lo, i_lo + ni):
-            sx, sz = site_xz(kind, d_b, ox, oz, theta, i, j)
+            sx, sz = _site_xz_turned(kind, d_b, ox, oz, c, s, i, j)
             if (sx - x) * (sx - x) + (sz - z) * (sz - z) <= r2:
                 out[k, 0] = i
                 out[k, 1] = j
@@ -494,8 +500,10 @@ def site_centres(kind, d_b, ox, oz, theta, sites, levels):
 @kernel
 def _place_sites(kind, d_b, ox, oz, theta, sites, centres, lo, hi):
     """The horizontal centres (x, z) of sites ``lo..hi-1`` into ``centres[:, 0]`` and ``centres[:, 2]``."""
+    c = np.cos(theta)
+    s = np.sin(theta)
     for k in range(lo, hi):
-        centres[k, 0], centres[k, 2] = site_xz(kind, d_b, ox, oz, theta, sites[k, 0], sites[k, 1])
+        centres[k, 0], centres[k, 2] = _site_xz_turned(kind, d_b, ox, oz, c, s, sites[k, 0], sites[k, 1])
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -104,6 +104,15 @@ def _finite_state(y):
 
 
 @kernel
+def _gap(y, cx, cy, cz, rc):
+    """Gap |r - c| - R_c [m] for the position y[:3]."""
+    dx = y[0] - cx
+    dy = y[1] - cy
+    dz = y[2] - cz
+    return math.sqrt(dx * dx + dy * dy + dz * dz) - rc
+
+
+@kernel
 def _gap_and_rate(y, cx, cy, cz, rc):
     """Gap |r - c| - R_c [m] and its rate d/dt [m/s] for the state ``y``."""
     dx = y[0] - cx
@@ -303,10 +312,11 @@ def _excursion_across(ev, mode, y0, Q, side, model, ctx, cfg, slip, tmp):
 @kernel
 def _locate_gap(y0, Q, sa, sb, cx, cy, cz, rc, off, tmp):
     """Root of gap - ``off`` to one sphere in [sa, sb] (>= 0 at sa, < 0 at sb); returns the fraction just before."""
+    tmp = tmp[:3]   # the gap reads the position only
     dense_eval(y0, Q, sa, tmp)
-    ga = _gap_and_rate(tmp, cx, cy, cz, rc)[0] - off
+    ga = _gap(tmp, cx, cy, cz, rc) - off
     dense_eval(y0, Q, sb, tmp)
-    gb = _gap_and_rate(tmp, cx, cy, cz, rc)[0] - off
+    gb = _gap(tmp, cx, cy, cz, rc) - off
     side = 0
     for _ in range(100):
         if sb - sa < 1e-16 or gb == ga:
@@ -315,7 +325,7 @@ def _locate_gap(y0, Q, sa, sb, cx, cy, cz, rc, off, tmp):
         if not (sa < s < sb):
             s = 0.5 * (sa + sb)
         dense_eval(y0, Q, s, tmp)
-        g = _gap_and_rate(tmp, cx, cy, cz, rc)[0] - off
+        g = _gap(tmp, cx, cy, cz, rc) - off
         if g >= 0.0:
             sa, ga = s, g
             if side == -1:
@@ -530,8 +540,8 @@ def _extend_to_hold(x, z, radius, rng, kind, d_b, sigma, ox, oz, theta, cos_thet
             return n_cand, n_sites, fi, fj, n_sph, n_ext, FAIL_EXTENSION_CAP
         if n_sph + base.shape[0] > sph.shape[0]:
             return n_cand, n_sites, fi, fj, n_sph, n_ext, FAIL_BUFFER
-        fx_c, fz_c = _bed.site_xz(kind, d_b, ox, oz, theta, fi, fj)
-        mx, mz = _bed.site_xz(kind, d_b, ox, oz, theta, mi, mj)
+        fx_c, fz_c = _bed._site_xz_turned(kind, d_b, ox, oz, cos_theta, sin_theta, fi, fj)
+        mx, mz = _bed._site_xz_turned(kind, d_b, ox, oz, cos_theta, sin_theta, mi, mj)
         n_old = n_sites
         n_sites, fi, fj = _bed.extend_into(rng, kind, d_b, sigma, ox, oz, theta, y0, base, sites, centres, n_sites,
                                            grid, fi, fj, mx - fx_c, mz - fz_c)
