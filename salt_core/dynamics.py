@@ -37,6 +37,8 @@ index                unit  meaning
 ``M_C_M``            −     added-mass coefficient
 ``M_DRAG_ON`` …      −     switches, 0.0 or 1.0: drag, shear lift, Magnus, added mass,
 ``M_SPIN_TORQUE_ON``       fluid acceleration, spin torque
+``M_FLOW_SIDE``      −     branch of the log law at the centre (:func:`centre_flow`): 0.0 the law itself (what
+                           :func:`pack_model` sets); −1.0 / +1.0 a branch continued across the roughness level
 ==================== ===== ============================================================
 
 **Imposing the same motion in a DEM code (YADE).** YADE's python imports this module and calls the same kernels, so
@@ -98,7 +100,8 @@ M_MAGNUS_ON = 16
 M_ADDED_MASS_ON = 17
 M_FLUID_ACCEL_ON = 18
 M_SPIN_TORQUE_ON = 19
-N_MODEL = 20
+M_FLOW_SIDE = 20
+N_MODEL = 21
 # Basset entries appended after N_MODEL when the term is on (see basset_modes)
 B_COEF, B_BETA, B_N = 0, 1, 2      # offsets: c_B [kg s^-1/2], beta [s^1/2], number of modes n
 B_MODES = 3                        # then w_0..w_{n-1} [s^-1/2], x_0..x_{n-1} [1/s]
@@ -107,7 +110,7 @@ BASSET_SLOW = 1e-6                 # slowest rate kept, in units of 1/basset_his
 
 #: Names of the model-vector entries, in index order (for reports and unpacking).
 MODEL_FIELDS = ("d", "rho_s", "rho_f", "nu", "gx", "gy", "gz", "u_star", "y_ref", "y_r", "kappa", "drag_law",
-                "c_l", "c_m", "drag", "shear_lift", "magnus", "added_mass", "fluid_accel", "spin_torque")
+                "c_l", "c_m", "drag", "shear_lift", "magnus", "added_mass", "fluid_accel", "spin_torque", "flow_side")
 
 
 def pack_model(*, d, rho_s, rho_f, nu, gravity=(0.0, -9.81, 0.0), u_star, y_ref, y_r, kappa=0.41, drag_law=0,
@@ -180,6 +183,7 @@ def pack_model(*, d, rho_s, rho_f, nu, gravity=(0.0, -9.81, 0.0), u_star, y_ref,
     model[M_ADDED_MASS_ON] = 1.0 if added_mass else 0.0
     model[M_FLUID_ACCEL_ON] = 1.0 if fluid_accel else 0.0
     model[M_SPIN_TORQUE_ON] = 1.0 if spin_torque else 0.0
+    model[M_FLOW_SIDE] = 0.0
     return model
 
 
@@ -229,7 +233,7 @@ def unpack_model(model):
     """The model vector as a dict of named floats (switches as bools, the drag law as an int code)."""
     out = {name: float(model[i]) for i, name in enumerate(MODEL_FIELDS)}
     out["drag_law"] = int(out["drag_law"])
-    for name in MODEL_FIELDS[M_DRAG_ON:]:
+    for name in MODEL_FIELDS[M_DRAG_ON:M_FLOW_SIDE]:
         out[name] = out[name] != 0.0
     return out
 
@@ -264,11 +268,11 @@ def hydro_force_torque(x, y, z, vx, vy, vz, wx, wy, wz, model):
     y_r = model[M_Y_R]
     kappa = model[M_KAPPA]
 
-    ux = log_law_velocity(y, u_star, y_ref, y_r, kappa)
+    ux, dudy = centre_flow(y, model)
     # Ω_r = ω − ½∇×u with ∇×u = (0, 0, −du_x/dy)
     orx = wx
     ory = wy
-    orz = wz + 0.5 * log_law_gradient(y, u_star, y_ref, y_r, kappa)
+    orz = wz + 0.5 * dudy
 
     fx = 0.0
     fy = 0.0
@@ -299,6 +303,26 @@ def hydro_force_torque(x, y, z, vx, vy, vz, wx, wy, wz, model):
 
 
 @kernel
+def centre_flow(y, model):
+    """(u_x [m/s], du_x/dy [1/s]) of the log law at the centre height ``y`` [m], on the branch ``model[M_FLOW_SIDE]``
+    selects: 0 the law itself; −1 its branch below the roughness level y_ref + y_r (fluid at rest) continued above
+    it; +1 the logarithm continued below it (to y_ref, where it is singular). du_x/dy jumps from 0 to u*/(κ y_r) at
+    that level, and with it Ω_r and the fluid acceleration: the stepper integrates each step on the branch of its
+    start and switches at the located crossing (salt_core.trajectory), as it does for the drag's jump."""
+    side = model[M_FLOW_SIDE]
+    if side < 0.0:
+        return 0.0, 0.0
+    u_star = model[M_U_STAR]
+    y_ref = model[M_Y_REF]
+    y_r = model[M_Y_R]
+    kappa = model[M_KAPPA]
+    if side > 0.0:
+        h = y - y_ref
+        return u_star / kappa * math.log(h / y_r), u_star / (kappa * h)
+    return log_law_velocity(y, u_star, y_ref, y_r, kappa), log_law_gradient(y, u_star, y_ref, y_r, kappa)
+
+
+@kernel
 def _added_mass_coefficient(model):
     """C_m if added mass is on, else 0."""
     if model[M_ADDED_MASS_ON] != 0.0:
@@ -310,7 +334,7 @@ def _added_mass_coefficient(model):
 def _fluid_accel_force_x(y, vy, c_m, m_f, model):
     """Along-path fluid-acceleration part of the added-mass force, C_m m_f v_y du_x/dy [N] (x only)."""
     if model[M_FLUID_ACCEL_ON] != 0.0 and c_m != 0.0:
-        return c_m * m_f * vy * log_law_gradient(y, model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA])
+        return c_m * m_f * vy * centre_flow(y, model)[1]
     return 0.0
 
 
@@ -380,7 +404,7 @@ def rotational_reynolds(state, model):
 @kernel
 def path_fluid_acceleration_x(state, model):
     """du_x/dt along the particle's path, v_y du_x/dy [m/s²] (the flow is steady and varies only with y)."""
-    return state[4] * log_law_gradient(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA])
+    return state[4] * centre_flow(state[1], model)[1]
 
 
 @kernel

@@ -7,13 +7,15 @@ Python shell that packs parameters, sizes the buffers and turns the records into
 
 Events are located by root-finding (Illinois) on the stepper's dense output: entry into and exit from the bed zone,
 falling below it (passed through), the flight apex, contact with any candidate sphere, the breaks of the force law
-(the levels where the log-law forces have kinks, the jump of the Schiller–Naumann drag at Re = 1000 and the kink of
-the spin torque at Re_omega = 7.93), and, in enduring contact, lift-off and the roll/slide transitions. A step that
+(the levels where the log-law forces break, the jump of the Schiller–Naumann drag at Re = 1000 and the kink of the
+spin torque at Re_omega = 7.93), and, in enduring contact, lift-off and the roll/slide transitions. A step that
 straddles a break loses the method's order where its error estimate cannot see it. At a kink a step is aimed to end
 just past the kink level it would cross (on the parabola of the present vertical motion), and a step whose stages
-still straddle a kink is taken again, shorter, to end there. The drag's jump is a switch of the law instead: in free
-flight each step integrates with the branch of the side it started on, continued across Re = 1000, and the law
-changes at the located crossing (a step ending just past a jump would still have its last stages on the other law).
+still straddle a kink is taken again, shorter, to end there. A jump is a switch of the law instead: each step
+integrates with the branch of the side it started on, continued across the jump, and the law changes at the
+located crossing (a step aimed just past a jump has its last stages on the other law: its error estimate rejects
+it, again and again on the way to the level). So are the drag's jump at Re = 1000 (in free flight) and the jump of
+du_x/dy where the centre crosses the log law's roughness level (:func:`salt_core.dynamics.centre_flow`).
 Above a kink the log term is a logarithm singular y_r below it, whose Taylor series converges only within the
 centre's height above that level: a step moves the centre at most ``SINGULAR_ROOM`` of it, so that right after a
 kink, where y_r is all the room there is, the error estimate still holds. In the bed zone (free flight or enduring
@@ -34,9 +36,9 @@ import numpy as np
 from salt_core._jit import kernel
 from salt_core import bed as _bed
 from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
-from salt_core.dynamics import (M_D, M_DRAG_LAW, M_DRAG_ON, M_GX, M_GY, M_GZ, M_MAGNUS_ON, M_SHEAR_LIFT_ON,
-                                M_SPIN_TORQUE_ON, M_U_STAR, M_Y_R, M_Y_REF, history_size, particle_reynolds,
-                                rotational_reynolds)
+from salt_core.dynamics import (M_D, M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE, M_GX, M_GY, M_GZ, M_MAGNUS_ON,
+                                M_SHEAR_LIFT_ON, M_SPIN_TORQUE_ON, M_U_STAR, M_Y_R, M_Y_REF, history_size,
+                                particle_reynolds, rotational_reynolds)
 from salt_core.forces import DRAG_SCHILLER_NAUMANN, DRAG_SN_ABOVE, DRAG_SN_BELOW, NEWTON_RE, SPIN_RE_CROSSING
 from salt_core.integrate import dense_coefficients, dense_eval, dp5_step, next_step_size
 from salt_core.motion import (C_C2X, C_CX, C_MU, C_RC, C_UREG, MODE_FREE, MODE_GROOVE, MODE_ROLL,
@@ -85,7 +87,7 @@ MAX_STALLED = 16         # after this many such events a groove contact is taken
 GROOVE_LET_GO = 1e-6     # groove normal forces below this fraction of the submerged weight count as zero
 TOUCH_TOL = 1e-9         # relative gap under which spheres touch at one instant (simultaneous contacts)
 EV_NONE, EV_ENTRY, EV_EXIT, EV_BOTTOM, EV_APEX, EV_CONTACT, EV_LIFT, EV_SLIP, EV_GRIP = 0, 1, 2, 3, 4, 5, 6, 7, 8
-EV_KINK = 9   # 9, 10, 11: the centre crosses a level where the forces have a kink (see _kink_level)
+EV_KINK = 9   # 9, 10, 11: the centre crosses a level where the forces break (see _kink_level; at 9 a jump)
 EV_DRAG_BREAK = 12   # the particle Reynolds number crosses NEWTON_RE, where the Schiller–Naumann drag jumps
 EV_SPIN_BREAK = 13   # the rotational Reynolds number crosses SPIN_RE_CROSSING, the kink of the spin torque
 KINK_AIM = 1e-5          # a step toward a kink (the flow's or the spin torque's) ends this fraction of itself past it
@@ -183,30 +185,56 @@ def _time_to_level(dy, v, a):
 
 
 @kernel
-def _set_drag_side(flight, model, mode, y, sided):
-    """The drag law the stepper integrates with, into ``flight`` (a copy of ``model``): with ``sided`` (the
-    Schiller–Naumann law in free flight) the branch of the side of Re = 1000 the state ``y`` is on, continued across
-    it, so that a step may straddle the jump with every stage on one law (the crossing is an event, where the side
-    changes); otherwise the model's own law."""
+def _flow_has_kinks(model):
+    """Whether the forces read the log law (a flow, and a force that reads it): then they have breaks at fixed
+    levels (:func:`_kink_level`)."""
+    return model[M_U_STAR] > 0.0 and (model[M_DRAG_ON] != 0.0 or model[M_MAGNUS_ON] != 0.0
+                                      or model[M_SHEAR_LIFT_ON] != 0.0)
+
+
+@kernel
+def _on_flow_branch_above(y, model):
+    """Whether the centre at ``y`` is above the roughness level y_ref + y_r, on the log law's logarithm branch (the
+    test :func:`salt_core.flow.log_law_velocity` makes; the event function of that level is the same difference)."""
+    return y[1] - model[M_Y_REF] > model[M_Y_R]
+
+
+@kernel
+def _set_branches(flight, model, mode, y, sided):
+    """The branches of the force law the stepper integrates with, into ``flight`` (a copy of ``model``), so that a
+    step may straddle a jump of the forces with every stage on one law (the crossing is an event, where the branch
+    changes):
+
+    - the drag: with ``sided`` (the Schiller–Naumann law in free flight) the branch of the side of Re = 1000 the
+      state ``y`` is on, continued across it; otherwise the model's own law;
+    - the log law at the centre (where the flow's forces read it), in free flight: the branch of the side of the
+      roughness level (:func:`salt_core.dynamics.centre_flow`), where du_x/dy, and with it Ω_r and the fluid
+      acceleration, jump; otherwise the law itself (in enduring contact a step can start on the level, where a
+      projection onto the contact put it, and would end at it again and again)."""
     law = model[M_DRAG_LAW]
     if sided and mode == MODE_FREE:
         law = DRAG_SN_ABOVE if particle_reynolds(y, model) > NEWTON_RE else DRAG_SN_BELOW
     flight[M_DRAG_LAW] = law
+    side = 0.0
+    if mode == MODE_FREE and _flow_has_kinks(model):
+        side = 1.0 if _on_flow_branch_above(y, model) else -1.0
+    flight[M_FLOW_SIDE] = side
 
 
 @kernel
 def _restart(mode, y, model, flight, ctx, f0, sided):
-    """f0 = f(y) for the next step, with the drag law that step integrates (:func:`_set_drag_side` into
-    ``flight``): every restart of the stepper sets the side, so a free-flight step always has it."""
-    _set_drag_side(flight, model, mode, y, sided)
+    """f0 = f(y) for the next step, with the branches of the force law that step integrates (:func:`_set_branches`
+    into ``flight``): every restart of the stepper sets them, so a step always has them."""
+    _set_branches(flight, model, mode, y, sided)
     rhs(mode, y, flight, ctx, f0)
 
 
 @kernel
 def _kink_level(q, model):
-    """Centre height [m] of kink ``q`` of the force law: the log law is zero below y_ref + y_r, so the drag and
-    Magnus force have a kink where the centre crosses that level (q = 0), and the shear lift where its sample
-    points at y +- d_s/2 do (q = 1, 2). A step across a kink loses the integrator's order unseen by its error
+    """Centre height [m] of break ``q`` of the force law: the log law is zero below y_ref + y_r, so where the centre
+    crosses that level (q = 0) the flow velocity has a kink and its gradient (in Ω_r, hence the Magnus force and
+    the spin torque, and in the fluid acceleration) a jump; the shear lift has a kink where its sample points at
+    y +- d_s/2 cross it (q = 1, 2). A step across a break loses the integrator's order unseen by its error
     estimate, so steps end there."""
     base = model[M_Y_REF] + model[M_Y_R]
     if q == 1:
@@ -223,7 +251,9 @@ def _scalar_event(ev, mode, y, model, ctx, cfg, slip):
         return particle_reynolds(y, model) - NEWTON_RE
     if ev == EV_SPIN_BREAK:
         return rotational_reynolds(y, model) - SPIN_RE_CROSSING
-    if ev >= EV_KINK:
+    if ev == EV_KINK:
+        return (y[1] - model[M_Y_REF]) - model[M_Y_R]   # the test of _on_flow_branch_above
+    if ev > EV_KINK:
         return y[1] - _kink_level(ev - EV_KINK, model)
     if ev == EV_ENTRY or ev == EV_EXIT:
         return y[1] - cfg[P_Y_HIGH]
@@ -754,14 +784,13 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     h_max = cfg[P_H_MAX]
     max_steps = int(cfg[P_MAX_STEPS])
     n_kinks = 0
-    if model[M_U_STAR] > 0.0 and (model[M_DRAG_ON] != 0.0 or model[M_MAGNUS_ON] != 0.0
-                                  or model[M_SHEAR_LIFT_ON] != 0.0):
+    if _flow_has_kinks(model):
         n_kinks = 3 if model[M_SHEAR_LIFT_ON] != 0.0 else 1
     # breaks of the force law away from fixed levels: the drag jump at Re = NEWTON_RE, the spin torque's kink
     break_on = np.zeros(2, dtype=np.bool_)
     break_on[0] = model[M_DRAG_ON] != 0.0 and int(model[M_DRAG_LAW]) == DRAG_SCHILLER_NAUMANN
     break_on[1] = model[M_SPIN_TORQUE_ON] != 0.0
-    # the model the stepper integrates with: the drag law's side of its jump at Re = NEWTON_RE (_set_drag_side)
+    # the model the stepper integrates with: the branches of the force law's jumps (_set_branches)
     flight = model.copy()
 
     for i in range(info.shape[0]):
@@ -946,7 +975,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 room = SINGULAR_ROOM * (g0 + y_r)
                 if h * (abs(y[4]) + 0.5 * abs(f0[4]) * h) > room:
                     h = min(h, _time_to_level(-room, abs(y[4]), abs(f0[4])))
-            if TOUCH_TOL * rc < abs(g0) < h * (abs(y[4]) + 0.5 * abs(f0[4]) * h):
+            # (in free flight the centre's own level, q = 0, is a switch of the branch instead, see _set_branches)
+            if (q > 0 or mode != MODE_FREE) and TOUCH_TOL * rc < abs(g0) < h * (abs(y[4]) + 0.5 * abs(f0[4]) * h):
                 tau = _time_to_level(g0, y[4], f0[4])
                 if tau * (1.0 + KINK_AIM) < h:
                     h = tau * (1.0 + KINK_AIM)
@@ -1017,11 +1047,17 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         s_ev, ev = s, sub
         if n_kinks > 0:
             for q in range(n_kinks):
-                g0 = y[1] - kink_at[q]
-                g1 = y_new[1] - kink_at[q]
-                # a step that starts on the level (just after this event; a contact projection may have
-                # nudged the centre back across it) has its kink at its start: nothing to end
-                if abs(g0) > TOUCH_TOL * rc and (g0 > 0.0) != (g1 > 0.0):
+                g0 = _scalar_event(EV_KINK + q, mode, y, model, ctx, cfg, slip)
+                g1 = _scalar_event(EV_KINK + q, mode, y_new, model, ctx, cfg, slip)
+                if q == 0 and mode == MODE_FREE:
+                    # the step integrated the branch of its side of the roughness level (_restart): an end on the
+                    # other side is the crossing, also when the step starts on the level
+                    crossed = (g1 > 0.0) != (flight[M_FLOW_SIDE] > 0.0)
+                else:
+                    # a step that starts on the level (just after this event; a contact projection may have
+                    # nudged the centre back across it) has its kink at its start: nothing to end
+                    crossed = abs(g0) > TOUCH_TOL * rc and (g0 > 0.0) != (g1 > 0.0)
+                if crossed:
                     q_ready = _dense_ready(q_ready, h, K, Q)
                     s = _locate_scalar(EV_KINK + q, mode, y, Q, 0.0, 1.0, g0, model, ctx, cfg, slip, ev6)
                     if s < s_ev:
@@ -1094,7 +1130,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                 if s < s_ev:
                     s_ev, ev, ev_k = s, EV_CONTACT, k
 
-        if ev >= EV_KINK and ev != EV_DRAG_BREAK and s_ev < KINK_REDO and s_ev * h > 1e-12 * max(1.0, abs(t)):
+        switched = ev == EV_DRAG_BREAK or (ev == EV_KINK and mode == MODE_FREE)   # a jump: the branch switches
+        if ev >= EV_KINK and not switched and s_ev < KINK_REDO and s_ev * h > 1e-12 * max(1.0, abs(t)):
             # the step's stages straddle a kink the parabola did not foresee, so neither its end nor its dense
             # output keeps the method's order there: take it again, ending at the kink, every stage on one side
             h *= s_ev * (1.0 + KINK_AIM)
@@ -1158,8 +1195,9 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     f0[i] = K[6, i]
                 for b in range(2):
                     break_prev[b] = break_end[b]
-                if break_on[0] and (flight[M_DRAG_LAW] == DRAG_SN_ABOVE) != (break_end[0] > 0.0):
-                    # a step that started a round-off across the jump from its branch's side ends on the other:
+                if ((break_on[0] and (flight[M_DRAG_LAW] == DRAG_SN_ABOVE) != (break_end[0] > 0.0))
+                        or (n_kinks > 0 and (flight[M_FLOW_SIDE] > 0.0) != _on_flow_branch_above(y, model))):
+                    # a step that started a round-off across a jump from its branch's side ends on the other:
                     # the law follows from here
                     _restart(mode, y, model, flight, ctx, f0, break_on[0])
                     n_rhs += 1

@@ -56,7 +56,7 @@ def rhs(state, mdl):
 def test_model_vector_layout():
     names = ["M_D", "M_RHO_S", "M_RHO_F", "M_NU", "M_GX", "M_GY", "M_GZ", "M_U_STAR", "M_Y_REF", "M_Y_R", "M_KAPPA",
              "M_DRAG_LAW", "M_C_L", "M_C_M", "M_DRAG_ON", "M_SHEAR_LIFT_ON", "M_MAGNUS_ON", "M_ADDED_MASS_ON",
-             "M_FLUID_ACCEL_ON", "M_SPIN_TORQUE_ON"]
+             "M_FLUID_ACCEL_ON", "M_SPIN_TORQUE_ON", "M_FLOW_SIDE"]
     assert [getattr(dy, n) for n in names] == list(range(len(names)))
     assert dy.N_MODEL == len(names) == len(dy.MODEL_FIELDS)
 
@@ -66,7 +66,7 @@ def test_pack_model_places_every_value():
                       y_r=10.0, kappa=11.0, drag_law="yade-hydro", c_l=13.0, c_m=14.0, drag=True, shear_lift=False,
                       magnus=True, added_mass=False, fluid_accel=True, spin_torque=False)
     assert m.dtype == np.float64 and m.shape == (dy.N_MODEL,)
-    expected = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, DRAG_LAWS["yade-hydro"], 13, 14, 1, 0, 1, 0, 1, 0]
+    expected = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, DRAG_LAWS["yade-hydro"], 13, 14, 1, 0, 1, 0, 1, 0, 0]
     assert m.tolist() == [float(v) for v in expected]
     u = dy.unpack_model(m)
     assert u["drag_law"] == 2 and u["shear_lift"] is False and u["fluid_accel"] is True and u["gy"] == 6.0
@@ -76,7 +76,8 @@ def test_pack_model_defaults():
     u = dy.unpack_model(model())
     assert (u["gx"], u["gy"], u["gz"]) == (0.0, -9.81, 0.0)
     assert (u["kappa"], u["drag_law"], u["c_l"], u["c_m"]) == (0.41, 0, 0.2, 0.5)
-    assert [u[k] for k in dy.MODEL_FIELDS[dy.M_DRAG_ON:]] == [True, True, True, True, False, True]
+    assert [u[k] for k in dy.MODEL_FIELDS[dy.M_DRAG_ON:dy.M_FLOW_SIDE]] == [True, True, True, True, False, True]
+    assert u["flow_side"] == 0.0   # the log law itself (the stepper's branches are its own)
 
 
 def test_pack_model_messages():

@@ -1,9 +1,10 @@
 """Breaks of the force law: where the forces are not smooth, an integrator step that straddles the break loses its
 order, and its error estimate cannot tell. The loop therefore ends its steps at every break, as at an event, and
-takes a step again when its stages straddled one:
+takes a step again when its stages straddled one (at a jump it switches the branch of the law instead):
 
-- the kinks of the flow: the log law is zero below y_ref + y_r, so the drag and Magnus force have a kink where the
-  centre crosses that level, and the shear lift where its sample points at y -+ d_s/2 do;
+- the breaks of the flow: the log law is zero below y_ref + y_r, so where the centre crosses that level the flow
+  velocity has a kink and its gradient (in Ω_r: the Magnus force, the spin torque) a jump, and the shear lift has
+  kinks where its sample points at y -+ d_s/2 cross it;
 - the jump of the Schiller–Naumann drag at Re = 1000 (C_D from 0.4384 to the Newton 0.44);
 - the kink of the spin torque at Re_omega = 7.93, where the law of Dennis et al. joins the Stokes rotlet.
 
@@ -63,18 +64,23 @@ def test_a_flight_through_the_drag_jump_at_re_1000_lands_where_the_reference_doe
 
 
 def test_a_take_off_below_the_flow_kinks_lands_where_the_reference_does():
-    """A grain thrown up from 1 mm, below y_ref + y_r = 1.42 mm, crosses that kink and the shear lift's at 3.92 mm on
-    its way up and again on its way down to a row whose contact level is y = 0. Measured: the landing agrees to
-    1.7e-9 m and 3.6e-9 s; with steps cut at the kinks on their dense output (before the steps were aimed at the
-    kinks and taken again when they straddled one) 1.3e-7 m and 6.6e-8 s off."""
+    """A grain thrown up from 1 mm, below y_ref + y_r = 1.42 mm, crosses that level and the shear lift's kink at
+    3.92 mm on its way up and again on its way down to a row whose contact level is y = 0. Where the centre crosses
+    y_ref + y_r, du_x/dy jumps (and with it Ω_r and the Magnus force): a switch of the law's branch, as at the
+    drag's jump. Measured: the landing agrees to 1.2e-9 m and 9e-10 s, in 80 accepted steps and events before it.
+    While the steps were aimed just past that level, each aimed step had its last stages across the jump and was
+    rejected, so the steps crept up to it (127 before the landing; 5.5e-9 m off); while they were cut there on
+    their dense output, 1.3e-7 m and 6.6e-8 s off."""
     p = _params()
     base = p.y_ref + p.y_r
     y = 0.001
     assert 0.0 < y < base
     state0 = np.array([0.0, y, 0.0, 0.3, 0.45, 0.0, 0.0, 0.0, 0.0])
     dt, dr, run = _first_landing_difference(p, state0, -D)
-    assert run.collisions[0, tr.COLL_T] > 0.05
+    t_landing = run.collisions[0, tr.COLL_T]
+    assert t_landing > 0.05
     assert dr < 2e-8 and dt < 2e-8, (dr, dt)
+    assert np.count_nonzero(run.path[:, 0] < t_landing) < 100
 
 
 @pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
