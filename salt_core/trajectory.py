@@ -1047,12 +1047,13 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         s_ev, ev = s, sub
         if n_kinks > 0:
             for q in range(n_kinks):
-                g0 = _scalar_event(EV_KINK + q, mode, y, model, ctx, cfg, slip)
-                g1 = _scalar_event(EV_KINK + q, mode, y_new, model, ctx, cfg, slip)
+                g0 = y[1] - kink_at[q]
+                g1 = y_new[1] - kink_at[q]
                 if q == 0 and mode == MODE_FREE:
                     # the step integrated the branch of its side of the roughness level (_restart): an end on the
                     # other side is the crossing, also when the step starts on the level
-                    crossed = (g1 > 0.0) != (flight[M_FLOW_SIDE] > 0.0)
+                    crossed = _on_flow_branch_above(y_new, model) != (flight[M_FLOW_SIDE] > 0.0)
+                    g0 = (y[1] - model[M_Y_REF]) - model[M_Y_R]   # the event function's own value
                 else:
                     # a step that starts on the level (just after this event; a contact projection may have
                     # nudged the centre back across it) has its kink at its start: nothing to end
