@@ -857,7 +857,6 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     n_steps = 0
     n_rej = 0
     n_rhs = 0
-    n_ext_total = 0
     # jump bookkeeping: the last collision of the previous entry is the take-off of the next jump
     have_takeoff = False
     left_zone = False
@@ -948,11 +947,9 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if t == cfg[P_T0] and sector == 0 and not is_fixed:
                 # the release: the sector holds every sphere the particle could overlap, then the release point is
                 # lifted onto one it lies inside (as drawn and extended around it)
-                n_cand, n_sites, fi, fj, n_sph, n_ext, reason = _extend_to_hold(
+                n_cand, n_sites, fi, fj, n_sph, n_ext_entry, reason = _extend_to_hold(
                     y[0], y[2], rc, rng, kind, d_b, sigma, ox, oz, theta, cos_theta, sin_theta, y0, base, sites,
                     centres, n_sites, grid, fi, fj, cand, sph, n_sph, sector, sects, max_ext, n_ext_entry)
-                n_ext_total += n_ext - n_ext_entry
-                n_ext_entry = n_ext
                 if reason != FAIL_NONE:
                     status = FAILED
                     break
@@ -1113,11 +1110,9 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             if is_fixed:
                 n_cand = _fixed_candidates(centres, n_sites, mx, mz, radius, cand)
             else:
-                n_cand, n_sites, fi, fj, n_sph, n_ext, reason = _extend_to_hold(
+                n_cand, n_sites, fi, fj, n_sph, n_ext_entry, reason = _extend_to_hold(
                     mx, mz, radius, rng, kind, d_b, sigma, ox, oz, theta, cos_theta, sin_theta, y0, base, sites,
                     centres, n_sites, grid, fi, fj, cand, sph, n_sph, sector, sects, max_ext, n_ext_entry)
-                n_ext_total += n_ext - n_ext_entry
-                n_ext_entry = n_ext
                 if reason != FAIL_NONE:
                     status = FAILED
                     break
@@ -1481,6 +1476,9 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     info[I_N_STEPS] = n_steps
     info[I_N_REJECTED] = n_rej
     info[I_N_RHS] = n_rhs
+    n_ext_total = 0
+    for k in range(n_sect):
+        n_ext_total += int(sects[k, SECT_EXTENSIONS])
     info[I_N_EXT] = n_ext_total
     final[0] = t
     for i in range(9):
