@@ -108,9 +108,9 @@ LEVEL_TRUNCATION = 3.0
 # Lattice directions as index steps, counter-clockwise from e1 (see lattice_steps)
 _HEX_STEPS = np.array([[1, 0], [0, 1], [-1, 1], [-1, 0], [0, -1], [1, -1]], dtype=np.int64)
 _CUBIC_STEPS = np.array([[1, 0], [0, 1], [-1, 0], [0, -1]], dtype=np.int64)
-# Side of the hash grid of a sector's sites: site (i, j) sits in cell (i mod GRID, j mod GRID).
+# Side of the hash grid of a sector's sites: site (i, j) sits in cell (i mod G, j mod G), G = grid.shape[0] a power of
+# 2 (then i & (G - 1) is Python's i % G for every int, negative ones too); GRID is the smallest (grid_side).
 GRID = 64
-GRID_MASK = GRID - 1   # i & GRID_MASK is Python's i % GRID for every int, negative ones too (GRID a power of 2)
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -513,12 +513,13 @@ def _place_sites(kind, d_b, ox, oz, theta, sites, centres, lo, hi):
 
 @kernel
 def grid_lookup(grid, sites, i, j):
-    """Sphere index of site (i, j) from the hash grid (GRID x GRID int64, -1 for empty), or -1.
+    """Sphere index of site (i, j) from the hash grid (G x G int64, -1 for empty; see :func:`grid_side`), or -1.
 
-    A cell holds the site inserted last, so a site whose cell was taken by one ``GRID`` lattice steps away is not
-    found: exact for sites within GRID/2 steps of each other (a particle's reach). :func:`_holds_site` is exact
+    A cell holds the site inserted last, so a site whose cell was taken by one G lattice steps away is not found:
+    exact for sites within G/2 steps of each other (a particle's reach). :func:`_holds_site` is exact
     everywhere."""
-    k = grid[i & GRID_MASK, j & GRID_MASK]
+    mask = grid.shape[0] - 1
+    k = grid[i & mask, j & mask]
     if k >= 0 and sites[k, 0] == i and sites[k, 1] == j:
         return k
     return -1
@@ -527,7 +528,8 @@ def grid_lookup(grid, sites, i, j):
 @kernel
 def _holds_site(grid, sites, n, i, j):
     """Whether sites[:n] hold (i, j): the grid decides unless the cell holds another site, then a scan does."""
-    k = grid[i & GRID_MASK, j & GRID_MASK]
+    mask = grid.shape[0] - 1
+    k = grid[i & mask, j & mask]
     if k < 0:
         return False
     if sites[k, 0] == i and sites[k, 1] == j:
@@ -539,17 +541,29 @@ def _holds_site(grid, sites, n, i, j):
 
 
 @kernel
+def grid_side(reach):
+    """Side of a hash grid whose lookups are exact within ``reach`` lattice steps of a point (sites up to 2 reach
+    apart must not share a cell): the smallest power of 2 >= max(GRID, 2 reach + 4)."""
+    side = GRID
+    while side < 2.0 * reach + 4.0:
+        side *= 2
+    return side
+
+
+@kernel
 def grid_insert(grid, sites, lo, hi):
     """Enter sites ``lo..hi-1`` into the hash grid."""
+    mask = grid.shape[0] - 1
     for k in range(lo, hi):
-        grid[sites[k, 0] & GRID_MASK, sites[k, 1] & GRID_MASK] = k
+        grid[sites[k, 0] & mask, sites[k, 1] & mask] = k
 
 
 @kernel
 def grid_clear(grid, sites, n):
     """Empty the cells of sites[:n] (the grid is then all -1 again, at the cost of n, not GRID^2)."""
+    mask = grid.shape[0] - 1
     for k in range(n):
-        grid[sites[k, 0] & GRID_MASK, sites[k, 1] & GRID_MASK] = -1
+        grid[sites[k, 0] & mask, sites[k, 1] & mask] = -1
 
 
 # ----------------------------------------------------------------------------------------------------------------

@@ -81,7 +81,7 @@ N_INFO = 11
 
 TRAVEL_FRACTION = 1.5   # in the bed zone a step moves at most this fraction of the contact distance
 STEP_REACH = 1.5         # a zone step whose path may be longer than this multiple of its travel is taken again
-MAX_CANDIDATES = 256     # spheres within reach of one step (and the largest fixed bed)
+MAX_CANDIDATES = 256     # the largest fixed bed (and the least room for the spheres within reach of one step)
 STALL_MOVE = 1e-9        # an event after which the centre moved less than this fraction of d_s: nothing happened
 MAX_STALLED = 16         # after this many such events a groove contact is taken whatever its normal forces
 GROOVE_LET_GO = 1e-6     # groove normal forces below this fraction of the submerged weight count as zero
@@ -820,14 +820,19 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     ctx[C_MU] = mu
     ctx[C_UREG] = v_rest
     slip = np.zeros(3)
-    cand = np.empty(MAX_CANDIDATES, dtype=np.int64)
+    # a candidate search reaches R_c + half the chord + the path's deviation from the chord from the chord's midpoint,
+    # the last two each at most the step's path bound (a step whose bound exceeds STEP_REACH times its travel is
+    # taken again): the candidate buffer and the hash grid hold every site within that reach, whatever d_s / d_b
+    reach_sites = rc * (1.0 + 1.5 * STEP_REACH * TRAVEL_FRACTION) / d_b + 1.0
+    cand = np.empty(max(MAX_CANDIDATES, int(math.pi * (reach_sites + 1.0) ** 2 / 0.8660254) + 16), dtype=np.int64)
     normals = np.empty((8, 3))
     touch = np.empty(8, dtype=np.int64)
     v_in = np.empty(3)
     w_in = np.empty(3)
     v_out = np.empty(3)
     w_out = np.empty(3)
-    grid = -np.ones((_bed.GRID, _bed.GRID), dtype=np.int64)
+    side = _bed.grid_side(reach_sites)
+    grid = -np.ones((side, side), dtype=np.int64)
     # the current sector, in buffers allocated once: its base hexagon (square) and room for every extension
     base = _bed.base_sites(kind, rings)
     capacity = max(base.shape[0] * (max_ext + 1), fixed.shape[0])

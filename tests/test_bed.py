@@ -657,3 +657,16 @@ def test_extend_and_zone_messages():
 
 if __name__ == "__main__":
     print(json.dumps(_fingerprint()))
+
+
+def test_a_grid_sized_for_a_longer_reach_keeps_sites_apart():
+    """A grain much larger than the bed spheres reaches farther than GRID/2 lattice steps: the grid of
+    grid_side(reach) is a power of 2 with room for sites 2 reach apart, so those no longer share a cell."""
+    assert [bed.grid_side(r) for r in (1.0, 30.0, 31.0, 62.0, 100.0)] == [64, 64, 128, 128, 256]
+    side = bed.grid_side(40.0)
+    sites = np.array([[0, 0], [bed.GRID, 0], [-bed.GRID, 3]], dtype=np.int64)
+    grid = -np.ones((side, side), dtype=np.int64)
+    bed.grid_insert(grid, sites, 0, 3)
+    assert [bed.grid_lookup(grid, sites, i, j) for i, j in sites] == [0, 1, 2]
+    bed.grid_clear(grid, sites, 3)
+    assert np.all(grid == -1)
