@@ -14,8 +14,9 @@ just past the kink level it would cross (on the parabola of the present vertical
 still straddle a kink is taken again, shorter, to end there. A jump is a switch of the law instead: each step
 integrates with the branch of the side it started on, continued across the jump, and the law changes at the
 located crossing (a step aimed just past a jump has its last stages on the other law: its error estimate rejects
-it, again and again on the way to the level). So are the drag's jump at Re = 1000 (in free flight) and the jump of
-du_x/dy where the centre crosses the log law's roughness level (:func:`salt_core.dynamics.centre_flow`).
+it, again and again on the way to the level). Two jumps are switched so, both in free flight: the drag's at
+Re = 1000, and that of du_x/dy where the centre crosses the log law's roughness level
+(:func:`salt_core.dynamics.centre_flow`).
 Above a kink the log term is a logarithm singular y_r below it, whose Taylor series converges only within the
 centre's height above that level: a step moves the centre at most ``SINGULAR_ROOM`` of it, so that right after a
 kink, where y_r is all the room there is, the error estimate still holds. In the bed zone (free flight or enduring
