@@ -77,7 +77,7 @@ import math
 import numpy as np
 
 from salt_core._jit import kernel
-from salt_core.flow import log_law_gradient, log_law_velocity
+from salt_core.flow import log_law_velocity
 from salt_core.forces import DRAG_LAWS, drag_force, magnus_force, shear_lift_force, spin_torque
 
 M_D = 0
@@ -310,16 +310,14 @@ def centre_flow(y, model):
     that level, and with it Ω_r and the fluid acceleration: the stepper integrates each step on the branch of its
     start and switches at the located crossing (salt_core.trajectory), as it does for the drag's jump."""
     side = model[M_FLOW_SIDE]
-    if side < 0.0:
+    h = y - model[M_Y_REF]
+    y_r = model[M_Y_R]
+    # side 0: the branch the log law itself takes (salt_core.flow.log_law_velocity and log_law_gradient)
+    if side < 0.0 or (side == 0.0 and h <= y_r):
         return 0.0, 0.0
     u_star = model[M_U_STAR]
-    y_ref = model[M_Y_REF]
-    y_r = model[M_Y_R]
     kappa = model[M_KAPPA]
-    if side > 0.0:
-        h = y - y_ref
-        return u_star / kappa * math.log(h / y_r), u_star / (kappa * h)
-    return log_law_velocity(y, u_star, y_ref, y_r, kappa), log_law_gradient(y, u_star, y_ref, y_r, kappa)
+    return u_star / kappa * math.log(h / y_r), u_star / (kappa * h)
 
 
 @kernel
@@ -386,7 +384,7 @@ def derivatives(state, model, out):
 @kernel
 def particle_reynolds(state, model):
     """Particle Reynolds number |u(y) - v| d / nu [-] of the state (the one the drag law reads)."""
-    urx = log_law_velocity(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA]) - state[3]
+    urx = centre_flow(state[1], model)[0] - state[3]
     ur = math.sqrt(urx * urx + state[4] * state[4] + state[5] * state[5])
     return ur * model[M_D] / model[M_NU]
 
@@ -395,7 +393,7 @@ def particle_reynolds(state, model):
 def rotational_reynolds(state, model):
     """Rotational Reynolds number |Omega_r| (d/2)^2 / nu [-] of the state, Omega_r = omega - curl(u)/2 (the one the
     spin torque reads)."""
-    orz = state[8] + 0.5 * log_law_gradient(state[1], model[M_U_STAR], model[M_Y_REF], model[M_Y_R], model[M_KAPPA])
+    orz = state[8] + 0.5 * centre_flow(state[1], model)[1]
     om = math.sqrt(state[6] * state[6] + state[7] * state[7] + orz * orz)
     r = 0.5 * model[M_D]
     return om * r * r / model[M_NU]

@@ -66,9 +66,7 @@ def drag_coefficient_re(re, law):
     """
     if law == DRAG_SCHILLER_NAUMANN:
         # Newton plateau above Re = 1000 (C_D jumps there from 0.4384 to 0.44, the usual form of the law)
-        if re > NEWTON_RE:
-            return 0.44 * re
-        return 24.0 * (1.0 + 0.15 * re**0.687)
+        law = DRAG_SN_ABOVE if re > NEWTON_RE else DRAG_SN_BELOW
     if law == DRAG_SN_BELOW:
         return 24.0 * (1.0 + 0.15 * re**0.687)
     if law == DRAG_SN_ABOVE:

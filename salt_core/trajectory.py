@@ -821,10 +821,11 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     ctx[C_MU] = mu
     ctx[C_UREG] = v_rest
     slip = np.zeros(3)
+    travel = TRAVEL_FRACTION * rc   # the most a zone step may travel at its start speed [m]
     # a candidate search reaches R_c + half the chord + the path's deviation from the chord from the chord's midpoint,
     # the last two each at most the step's path bound (a step whose bound exceeds STEP_REACH times its travel is
     # taken again): the candidate buffer and the hash grid hold every site within that reach, whatever d_s / d_b
-    reach_sites = rc * (1.0 + 1.5 * STEP_REACH * TRAVEL_FRACTION) / d_b + 1.0
+    reach_sites = (rc + 1.5 * STEP_REACH * travel) / d_b + 1.0
     cand = np.empty(max(MAX_CANDIDATES, int(math.pi * (reach_sites + 1.0) ** 2 / 0.8660254) + 16), dtype=np.int64)
     normals = np.empty((8, 3))
     touch = np.empty(8, dtype=np.int64)
@@ -840,7 +841,6 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     sites = np.zeros((capacity, 2), dtype=np.int64)
     centres = np.zeros((capacity, 3))
     n_sites = 0
-    travel = 0.0
     ox = oz = theta = y0 = 0.0
     cos_theta = 1.0
     sin_theta = 0.0
@@ -946,10 +946,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             break
         if h > t_max - t:
             h = t_max - t
-        speed = math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
         n_cand = 0
         if in_zone:
-            travel = TRAVEL_FRACTION * rc
             if t == cfg[P_T0] and sector == 0 and not is_fixed:
                 # the release: the sector holds every sphere the particle could overlap, then the release point is
                 # lifted onto one it lies inside (as drawn and extended around it)
@@ -963,6 +961,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     sects[0, SECT_STATE0 + 1] = y[1]
                     _restart(mode, y, model, flight, ctx, f0, break_on[0])
                     n_rhs += 1
+            speed = math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
             if speed * h > travel:
                 h = travel / speed
 

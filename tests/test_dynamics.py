@@ -352,3 +352,21 @@ def test_kernels_are_callable_from_compiled_code():
     new, fy = step(state, model(), 1e-4)
     np.testing.assert_allclose(new, state + 1e-4 * rhs(state, model()), rtol=1e-15)
     assert fy == dy.hydro_force_torque(*STATE, model())[1]
+
+
+def test_centre_flow_branches_of_the_log_law():
+    """Side 0 is the log law itself (zero up to y_ref + y_r, then u*/κ ln((y - y_ref)/y_r), gradient u*/(κ (y - y_ref)));
+    side -1 is its branch at rest continued above the roughness level; side +1 its logarithm continued below it."""
+    m = model()
+    u_star, y_ref, y_r, kappa = m[dy.M_U_STAR], m[dy.M_Y_REF], m[dy.M_Y_R], m[dy.M_KAPPA]
+    above, below = y_ref + 3.0 * y_r, y_ref + 0.5 * y_r
+    for y in (above, below, y_ref + y_r):
+        assert dy.centre_flow(y, m) == (log_law_velocity(y, u_star, y_ref, y_r, kappa),
+                                        log_law_gradient(y, u_star, y_ref, y_r, kappa))
+    m[dy.M_FLOW_SIDE] = -1.0
+    assert dy.centre_flow(above, m) == (0.0, 0.0)
+    m[dy.M_FLOW_SIDE] = 1.0
+    u, dudy = dy.centre_flow(below, m)
+    assert math.isclose(u, u_star / kappa * math.log(0.5), rel_tol=1e-14)
+    assert math.isclose(dudy, u_star / (kappa * 0.5 * y_r), rel_tol=1e-14)
+    assert dy.centre_flow(above, m) == dy.centre_flow(above, model())
