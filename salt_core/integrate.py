@@ -12,7 +12,8 @@ import math
 import numpy as np
 
 from salt_core._jit import kernel
-from salt_core.motion import rhs
+from salt_core.dynamics import derivatives
+from salt_core.motion import MODE_FREE, rhs
 
 ORDER = 5
 ERROR_ORDER = 4
@@ -42,6 +43,16 @@ P = np.array([
 N_STATE = 9   # the state without Basset history; with it the arrays are longer (their shapes count)
 
 
+@kernel(inline=True)
+def _stage_derivative(mode, y, model, ctx, out):
+    """f(y) of one stage (:func:`salt_core.motion.rhs`), with free flight's right-hand side compiled into the step
+    itself: a call per stage cost about 2 % of a run."""
+    if mode == MODE_FREE:
+        derivatives(y, model, out)
+    else:
+        rhs(mode, y, model, ctx, out)
+
+
 @kernel
 def dp5_step(mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work):
     """One Dormand–Prince step of size ``h`` from ``y`` (f0 = f(y)). Returns the scaled RMS error norm.
@@ -61,13 +72,13 @@ def dp5_step(mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work):
             for j in range(s):
                 acc += A[s, j] * K[j, i]
             work[i] = y[i] + h * acc
-        rhs(mode, work, model, ctx, K[s])
+        _stage_derivative(mode, work, model, ctx, K[s])
     for i in range(n):
         acc = 0.0
         for j in range(6):
             acc += B[j] * K[j, i]
         y_new[i] = y[i] + h * acc
-    rhs(mode, y_new, model, ctx, K[6])
+    _stage_derivative(mode, y_new, model, ctx, K[6])
     err2 = 0.0
     for i in range(n):
         acc = 0.0
