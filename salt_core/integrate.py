@@ -58,10 +58,13 @@ def dp5_step(mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work):
     """One Dormand–Prince step of size ``h`` from ``y`` (f0 = f(y)). Returns the scaled RMS error norm.
 
     ``K`` (7, 9) receives the stages (K[6] = f(y_new)), ``y_new`` (9,) the 5th-order solution; ``work`` (9,) is
-    scratch. The error is scaled per component by atol[i] + rtol max(|y_i|, |y_new_i|), except the horizontal
-    positions x, z (i = 0, 2): the physics does not change along them, so their scale is atol[i] + rtol |Δ| with Δ
-    the step's own displacement. Scaled by |x| the tolerance grew with the distance travelled (at jump 60, 6 m
-    downstream, a near-grazing landing was off by 1.3e-5 of the jump length).
+    scratch. The error of component i is scaled by atol[i] + rtol Y_i (:func:`error_scales`): Y_i = max(|y_i|,
+    |y_new_i|) for the height y, the vertical velocity, the spin and the Basset history; the horizontal plane has
+    no preferred axis and no origin, so its components are measured against lengths that have none either:
+    x and z against the larger of the height and the step's horizontal displacement, v_x and v_z against the
+    horizontal speed. (Scaled by |x| the tolerance grew with the distance travelled: at jump 60, 6 m downstream, a
+    near-grazing landing was off by 1.3e-5 of the jump length. Scaled by their own |Δz| and |v_z|, the lateral
+    components, near zero, held a third of the steps at the absolute tolerance.)
     """
     n = y.shape[0]
     for i in range(n):
@@ -79,18 +82,45 @@ def dp5_step(mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work):
             acc += B[j] * K[j, i]
         y_new[i] = y[i] + h * acc
     _stage_derivative(mode, y_new, model, ctx, K[6])
+    length, speed = _horizontal_scales(y, y_new)
     err2 = 0.0
     for i in range(n):
         acc = 0.0
         for j in range(7):
             acc += E[j] * K[j, i]
-        if i == 0 or i == 2:
-            scale = atol[i] + rtol * abs(y_new[i] - y[i])
-        else:
-            scale = atol[i] + rtol * max(abs(y[i]), abs(y_new[i]))
-        q = h * acc / scale
+        q = h * acc / (atol[i] + rtol * _error_size(y, y_new, i, length, speed))
         err2 += q * q
     return math.sqrt(err2 / n)
+
+
+@kernel(inline=True)
+def _horizontal_scales(y, y_new):
+    """The horizontal plane's error lengths: (the larger of the height and the horizontal displacement [m], the
+    larger horizontal speed of the two ends [m/s])."""
+    dx = y_new[0] - y[0]
+    dz = y_new[2] - y[2]
+    length = max(math.sqrt(dx * dx + dz * dz), abs(y[1]), abs(y_new[1]))
+    speed = math.sqrt(max(y[3] * y[3] + y[5] * y[5], y_new[3] * y_new[3] + y_new[5] * y_new[5]))
+    return length, speed
+
+
+@kernel(inline=True)
+def _error_size(y, y_new, i, length, speed):
+    """Y_i of the error scale atol[i] + rtol Y_i of component ``i`` (see :func:`dp5_step`)."""
+    if i == 0 or i == 2:
+        return length
+    if i == 3 or i == 5:
+        return speed
+    return max(abs(y[i]), abs(y_new[i]))
+
+
+def error_scales(y, y_new, atol, rtol):
+    """The per-component error scales atol + rtol Y of a step from ``y`` to ``y_new`` (see :func:`dp5_step`), as an
+    array: the scale each component of the error estimate is divided by."""
+    y = np.asarray(y, dtype=float)
+    y_new = np.asarray(y_new, dtype=float)
+    length, speed = _horizontal_scales(y, y_new)
+    return np.array([atol[i] + rtol * _error_size(y, y_new, i, length, speed) for i in range(y.shape[0])])
 
 
 @kernel

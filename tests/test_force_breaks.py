@@ -146,7 +146,9 @@ def test_a_step_across_the_drag_jump_integrates_one_law_and_the_law_changes_at_t
     the path error grew from 1e-10 to 1e-8 m within three steps of the crossing. Each step now integrates the
     branch of its own side, continued across the jump, and the law changes at the located crossing. Measured at
     rtol 5e-7 against an independent DOP853 solution at rtol 1e-13: the largest error up to the apex 1.3e-9 m,
-    6.2e-8 m before (the sweep's worst height error 7.6e-6 before, 8.7e-7 now)."""
+    6.2e-8 m before (the sweep's worst height error 7.6e-6 before, 8.7e-7 now). With the horizontal components'
+    error measured against the height (:func:`salt_core.integrate.error_scales`) instead of each step's own
+    displacement, that largest error is 6.0e-9 m."""
     p = SaltationParams().replace(particle={"diameter": 0.002}, flow={"u_star": 0.08},
                                   numerics={"max_jumps": 1, "rtol": 5e-7})
     model = model_vector(p)
@@ -156,7 +158,7 @@ def test_a_step_across_the_drag_jump_integrates_one_law_and_the_law_changes_at_t
     re = np.array([particle_reynolds(ref[:, k], model) for k in rising])
     assert re[0] > NEWTON_RE > re[-1]   # the rise crosses the jump
     err = np.linalg.norm(r[rising] - ref[:3, rising].T, axis=1).max()
-    assert err < 6e-9, err
+    assert err < 2e-8, err
 
 
 def test_a_brief_excursion_across_the_drag_jump_within_one_step_is_found():
@@ -165,7 +167,8 @@ def test_a_brief_excursion_across_the_drag_jump_within_one_step_is_found():
     and was integrated with the law below it throughout. A step whose ends lie near the jump on the same side is
     searched for the minimum distance to it on the dense output. Measured at rtol 1e-6 against an independent
     DOP853 solution at rtol 1e-13: the largest error up to the apex 2.2e-9 m, 8.9e-5 m with each step on the law
-    of its ends' side and no search."""
+    of its ends' side and no search; 1.06e-8 m with the horizontal error scales of
+    :func:`salt_core.integrate.error_scales`."""
     p = SaltationParams().replace(particle={"diameter": 0.002}, flow={"u_star": 0.08},
                                   numerics={"max_jumps": 1, "rtol": 1e-6})
     model = model_vector(p)
@@ -176,4 +179,4 @@ def test_a_brief_excursion_across_the_drag_jump_within_one_step_is_found():
     re = np.array([particle_reynolds(sol.sol(s), model) for s in np.linspace(0.0, 0.006, 61)])
     assert re[0] < NEWTON_RE < re.max() < 1.001 * NEWTON_RE and re[-1] < NEWTON_RE   # the brief excursion
     err = np.linalg.norm(r[rising] - ref[:3, rising].T, axis=1).max()
-    assert err < 1e-8, err
+    assert err < 3e-8, err

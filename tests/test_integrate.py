@@ -22,7 +22,7 @@ import pytest
 from salt_core.dynamics import pack_model
 from salt_core.forces import DRAG_YADE_HYDRO
 from salt_core.integrate import (E, ERROR_ORDER, ORDER, dense_coefficients, dense_eval, dense_state, dp5_step,
-                                  next_step_size)
+                                  error_scales, next_step_size)
 from salt_core.motion import MODE_FREE, N_CTX, mass_properties, rhs
 
 D, RHO_S, RHO_F, NU, G = 5e-3, 2650.0, 998.2, 1.004e-6, 9.81
@@ -174,15 +174,41 @@ def test_last_stage_is_the_derivative_at_the_new_point():
 
 
 def test_error_norm_is_the_scaled_rms():
-    """err = sqrt(mean((h E.K / (atol + rtol max(|y|, |y_new|)))^2)), per component."""
+    """err = sqrt(mean((h E.K / (atol + rtol Y))^2)), per component, with the scales of error_scales."""
     model = fall_model()
     st = Stepper(model)
     y0 = exact_state(model, 0.01)
     rtol = 1e-3
     st.atol = np.full(9, 1e-9)
     y_new, err = st.step(y0, 0.01, rtol=rtol)
-    scale = st.atol + rtol * np.maximum(np.abs(y0), np.abs(y_new))
+    scale = error_scales(y0, y_new, st.atol, rtol)
     assert err == pytest.approx(np.sqrt(np.mean((0.01 * (E @ st.K) / scale) ** 2)), rel=1e-12)
+
+
+def test_error_scales_measure_the_vertical_on_its_own_and_the_horizontal_plane_without_axes():
+    """y, v_y and the spin against their own size; x, z against the larger of the height and the horizontal
+    displacement, v_x, v_z against the horizontal speed: the same scales whatever the horizontal axes' direction
+    and origin."""
+    atol = np.full(9, 1e-12)
+    rtol = 1e-6
+    y0 = np.array([1.0, 0.004, -2.0, 0.3, -0.05, 0.0, 1.0, -2.0, 3.0])
+    y1 = np.array([1.003, 0.003, -1.996, 0.6, 0.02, 0.8, -4.0, 1.0, 0.5])
+    s = error_scales(y0, y1, atol, rtol)
+    np.testing.assert_allclose(s[[1, 4, 6, 7, 8]] - 1e-12, 1e-6 * np.array([0.004, 0.05, 4.0, 2.0, 3.0]), rtol=1e-12)
+    np.testing.assert_allclose(s[[0, 2]] - 1e-12, 1e-6 * 0.005, rtol=1e-12)        # |(0.003, 0.004)| > height
+    np.testing.assert_allclose(s[[3, 5]] - 1e-12, 1e-6 * 1.0, rtol=1e-12)          # |(0.6, 0.8)|
+    # turned about the vertical and moved far downstream: the same scales
+    c, sn = math.cos(0.7), math.sin(0.7)
+    turn = np.eye(9)
+    for a, b in ((0, 2), (3, 5), (6, 8)):
+        turn[a, a], turn[a, b], turn[b, a], turn[b, b] = c, -sn, sn, c
+    shift = np.array([500.0, 0.0, -30.0, 0, 0, 0, 0, 0, 0])
+    s_turned = error_scales(turn @ y0 + shift, turn @ y1 + shift, atol, rtol)
+    np.testing.assert_allclose(s_turned[[0, 1, 2, 3, 4, 5, 7]], s[[0, 1, 2, 3, 4, 5, 7]], rtol=1e-9)
+    # a step that moves less than the height is measured against the height
+    y1_short = y0.copy()
+    y1_short[0] += 1e-4
+    assert error_scales(y0, y1_short, atol, rtol)[0] == pytest.approx(1e-12 + 1e-6 * 0.004, rel=1e-12)
 
 
 @pytest.mark.parametrize("err, factor", [(0.0, 5.0), (1.0, 0.9), (1e12, 0.2), (1e-12, 5.0),
