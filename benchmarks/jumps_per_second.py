@@ -11,8 +11,9 @@ its integration parts from the run's (say a flight that only just leaves the bed
 code's rate counts its own jumps; salt_core's time also holds its enduring-contact phases.
 
 Then, in the same run, where salt_core's time goes: the integrator steps per jump (rejected ones included), the
-cost of one Dormand–Prince step (six right-hand sides) and of one right-hand side on a state of these runs, and the
-rate the steps alone would allow (the rest of a jump's time is event location, contact and site searches, and the
+cost of one Dormand–Prince step (six right-hand sides) and of one right-hand side, averaged over the take-off and
+zone-entry states of these runs (one state alone misleads: a right-hand side costs about 40 ns where Re > 1000 and
+the drag is Newton's, about 68 ns below, where it takes a power), and the rate the steps alone would allow (the rest of a jump's time is event location, contact and site searches, and the
 loop).
 
 Run: .venv/bin/python benchmarks/jumps_per_second.py [u_star [jumps [runs]]]   (defaults 0.1 m/s, 100, 5)
@@ -40,31 +41,41 @@ KERNEL_REPEATS = 5
 
 
 @numba.njit
-def _time_steps(n, y, model, atol, rtol, h):
-    """n Dormand–Prince steps of size h from the same state (the result is returned so none is optimised away)."""
+def _time_steps(n, states, model, atol, rtol, h):
+    """n Dormand–Prince steps of size h, from the states in turn (the result is returned so none is optimised
+    away)."""
     ctx = np.zeros(N_CTX)
-    f0 = np.empty(y.shape[0])
-    rhs(MODE_FREE, y, model, ctx, f0)
-    K = np.empty((7, y.shape[0]))
-    y_new = np.empty(y.shape[0])
-    work = np.empty(y.shape[0])
+    f0 = np.empty(states.shape)
+    for k in range(states.shape[0]):
+        rhs(MODE_FREE, states[k], model, ctx, f0[k])
+    K = np.empty((7, states.shape[1]))
+    y_new = np.empty(states.shape[1])
+    work = np.empty(states.shape[1])
     acc = 0.0
     for i in range(n):
-        acc += dp5_step(MODE_FREE, y, f0, h * (1.0 + 1e-12 * i), model, ctx, atol, rtol, K, y_new, work)
+        k = i % states.shape[0]
+        acc += dp5_step(MODE_FREE, states[k], f0[k], h, model, ctx, atol, rtol, K, y_new, work)
     return acc
 
 
 @numba.njit
-def _time_rhs(n, y, model):
+def _time_rhs(n, states, model):
     ctx = np.zeros(N_CTX)
-    out = np.empty(y.shape[0])
-    z = y.copy()
+    out = np.empty(states.shape[1])
     acc = 0.0
     for i in range(n):
-        z[1] = y[1] * (1.0 + 1e-12 * i)
-        rhs(MODE_FREE, z, model, ctx, out)
+        rhs(MODE_FREE, states[i % states.shape[0]], model, ctx, out)
         acc += out[3]
     return acc
+
+
+def _flight_states(runs):
+    """States of free flight from the runs: every take-off (after a collision) and every entry into the bed zone,
+    the two ends of the flights (the drag law's two branches, Re above and below 1000, are both among them)."""
+    take_offs = [np.concatenate([c[tr.COLL_X:tr.COLL_Z + 1], c[tr.COLL_VX1:tr.COLL_WZ1 + 1]])
+                 for r in runs for c in r.collisions]
+    entries = [s[tr.SECT_STATE0:tr.SECT_STATE0 + 9] for r in runs for s in r.sectors]
+    return np.ascontiguousarray(take_offs + entries)
 
 
 def _per_call(fun, *args):
@@ -100,11 +111,10 @@ def main():
     print(f"  salt_core            rtol {p.numerics.rtol:g}: {n_salt:6d} jumps in {cpu:8.3f} s = "
           f"{rate_salt:9.1f} jumps/s   (statuses {statuses})")
     steps = sum(r.counters["steps"] + r.counters["rejected_steps"] for r in runs)
-    take_off = runs[0].collisions[0]   # position, and velocity and spin after the collision
-    y = np.concatenate([take_off[tr.COLL_X:tr.COLL_Z + 1], take_off[tr.COLL_VX1:tr.COLL_WZ1 + 1]])
+    states = _flight_states(runs)
     model, atol = model_vector(p), absolute_tolerances(p)
-    t_step = _per_call(_time_steps, y, model, atol, p.numerics.rtol, 2e-3)
-    t_rhs = _per_call(_time_rhs, y, model)
+    t_step = _per_call(_time_steps, states, model, atol, p.numerics.rtol, 2e-3)
+    t_rhs = _per_call(_time_rhs, states, model)
     per_jump = steps / n_salt
     ceiling = f"{1.0 / (per_jump * t_step):,.0f}".replace(",", " ")
     print(f"  where the time goes: {per_jump:.1f} steps per jump (rejected ones included), {t_step * 1e9:.0f} ns per "
