@@ -6,7 +6,7 @@ collision, so it follows the same trajectories) with solve_ivp at the same rtol 
 Dormand–Prince 5(4) pair as salt_core's stepper: the like-for-like comparison) and by DOP853 (8th order: more
 accurate at that rtol). Times are the CPU time of this process, pinned to one core (one thread: equal to the wall
 time on an idle core); the warm-up run that compiles or loads the kernels is excluded, and salt_core's time is the
-fastest of 20 repeats. The replay stops where salt_core enters an enduring contact (out of its scope) or where
+fastest of 20 repeats of each run, in rounds through the runs (:func:`comparisons.speed.fastest_runs`). The replay stops where salt_core enters an enduring contact (out of its scope) or where
 its integration parts from the run's (say a flight that only just leaves the bed zone in one of them), so each
 code's rate counts its own jumps; salt_core's time also holds its enduring-contact phases.
 
@@ -26,7 +26,7 @@ import time
 import numba
 import numpy as np
 
-from comparisons.speed import fastest_run
+from comparisons.speed import fastest_runs
 from salt_core import trajectory as tr
 from salt_core.integrate import dp5_step
 from salt_core.motion import MODE_FREE, N_CTX, rhs
@@ -99,11 +99,8 @@ def main():
                                   numerics={"max_jumps": jumps, "t_max": 1e4})
     assert p.numerics.rtol == RTOL
     simulate(p.replace(numerics={"max_jumps": 2}), 0, record_path=False)   # compile / load the cache
-    runs, cpu = [], 0.0
-    for seed in range(1, n_runs + 1):
-        run, best = fastest_run(p, seed, REPEATS)
-        runs.append(run)
-        cpu += best
+    runs, best = fastest_runs(p, list(range(1, n_runs + 1)), REPEATS)
+    cpu = sum(best)
     n_salt = sum(len(r.jumps) for r in runs)
     rate_salt = n_salt / cpu
     statuses = sorted({r.status for r in runs})

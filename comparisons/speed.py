@@ -48,6 +48,7 @@ TARGET_RATIO = 100.0                   # project target: salt_core faster than s
 TARGET_RATE = 50_000.0                 # project target: jumps per second on one core
 IMPACT_ANGLES = {"sliding": 45.0, "sticking": 15.0}   # deg from the normal
 TIMING_REPEATS = 3
+STEADY_REPEATS = 10   # the steady rate times 0.03 s of runs at the quick preset: its rounds are cheap
 SALT_RTOLS = (1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10)
 MEASURES = (("length", "jump length |ΔL|/L"), ("height", "jump height |ΔH|/H"),
             ("rebound_angle", "rebound angle |Δθ|/θ"))
@@ -80,15 +81,20 @@ def _stats(values):
     return (float(np.median(x)), float(np.max(x))) if x.size else (math.nan, math.nan)
 
 
-def fastest_run(params, seed, repeats=TIMING_REPEATS):
-    """The run of ``params`` from ``seed`` (an int or a SeedSequence) and the fastest CPU time [s] of ``repeats``
-    repeats of it (runs take milliseconds: the fastest rides out bursts of machine noise)."""
-    times = []
+def fastest_runs(params, seeds, repeats=TIMING_REPEATS):
+    """The runs of ``params`` from the ``seeds`` (ints or SeedSequences) and the fastest CPU time [s] of each over
+    ``repeats`` rounds. A run takes milliseconds, so the fastest of its repeats rides out bursts of machine noise;
+    the rounds go through all the seeds in turn, so that the repeats of one run are spread over the whole
+    measurement rather than over one burst (with the repeats of each run back to back, the report's steady rate
+    read 23 000 jumps/s in two of four runs and 34 000-36 000 in the others, on the same code)."""
+    runs = [None] * len(seeds)
+    best = [math.inf] * len(seeds)
     for _ in range(repeats):
-        t0 = time.process_time()
-        run = simulate(params, np.random.default_rng(seed), record_path=False)
-        times.append(time.process_time() - t0)
-    return run, min(times)
+        for k, seed in enumerate(seeds):
+            t0 = time.process_time()
+            runs[k] = simulate(params, np.random.default_rng(seed), record_path=False)
+            best[k] = min(best[k], time.process_time() - t0)
+    return runs, best
 
 
 def salt_core_point(params, seeds, truth_method, truth_rtol):
@@ -96,11 +102,7 @@ def salt_core_point(params, seeds, truth_method, truth_rtol):
 
     Returns (runs, replays, seconds per jump, pooled differences, statuses of the replays).
     """
-    runs, best = [], []
-    for ss in seeds:
-        run, cpu = fastest_run(params, ss)
-        runs.append(run)
-        best.append(cpu)
+    runs, best = fastest_runs(params, seeds)
     n_jumps = sum(len(r.jumps) for r in runs)
     refs = [replay(r, method=truth_method, rtol=truth_rtol, resync=True) for r in runs]
     diffs = [jump_differences(r, f) for r, f in zip(runs, refs)]
@@ -109,14 +111,12 @@ def salt_core_point(params, seeds, truth_method, truth_rtol):
 
 def steady_rate(params, seeds, jumps):
     """Jumps per CPU second of salt_core alone over runs of ``jumps`` jumps from the seeds, released at the fluid
-    velocity (so that the release and the shell's per-run cost weigh little): the fastest of TIMING_REPEATS."""
+    velocity (so that the release and the shell's per-run cost weigh little): the fastest of STEADY_REPEATS rounds
+    (:func:`fastest_runs`)."""
     p = params.replace(start={"velocity_rel": 1.0}, numerics={"max_jumps": jumps})
-    n_jumps, cpu = 0, 0.0
-    for ss in seeds:
-        run, t = fastest_run(p, ss)
-        n_jumps += len(run.jumps)
-        cpu += t
-    return n_jumps / cpu, n_jumps
+    runs, best = fastest_runs(p, seeds, STEADY_REPEATS)
+    n_jumps = sum(len(run.jumps) for run in runs)
+    return n_jumps / sum(best), n_jumps
 
 
 def ivp_point(runs, truths, method, rtol):
