@@ -87,6 +87,9 @@ STALL_MOVE = 1e-9        # an event after which the centre moved less than this 
 MAX_STALLED = 16         # after this many such events a groove contact is taken whatever its normal forces
 GROOVE_LET_GO = 1e-6     # groove normal forces below this fraction of the submerged weight count as zero
 TOUCH_TOL = 1e-9         # relative gap under which spheres touch at one instant (simultaneous contacts)
+# a contact is located where the gap has closed to below this fraction of R_c (1000x below TOUCH_TOL): at 1e-15
+# the location fought the round-off of positions a metre downstream, 19 secant iterations a contact instead of 4
+LOCATE_GAP_TOL = 1e-12
 EV_NONE, EV_ENTRY, EV_EXIT, EV_BOTTOM, EV_APEX, EV_CONTACT, EV_LIFT, EV_SLIP, EV_GRIP = 0, 1, 2, 3, 4, 5, 6, 7, 8
 EV_KINK = 9   # 9, 10, 11: the centre crosses a level where the forces break (see _kink_level; at 9 a jump)
 EV_DRAG_BREAK = 12   # the particle Reynolds number crosses NEWTON_RE, where the Schiller–Naumann drag jumps
@@ -367,7 +370,7 @@ def _locate_gap(y0, Q, sa, sb, cx, cy, cz, rc, off, tmp):
             if side == 1:
                 ga *= 0.5
             side = 1
-        if ga < 1e-15 * rc:
+        if ga < LOCATE_GAP_TOL * rc:
             break
     return sa
 
