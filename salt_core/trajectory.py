@@ -90,6 +90,12 @@ TOUCH_TOL = 1e-9         # relative gap under which spheres touch at one instant
 # a contact is located where the gap has closed to below this fraction of R_c (1000x below TOUCH_TOL): at 1e-15
 # the location fought the round-off of positions a metre downstream, 19 secant iterations a contact instead of 4
 LOCATE_GAP_TOL = 1e-12
+# a scalar event of free flight is located to a bracket of this fraction of the step: 1e-15 lies below the
+# round-off resolution of a typical level crossing (18.5 Illinois iterations an event; at 1e-12, 12), and the
+# restart lies past the event by far less than TOUCH_TOL R_c. The events of enduring contact (lift-off, slip, grip)
+# keep 1e-15: 1e-12 is not measured there
+LOCATE_FREE_TOL = 1e-12
+LOCATE_CONTACT_TOL = 1e-15
 EV_NONE, EV_ENTRY, EV_EXIT, EV_BOTTOM, EV_APEX, EV_CONTACT, EV_LIFT, EV_SLIP, EV_GRIP = 0, 1, 2, 3, 4, 5, 6, 7, 8
 EV_KINK = 9   # 9, 10, 11: the centre crosses a level where the forces break (see _kink_level; at 9 a jump)
 EV_DRAG_BREAK = 12   # the particle Reynolds number crosses NEWTON_RE, where the Schiller–Naumann drag jumps
@@ -97,6 +103,12 @@ EV_SPIN_BREAK = 13   # the rotational Reynolds number crosses SPIN_RE_CROSSING, 
 KINK_AIM = 1e-5          # a step toward a kink (the flow's or the spin torque's) ends this fraction of itself past it
 KINK_REDO = 1.0 - 1e-4   # a kink (or the spin torque's) found before this fraction of a step: taken again to end there
 EXCURSION_BAND = 0.05    # a step with both ends within this fraction of Re = 1000 is searched for an excursion across
+# the drag's branch in free flight (_set_branches): the model's own law, the side of Re = 1000, or held
+DRAG_OWN, DRAG_BY_SIDE, DRAG_HELD = 0, 1, 2
+# a path that clings to Re = 1000 (a discontinuous law can hold the motion on its jump: a sliding mode) would be
+# switched at every fraction of a step; after MAX_STALLED switches without progress the branch is held until Re
+# leaves this band around 1000
+DRAG_HOLD_BAND = EXCURSION_BAND
 SINGULAR_ROOM = 0.5      # a step moves the centre at most this fraction of its height above a log term's singular level
 
 
@@ -209,15 +221,20 @@ def _set_branches(flight, model, mode, y, sided):
     step may straddle a jump of the forces with every stage on one law (the crossing is an event, where the branch
     changes):
 
-    - the drag: with ``sided`` (the Schiller–Naumann law in free flight) the branch of the side of Re = 1000 the
-      state ``y`` is on, continued across it; otherwise the model's own law;
+    - the drag, by ``sided``: DRAG_BY_SIDE (the Schiller–Naumann law in free flight) the branch of the side of
+      Re = 1000 the state ``y`` is on, continued across it; DRAG_HELD the branch ``flight`` has (a path that
+      clings to Re = 1000, see DRAG_HOLD_BAND); DRAG_OWN (or in enduring contact) the model's own law;
     - the log law at the centre (where the flow's forces read it), in free flight: the branch of the side of the
       roughness level (:func:`salt_core.dynamics.centre_flow`), where du_x/dy, and with it Ω_r and the fluid
       acceleration, jump; otherwise the law itself (in enduring contact a step can start on the level, where a
       projection onto the contact put it, and would end at it again and again)."""
     law = model[M_DRAG_LAW]
-    if sided and mode == MODE_FREE:
-        law = DRAG_SN_ABOVE if particle_reynolds(y, model) > NEWTON_RE else DRAG_SN_BELOW
+    if mode == MODE_FREE and sided != DRAG_OWN:
+        held = flight[M_DRAG_LAW]
+        if sided == DRAG_HELD and (held == DRAG_SN_ABOVE or held == DRAG_SN_BELOW):
+            law = held
+        else:
+            law = DRAG_SN_ABOVE if particle_reynolds(y, model) > NEWTON_RE else DRAG_SN_BELOW
     flight[M_DRAG_LAW] = law
     side = 0.0
     if mode == MODE_FREE and _flow_has_kinks(model):
@@ -283,6 +300,7 @@ def _locate_scalar(ev, mode, y0, Q, sa, sb, ga, model, ctx, cfg, slip, tmp):
     """Illinois root of a scalar event in [sa, sb] with g(sa) = ga and a sign change; returns the fraction just past it."""
     dense_eval(y0, Q, sb, tmp)
     gb = _scalar_event(ev, mode, tmp, model, ctx, cfg, slip)
+    tol = LOCATE_FREE_TOL if mode == MODE_FREE else LOCATE_CONTACT_TOL
     side = 0
     for _ in range(80):
         if gb == ga:
@@ -302,7 +320,7 @@ def _locate_scalar(ev, mode, y0, Q, sa, sb, ga, model, ctx, cfg, slip, tmp):
             if side == 1:
                 ga *= 0.5
             side = 1
-        if sb - sa < 1e-15:
+        if sb - sa < tol:
             break
     # the far side of the root: the next step starts past the event, so it cannot fire again at the restart
     return sb
@@ -793,6 +811,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     # breaks of the force law away from fixed levels: the drag jump at Re = NEWTON_RE, the spin torque's kink
     break_on = np.zeros(2, dtype=np.bool_)
     break_on[0] = model[M_DRAG_ON] != 0.0 and int(model[M_DRAG_LAW]) == DRAG_SCHILLER_NAUMANN
+    drag_rule = DRAG_BY_SIDE if break_on[0] else DRAG_OWN
     break_on[1] = model[M_SPIN_TORQUE_ON] != 0.0
     # the model the stepper integrates with: the branches of the force law's jumps (_set_branches)
     flight = model.copy()
@@ -877,7 +896,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
 
     in_zone = y[1] < y_high
     build_now = in_zone
-    _restart(mode, y, model, flight, ctx, f0, break_on[0])
+    _restart(mode, y, model, flight, ctx, f0, drag_rule)
     n_rhs += 1
     h = 1e-3 * math.sqrt(d_s / 9.81)
     if h > h_max:
@@ -962,7 +981,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     break
                 if _lift_clear(y, centres, n_sites, rc):
                     sects[0, SECT_STATE0 + 1] = y[1]
-                    _restart(mode, y, model, flight, ctx, f0, break_on[0])
+                    _restart(mode, y, model, flight, ctx, f0, drag_rule)
                     n_rhs += 1
             speed = math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
             if speed * h > travel:
@@ -1072,7 +1091,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             # the drag law's jump and the spin torque's kink are breaks of the forces like the kinks of the flow:
             # steps end there, in free flight (in enduring contact the motion can follow a break, and its steps
             # would end at every one of them)
-            if break_on[b] and mode == MODE_FREE:
+            if break_on[b] and mode == MODE_FREE and not (b == 0 and drag_rule == DRAG_HELD):
                 g0 = break_prev[b]
                 if g0 != g0:
                     g0 = _scalar_event(EV_DRAG_BREAK + b, mode, y, model, ctx, cfg, slip)
@@ -1192,18 +1211,22 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                         slip[0] = ucx / uc
                         slip[1] = ucy / uc
                         slip[2] = ucz / uc
-                _restart(mode, y, model, flight, ctx, f0, break_on[0])
+                _restart(mode, y, model, flight, ctx, f0, drag_rule)
                 n_rhs += 1
             else:
                 for i in range(y.shape[0]):
                     f0[i] = K[6, i]
+                if drag_rule == DRAG_HELD:
+                    break_end[0] = _scalar_event(EV_DRAG_BREAK, mode, y, model, ctx, cfg, slip)
+                    if abs(break_end[0]) > DRAG_HOLD_BAND * NEWTON_RE:
+                        drag_rule = DRAG_BY_SIDE   # Re has left the jump: its side decides again (just below)
                 for b in range(2):
                     break_prev[b] = break_end[b]
-                if ((break_on[0] and (flight[M_DRAG_LAW] == DRAG_SN_ABOVE) != (break_end[0] > 0.0))
+                if ((drag_rule == DRAG_BY_SIDE and (flight[M_DRAG_LAW] == DRAG_SN_ABOVE) != (break_end[0] > 0.0))
                         or (n_kinks > 0 and (flight[M_FLOW_SIDE] > 0.0) != _on_flow_branch_above(y, model))):
                     # a step that started a round-off across a jump from its branch's side ends on the other:
                     # the law follows from here
-                    _restart(mode, y, model, flight, ctx, f0, break_on[0])
+                    _restart(mode, y, model, flight, ctx, f0, drag_rule)
                     n_rhs += 1
             if y[1] > max_y:
                 max_y = y[1]
@@ -1217,6 +1240,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             # events that follow each other while nothing happens: the contact modes are cycling (measured from
             # the last event, not from the step's start: the steps between such events are as short as they)
             stalled = stalled + 1 if _no_progress(tmp, x_event, y_event, z_event, d_s) else 0
+            if ev == EV_DRAG_BREAK and stalled >= MAX_STALLED:
+                drag_rule = DRAG_HELD
             for b in range(2):
                 break_prev[b] = np.nan   # the state changes here (and a contact mode may follow)
             x_event = tmp[0]
@@ -1441,7 +1466,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                             contact_k2 = -1
                 if status == STUCK:
                     sects[sector, SECT_OUTCOME] = ENTRY_STUCK
-            _restart(mode, y, model, flight, ctx, f0, break_on[0])
+            _restart(mode, y, model, flight, ctx, f0, drag_rule)
             n_rhs += 1
 
         if record_path and n_path < path.shape[0]:

@@ -126,7 +126,9 @@ def test_saltation_with_basset_agrees_with_solve_ivp_and_differs_from_without():
 def test_no_failed_runs_with_basset(u_star, d_s, kind):
     """With the history force on, every run still ends with a physical status. A run at 0.05 m/s once cycled
     through zero-time contacts to the collision cap: free flight carried the window's mass and enduring contact
-    did not, so each took the other's way out."""
+    did not, so each took the other's way out. Seed 34 at 0.05 m/s (cubic) once clung to Re = 1000 in free flight
+    and was switched between the drag's branches 299 421 times, 4e-14 s apart, to the step budget: the branch is now
+    held there until Re leaves the band around 1000 (salt_core.trajectory.DRAG_HOLD_BAND)."""
     p = SaltationParams().replace(flow={"u_star": u_star}, particle={"diameter": d_s}, bed={"kind": kind},
                                   forces={"basset": True}, start={"velocity_rel": 1.0},
                                   numerics={"max_jumps": 30, "t_max": 10.0})
