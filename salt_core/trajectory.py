@@ -107,7 +107,7 @@ EXCURSION_BAND = 0.05    # a step with both ends within this fraction of Re = 10
 DRAG_OWN, DRAG_BY_SIDE, DRAG_HELD = 0, 1, 2
 # a path that clings to Re = 1000 (a discontinuous law can hold the motion on its jump: a sliding mode) would be
 # switched at every fraction of a step; after MAX_STALLED switches without progress the branch is held until Re
-# leaves this band around 1000
+# leaves this band around 1000 (within it the two branches differ by at most 2.1 %)
 DRAG_HOLD_BAND = EXCURSION_BAND
 SINGULAR_ROOM = 0.5      # a step moves the centre at most this fraction of its height above a log term's singular level
 
@@ -231,10 +231,12 @@ def _set_branches(flight, model, mode, y, sided):
     law = model[M_DRAG_LAW]
     if mode == MODE_FREE and sided != DRAG_OWN:
         held = flight[M_DRAG_LAW]
-        if sided == DRAG_HELD and (held == DRAG_SN_ABOVE or held == DRAG_SN_BELOW):
-            law = held
+        re = particle_reynolds(y, model)
+        if (sided == DRAG_HELD and (held == DRAG_SN_ABOVE or held == DRAG_SN_BELOW)
+                and abs(re - NEWTON_RE) <= DRAG_HOLD_BAND * NEWTON_RE):
+            law = held   # (a collision that takes Re out of the band ends the hold)
         else:
-            law = DRAG_SN_ABOVE if particle_reynolds(y, model) > NEWTON_RE else DRAG_SN_BELOW
+            law = DRAG_SN_ABOVE if re > NEWTON_RE else DRAG_SN_BELOW
     flight[M_DRAG_LAW] = law
     side = 0.0
     if mode == MODE_FREE and _flow_has_kinks(model):
