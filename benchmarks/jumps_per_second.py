@@ -6,15 +6,16 @@ collision, so it follows the same trajectories) with solve_ivp at the same rtol 
 Dormand–Prince 5(4) pair as salt_core's stepper: the like-for-like comparison) and by DOP853 (8th order: more
 accurate at that rtol). Times are the CPU time of this process, pinned to one core (one thread: equal to the wall
 time on an idle core); the warm-up run that compiles or loads the kernels is excluded, and salt_core's time is the
-fastest of 20 repeats of each run, in rounds through the runs (:func:`comparisons.speed.fastest_runs`). The replay stops where salt_core enters an enduring contact (out of its scope) or where
-its integration parts from the run's (say a flight that only just leaves the bed zone in one of them), so each
-code's rate counts its own jumps; salt_core's time also holds its enduring-contact phases.
+fastest of 20 repeats of each run, in rounds through the runs (:func:`comparisons.speed.fastest_runs`). The replay
+stops where salt_core enters an enduring contact (out of its scope) or where its integration parts from the run's
+(say a flight that only just leaves the bed zone in one of them), so each code's rate counts its own jumps;
+salt_core's time also holds its enduring-contact phases.
 
 Then, in the same run, where salt_core's time goes: the integrator steps per jump (rejected ones included), the
 cost of one Dormand–Prince step (six right-hand sides) and of one right-hand side, averaged over the take-off and
 zone-entry states of these runs (one state alone misleads: a right-hand side costs about 40 ns where Re > 1000 and
-the drag is Newton's, about 68 ns below, where it takes a power), and the rate the steps alone would allow (the rest of a jump's time is event location, contact and site searches, and the
-loop).
+the drag is Newton's, about 68 ns below, where it takes a power), and the rate the steps alone would allow (the
+rest of a jump's time is event location, contact and site searches, and the loop).
 
 Run: .venv/bin/python benchmarks/jumps_per_second.py [u_star [jumps [runs]]]   (defaults 0.1 m/s, 100, 5)
 """
@@ -71,7 +72,7 @@ def _time_rhs(n, states, model):
 
 def _flight_states(runs):
     """States of free flight from the runs: every take-off (after a collision) and every entry into the bed zone,
-    the two ends of the flights (the drag law's two branches, Re above and below 1000, are both among them)."""
+    the two ends of the flights, so that the drag law is timed on both sides of Re = 1000 as the runs meet them."""
     take_offs = [np.concatenate([c[tr.COLL_X:tr.COLL_Z + 1], c[tr.COLL_VX1:tr.COLL_WZ1 + 1]])
                  for r in runs for c in r.collisions]
     entries = [s[tr.SECT_STATE0:tr.SECT_STATE0 + 9] for r in runs for s in r.sectors]
