@@ -77,7 +77,7 @@ import math
 import numpy as np
 
 from salt_core._jit import kernel
-from salt_core.flow import log_law_velocity
+from salt_core.flow import log_branch_gradient, log_branch_velocity, log_law_velocity
 from salt_core.forces import DRAG_LAWS, drag_force, magnus_force, shear_lift_force, spin_torque
 
 M_D = 0
@@ -317,7 +317,7 @@ def centre_flow(y, model):
         return 0.0, 0.0
     u_star = model[M_U_STAR]
     kappa = model[M_KAPPA]
-    return u_star / kappa * math.log(h / y_r), u_star / (kappa * h)
+    return log_branch_velocity(h, u_star, y_r, kappa), log_branch_gradient(h, u_star, kappa)
 
 
 @kernel

@@ -10,7 +10,7 @@ rough wall (Nikuradse; e.g. Schlichting & Gersten, *Boundary-Layer Theory*, 2017
 constant (0.41). The law holds in the wall layer of a fully rough flow, roughly k_s⁺ = u* k_s/ν > 70 and
 y - y_ref below ~0.2 of the flow depth; it is used here for the whole height a saltating grain reaches.
 
-The two profile functions are kernels (see :mod:`salt_core._jit`): scalar floats in, a float out, no exceptions, so
+The profile functions are kernels (see :mod:`salt_core._jit`): scalar floats in, a float out, no exceptions, so
 they run compiled inside the saltation loop and as plain Python in YADE's interpreter.
 """
 
@@ -49,7 +49,21 @@ def log_law_velocity(y, u_star, y_ref, y_r, kappa):
     if h <= y_r:
         # below the roughness level the log law would turn negative; the fluid there is taken at rest
         return 0.0
+    return log_branch_velocity(h, u_star, y_r, kappa)
+
+
+@kernel(inline=True)
+def log_branch_velocity(h, u_star, y_r, kappa):
+    """(u*/κ) ln(h/y_r) [m/s] at the height ``h`` = y − y_ref > 0 [m] above the law's origin: the logarithm alone,
+    without the cut at the roughness level (the saltation loop continues it across that level, see
+    :func:`salt_core.dynamics.centre_flow`)."""
     return u_star / kappa * math.log(h / y_r)
+
+
+@kernel(inline=True)
+def log_branch_gradient(h, u_star, kappa):
+    """u*/(κ h) [1/s], the gradient of :func:`log_branch_velocity`."""
+    return u_star / (kappa * h)
 
 
 @kernel
@@ -70,7 +84,7 @@ def log_law_gradient(y, u_star, y_ref, y_r, kappa):
     h = y - y_ref
     if h <= y_r:
         return 0.0
-    return u_star / (kappa * h)
+    return log_branch_gradient(h, u_star, kappa)
 
 
 def roughness_reynolds(u_star, k_s, nu):

@@ -109,6 +109,12 @@ DRAG_OWN, DRAG_BY_SIDE, DRAG_HELD = 0, 1, 2
 # switched at every fraction of a step; after MAX_STALLED switches without progress the branch is held until Re
 # leaves this band around 1000 (within it the two branches differ by at most 2.1 %)
 DRAG_HOLD_BAND = EXCURSION_BAND
+
+
+@kernel
+def _in_hold_band(g):
+    """Whether Re - NEWTON_RE = ``g`` lies in the band where a held drag branch stays held (DRAG_HOLD_BAND)."""
+    return abs(g) <= DRAG_HOLD_BAND * NEWTON_RE
 SINGULAR_ROOM = 0.5      # a step moves the centre at most this fraction of its height above a log term's singular level
 
 
@@ -233,7 +239,7 @@ def _set_branches(flight, model, mode, y, sided):
         held = flight[M_DRAG_LAW]
         re = particle_reynolds(y, model)
         if (sided == DRAG_HELD and (held == DRAG_SN_ABOVE or held == DRAG_SN_BELOW)
-                and abs(re - NEWTON_RE) <= DRAG_HOLD_BAND * NEWTON_RE):
+                and _in_hold_band(re - NEWTON_RE)):
             law = held   # (a collision that takes Re out of the band ends the hold)
         else:
             law = DRAG_SN_ABOVE if re > NEWTON_RE else DRAG_SN_BELOW
@@ -1079,7 +1085,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     # the step integrated the branch of its side of the roughness level (_restart): an end on the
                     # other side is the crossing, also when the step starts on the level
                     crossed = _on_flow_branch_above(y_new, model) != (flight[M_FLOW_SIDE] > 0.0)
-                    g0 = (y[1] - model[M_Y_REF]) - model[M_Y_R]   # the event function's own value
+                    g0 = _scalar_event(EV_KINK, mode, y, model, ctx, cfg, slip)   # the event function's own value
                 else:
                     # a step that starts on the level (just after this event; a contact projection may have
                     # nudged the centre back across it) has its kink at its start: nothing to end
@@ -1220,7 +1226,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
                     f0[i] = K[6, i]
                 if drag_rule == DRAG_HELD:
                     break_end[0] = _scalar_event(EV_DRAG_BREAK, mode, y, model, ctx, cfg, slip)
-                    if abs(break_end[0]) > DRAG_HOLD_BAND * NEWTON_RE:
+                    if not _in_hold_band(break_end[0]):
                         drag_rule = DRAG_BY_SIDE   # Re has left the jump: its side decides again (just below)
                 for b in range(2):
                     break_prev[b] = break_end[b]
