@@ -386,7 +386,7 @@ def particle_reynolds(state, model):
     """Particle Reynolds number |u(y) - v| d / nu [-] of the state (the one the drag law reads)."""
     urx = centre_flow(state[1], model)[0] - state[3]
     ur = math.sqrt(urx * urx + state[4] * state[4] + state[5] * state[5])
-    return ur * model[M_D] / model[M_NU]
+    return ur * (model[M_D] / model[M_NU])   # as forces.drag_force computes it, to the bit
 
 
 @kernel
@@ -396,7 +396,7 @@ def rotational_reynolds(state, model):
     orz = state[8] + 0.5 * centre_flow(state[1], model)[1]
     om = math.sqrt(state[6] * state[6] + state[7] * state[7] + orz * orz)
     r = 0.5 * model[M_D]
-    return om * r * r / model[M_NU]
+    return om * (r * r / model[M_NU])   # as forces.spin_torque computes it, to the bit
 
 
 @kernel

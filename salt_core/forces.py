@@ -149,7 +149,7 @@ def drag_force(urx, ury, urz, d, rho_f, nu, law):
     ur = math.sqrt(urx * urx + ury * ury + urz * urz)
     if ur == 0.0:
         return 0.0, 0.0, 0.0
-    re = ur * d / nu
+    re = ur * (d / nu)   # d/ν, not a division on the path from u_r to the force (see flow.log_branch_velocity)
     # ½ ρ C_D (π d²/4) |u_r| = (π/8) ρ ν d (C_D Re): regular as |u_r| -> 0
     k = 0.125 * math.pi * rho_f * nu * d * drag_coefficient_re(re, law)
     return k * urx, k * ury, k * urz
@@ -289,7 +289,7 @@ def spin_torque(orx, ory, orz, d, rho_f, nu):
     if om == 0.0:
         return 0.0, 0.0, 0.0
     r = 0.5 * d
-    re_w = om * r * r / nu
+    re_w = om * (r * r / nu)   # as the drag's Re (drag_force)
     # (ρ/2) r⁵ C_ω |Ω| = (ρ/2) r³ ν (C_ω Re_ω): no division by Re_ω
     k = -0.5 * rho_f * r * r * r * nu * rotation_coefficient_re(re_w)
     return k * orx, k * ory, k * orz
