@@ -277,11 +277,6 @@ def hydro_force_torque(x, y, z, vx, vy, vz, wx, wy, wz, model):
     fx = 0.0
     fy = 0.0
     fz = 0.0
-    if model[M_DRAG_ON] != 0.0:
-        dx, dy, dz = drag_force(ux - vx, -vy, -vz, d, rho_f, nu, model[M_DRAG_LAW])
-        fx += dx
-        fy += dy
-        fz += dz
     if model[M_SHEAR_LIFT_ON] != 0.0:
         half = 0.5 * d
         dut = log_law_velocity(y + half, u_star, y_ref, y_r, kappa) - vx
@@ -293,6 +288,13 @@ def hydro_force_torque(x, y, z, vx, vy, vz, wx, wy, wz, model):
         fx += mx
         fy += my
         fz += mz
+    # the drag last: its chain (log law, |u_r|, Re^0.687) is the longest, and each stage of a step waits for it;
+    # added last, no other term's addition follows it (a step took 7 % longer with the drag first)
+    if model[M_DRAG_ON] != 0.0:
+        dx, dy, dz = drag_force(ux - vx, -vy, -vz, d, rho_f, nu, model[M_DRAG_LAW])
+        fx += dx
+        fy += dy
+        fz += dz
 
     tx = 0.0
     ty = 0.0
@@ -362,7 +364,6 @@ def derivatives(state, model, out):
     vz = state[5]
     fx, fy, fz, tx, ty, tz = hydro_force_torque(state[0], state[1], state[2], vx, vy, vz,
                                                 state[6], state[7], state[8], model)
-    fx += _fluid_accel_force_x(state[1], vy, c_m, m_f, model)
     buoyant = m - m_f
     out[0] = vx
     out[1] = vy
@@ -370,9 +371,10 @@ def derivatives(state, model, out):
     out[6] = tx * inv_inertia
     out[7] = ty * inv_inertia
     out[8] = tz * inv_inertia
-    fx += buoyant * model[M_GX]
-    fy += buoyant * model[M_GY]
-    fz += buoyant * model[M_GZ]
+    # the weight and the fluid acceleration first, the hydrodynamic force (its drag last) after them
+    fx = (buoyant * model[M_GX] + _fluid_accel_force_x(state[1], vy, c_m, m_f, model)) + fx
+    fy = buoyant * model[M_GY] + fy
+    fz = buoyant * model[M_GZ] + fz
     if model.shape[0] <= N_MODEL:
         out[3] = fx * inv_mass
         out[4] = fy * inv_mass
@@ -385,8 +387,9 @@ def derivatives(state, model, out):
 def particle_reynolds(state, model):
     """Particle Reynolds number |u(y) - v| d / nu [-] of the state (the one the drag law reads)."""
     urx = centre_flow(state[1], model)[0] - state[3]
-    ur = math.sqrt(urx * urx + state[4] * state[4] + state[5] * state[5])
-    return ur * (model[M_D] / model[M_NU])   # as forces.drag_force computes it, to the bit
+    # |u_r| and Re as forces.drag_force computes them, to the bit
+    ur = math.sqrt(urx * urx + (state[4] * state[4] + state[5] * state[5]))
+    return ur * (model[M_D] / model[M_NU])
 
 
 @kernel

@@ -146,7 +146,8 @@ def drag_force(urx, ury, urz, d, rho_f, nu, law):
         (F_x, F_y, F_z) [N], parallel to u_r (so opposing the sphere's motion through the fluid); exactly zero at
         u_r = 0.
     """
-    ur = math.sqrt(urx * urx + ury * ury + urz * urz)
+    # u_r,x comes last (from the log law of the flow): its square is added last
+    ur = math.sqrt(urx * urx + (ury * ury + urz * urz))
     if ur == 0.0:
         return 0.0, 0.0, 0.0
     re = ur * (d / nu)   # d/ν, not a division on the path from u_r to the force (see flow.log_branch_velocity)

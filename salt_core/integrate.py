@@ -83,14 +83,19 @@ def dp5_step(mode, y, f0, h, model, ctx, atol, rtol, K, y_new, work):
         y_new[i] = y[i] + h * acc
     _stage_derivative(mode, y_new, model, ctx, K[6])
     length, speed = _horizontal_scales(y, y_new)
+    # two partial sums and 1/n: the norm's additions and division lie on the path to the next step's size
     err2 = 0.0
+    err2_odd = 0.0
     for i in range(n):
         acc = 0.0
         for j in range(7):
             acc += E[j] * K[j, i]
         q = h * acc / (atol[i] + rtol * _error_size(y, y_new, i, length, speed))
-        err2 += q * q
-    return math.sqrt(err2 / n)
+        if i % 2 == 0:
+            err2 += q * q
+        else:
+            err2_odd += q * q
+    return math.sqrt((err2 + err2_odd) * (1.0 / n))
 
 
 @kernel(inline=True)
