@@ -91,7 +91,8 @@ TOUCH_TOL = 1e-9         # relative gap under which spheres touch at one instant
 # the location fought the round-off of positions a metre downstream, 19 secant iterations a contact instead of 4
 LOCATE_GAP_TOL = 1e-12
 # a scalar event of free flight is located to a bracket of this fraction of the step: 1e-15 lies below the
-# round-off resolution of a typical level crossing (18.5 Illinois iterations an event; at 1e-12, 12), and the
+# round-off resolution of a typical level crossing (18.5 Illinois iterations an event; at 1e-12, 12; and 5.4 since
+# an iterate on the root itself, frequent where g is a level's difference, ends the search), and the
 # restart lies past the event by far less than TOUCH_TOL R_c. The events of enduring contact (lift-off, slip, grip)
 # keep 1e-15: 1e-12 is not measured there
 LOCATE_FREE_TOL = 1e-12
@@ -311,11 +312,18 @@ def _locate_scalar(ev, mode, y0, Q, sa, sb, ga, model, ctx, cfg, slip, tmp):
     tol = LOCATE_FREE_TOL if mode == MODE_FREE else LOCATE_CONTACT_TOL
     side = 0
     for _ in range(80):
-        if gb == ga:
+        if gb == ga or sb - sa < tol:
             break
         s = sb - gb * (sb - sa) / (gb - ga)
         if not (sa < s < sb):
             s = 0.5 * (sa + sb)
+        if ga == 0.0:
+            # an iterate fell exactly on the root (counted on the start's side): the point just past it closes the
+            # bracket, where the secant would only repeat sa and bisection crawl toward it (30 iterations)
+            s = sa + 0.5 * tol
+        # at least half the tolerance from either end, so that an iterate that converged onto the root from one
+        # side is followed by one just across it
+        s = min(max(s, sa + 0.5 * tol), sb - 0.5 * tol)
         dense_eval(y0, Q, s, tmp)
         g = _scalar_event(ev, mode, tmp, model, ctx, cfg, slip)
         if (g > 0.0) == (ga > 0.0):
@@ -328,7 +336,7 @@ def _locate_scalar(ev, mode, y0, Q, sa, sb, ga, model, ctx, cfg, slip, tmp):
             if side == 1:
                 ga *= 0.5
             side = 1
-        if sb - sa < tol:
+        if gb == 0.0:   # sb is the root itself, and no iterate can move it
             break
     # the far side of the root: the next step starts past the event, so it cannot fire again at the restart
     return sb

@@ -196,3 +196,59 @@ def test_a_sphere_the_chord_test_skips_is_never_reached_by_the_path(q, centre, r
     assert np.linalg.norm(path - chord, axis=1).max() <= deviation * (1.0 + 1e-12) + 1e-18
     if _path_misses(y0, Q, centre[0], centre[1], centre[2], rc, deviation):
         assert np.linalg.norm(path - np.array(centre), axis=1).min() > rc
+
+
+def _apex_locator(vy0, vy_coefficients, monkeypatch):
+    """Locate the apex (v_y = 0) on a dense output whose v_y is vy0 + sum_k c_k s^k, with the locator's Python
+    source and the compiled dense output counted: (the fraction returned, the dense-output evaluations)."""
+    import salt_core.trajectory as tr
+    from salt_core.integrate import dense_eval
+    from salt_core.motion import MODE_FREE, N_CTX
+    from salt_core.saltation import config_vector
+    calls = []
+
+    def counted(y0, Q, s, out):
+        calls.append(s)
+        dense_eval(y0, Q, s, out)
+
+    monkeypatch.setattr(tr, "dense_eval", counted)
+    p = SaltationParams()
+    y0 = np.zeros(9)
+    y0[4] = vy0
+    Q = np.zeros((9, 4))
+    Q[4, :len(vy_coefficients)] = vy_coefficients
+    s = tr._locate_scalar.py_func(tr.EV_APEX, MODE_FREE, y0, Q, 0.0, 1.0, vy0, model_vector(p),
+                                  np.zeros(N_CTX), config_vector(p, record_path=False, h_max=math.inf),
+                                  np.zeros(3), np.zeros(9))
+    return s, len(calls)
+
+
+def test_an_iterate_on_the_root_ends_the_scalar_event_search(monkeypatch):
+    """v_y = 1 - 2 s: the first secant iterate is the root 0.5 exactly. On the far side's count (g = 0 with the
+    start positive) it is the answer; the search used to bisect toward it to the tolerance (about 40 more
+    evaluations of the dense output)."""
+    s, evaluations = _apex_locator(1.0, [-2.0], monkeypatch)
+    assert s == 0.5
+    assert evaluations == 2   # the step's end and the iterate
+
+
+def test_an_iterate_on_the_root_from_below_is_followed_by_one_just_past_it(monkeypatch):
+    """v_y = -1 + 2 s (the start negative): the iterate 0.5 with g = 0 counts on the start's side, so the root
+    is at the bracket's start; the next point, half the tolerance past it, closes the bracket."""
+    from salt_core.trajectory import LOCATE_FREE_TOL
+    s, evaluations = _apex_locator(-1.0, [2.0], monkeypatch)
+    assert 0.5 < s <= 0.5 + LOCATE_FREE_TOL
+    assert evaluations == 3
+
+
+@pytest.mark.parametrize("coefficients", [[-1.1, 0.4], [-0.2, -1.3, 0.35], [-2.5, 3.0, -1.2, 0.05]])
+def test_a_smooth_crossing_is_located_to_the_tolerance_in_few_evaluations(coefficients, monkeypatch):
+    """A curved v_y(s) over a whole step: the returned fraction lies past the root by less than the tolerance, in
+    9-11 evaluations of the dense output (bisection alone would take about 40)."""
+    from salt_core.trajectory import LOCATE_FREE_TOL
+    vy0 = 0.3
+    s, evaluations = _apex_locator(vy0, coefficients, monkeypatch)
+    roots = np.polynomial.Polynomial([vy0] + coefficients).roots()
+    root = min(r.real for r in roots if abs(r.imag) < 1e-12 and 0.0 < r.real < 1.0)
+    assert 0.0 <= s - root <= LOCATE_FREE_TOL
+    assert evaluations <= 12
