@@ -180,3 +180,44 @@ def test_a_brief_excursion_across_the_drag_jump_within_one_step_is_found():
     assert re[0] < NEWTON_RE < re.max() < 1.001 * NEWTON_RE and re[-1] < NEWTON_RE   # the brief excursion
     err = np.linalg.norm(r[rising] - ref[:3, rising].T, axis=1).max()
     assert err < 3e-8, err
+
+
+def test_a_fall_held_on_the_drag_jump_is_followed_by_a_held_branch_not_by_endless_switches():
+    """A sliding mode on the jump: a grain settles in still water with a density whose terminal velocity lies
+    inside the jump, so above Re = 1000 (C_D = 0.44) it slows down and below (C_D = 0.4384) it speeds up, and the
+    motion clings to Re = 1000. The loop switched the branch at every crossing, a fraction of a step apart, until
+    the step budget ran out (Basset run, u* = 0.05 m/s, seed 34: 299 421 events 4e-14 s apart; here, without the
+    hold, the 3000 steps of this test's budget end the fall as failed at Re = 1000). Now the branch is held after
+    MAX_STALLED switches without progress: the fall runs to its time limit in 35 steps, at a settling speed between
+    the two branches' terminal speeds."""
+    from salt_core.forces import DRAG_SN_BELOW, drag_coefficient
+    from salt_core.saltation import initial_state
+    p = SaltationParams().replace(flow={"u_star": 0.0}, start={"height_rel": 200.0},
+                                  numerics={"max_jumps": 2, "t_max": 1.5, "max_steps": 3000})
+    rho_f = p.fluid.density
+    nu = p.fluid.kinematic_viscosity
+    g = p.flow.gravity
+    w_jump = NEWTON_RE * nu / D                          # the settling speed at Re = 1000
+    c_below = drag_coefficient(NEWTON_RE, DRAG_SN_BELOW)   # C_D at the jump on the law's lower branch
+    c_above = 0.44
+    c_mid = 0.5 * (c_below + c_above)
+    # the submerged weight balances the drag of C_D = c_mid at Re = 1000
+    rho_s = rho_f * (1.0 + 3.0 * c_mid * w_jump**2 / (4.0 * g * D))
+    p = p.replace(particle={"density": rho_s})
+    state0 = initial_state(p)
+    state0[3] = 0.0
+    state0[4] = -0.98 * w_jump                           # below the jump, speeding up toward it
+    run = simulate(p, 0, state0=state0, record_path=False)
+    assert run.status == "suspended", run.reason
+    assert run.counters["steps"] < 600
+    # held on one branch, the fall tends to that branch's terminal speed: between the two, each 0.1 % from the
+    # jump's (the exact sliding motion would keep Re = 1000)
+    from scipy.optimize import brentq
+    weight_per_drag = 4.0 * (rho_s / rho_f - 1.0) * g * D / 3.0   # C_D w^2 at the terminal speed
+    w_above = (weight_per_drag / c_above) ** 0.5
+    w_below = brentq(lambda w: drag_coefficient(w * D / nu, DRAG_SN_BELOW) * w * w - weight_per_drag,
+                     0.5 * w_jump, 2.0 * w_jump)
+    assert w_above < w_jump < w_below < 1.002 * w_jump
+    w_end = -run.final_state[4]
+    assert w_above * (1.0 - 1e-9) <= w_end <= w_below * (1.0 + 1e-9)
+    assert abs(run.final_state[3]) < 1e-12 and abs(run.final_state[5]) < 1e-12
