@@ -274,9 +274,10 @@ def _kink_level(q, model):
     return base
 
 
-@kernel
+@kernel(inline=True)
 def _scalar_event(ev, mode, y, model, ctx, cfg, slip):
-    """Value of a scalar event function at state ``y`` (roots are the events)."""
+    """Value of a scalar event function at state ``y`` (roots are the events). Inlined: a call passed its five
+    arrays as some 35 words, three times a step and at every iteration of a locator (2 % of a run; the same runs)."""
     if ev == EV_DRAG_BREAK:
         return particle_reynolds(y, model) - NEWTON_RE
     if ev == EV_SPIN_BREAK:
