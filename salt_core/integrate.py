@@ -164,10 +164,11 @@ def dense_coefficients(h, K, Q):
         Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3] = _dense_coefficients_of(h, K, i)
 
 
-@kernel
+@kernel(inline=True)
 def dense_eval(y0, Q, s, out):
     """The state at the fraction ``s`` of the step whose coefficients :func:`dense_coefficients` gave, into ``out``
-    (its first ``out.shape[0]`` components: events need only the first nine)."""
+    (its first ``out.shape[0]`` components: events need only the first nine). Inlined, as the event functions are:
+    the locators call it at every iteration (+1.6 % on runs of 300 jumps, the same runs)."""
     for i in range(out.shape[0]):
         out[i] = y0[i] + s * (Q[i, 0] + s * (Q[i, 1] + s * (Q[i, 2] + s * Q[i, 3])))
 
