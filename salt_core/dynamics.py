@@ -78,7 +78,8 @@ import numpy as np
 
 from salt_core._jit import kernel
 from salt_core.flow import log_branch_gradient, log_branch_velocity, log_law_velocity
-from salt_core.forces import DRAG_LAWS, drag_force, magnus_force, shear_lift_force, spin_torque
+from salt_core.forces import (DRAG_LAWS, drag_force, magnus_force, relative_speed_and_reynolds, shear_lift_force,
+                              spin_and_rotational_reynolds, spin_torque)
 
 M_D = 0
 M_RHO_S = 1
@@ -387,9 +388,7 @@ def derivatives(state, model, out):
 def particle_reynolds(state, model):
     """Particle Reynolds number |u(y) - v| d / nu [-] of the state (the one the drag law reads)."""
     urx = centre_flow(state[1], model)[0] - state[3]
-    # |u_r| and Re as forces.drag_force computes them, to the bit
-    ur = math.sqrt(urx * urx + (state[4] * state[4] + state[5] * state[5]))
-    return ur * (model[M_D] / model[M_NU])
+    return relative_speed_and_reynolds(urx, -state[4], -state[5], model[M_D], model[M_NU])[1]
 
 
 @kernel
@@ -397,9 +396,7 @@ def rotational_reynolds(state, model):
     """Rotational Reynolds number |Omega_r| (d/2)^2 / nu [-] of the state, Omega_r = omega - curl(u)/2 (the one the
     spin torque reads)."""
     orz = state[8] + 0.5 * centre_flow(state[1], model)[1]
-    om = math.sqrt(state[6] * state[6] + state[7] * state[7] + orz * orz)
-    r = 0.5 * model[M_D]
-    return om * (r * r / model[M_NU])   # as forces.spin_torque computes it, to the bit
+    return spin_and_rotational_reynolds(state[6], state[7], orz, model[M_D], model[M_NU])[1]
 
 
 @kernel

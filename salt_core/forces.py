@@ -123,6 +123,25 @@ def drag_coefficient(re, law):
     return drag_coefficient_re(re, law) / re
 
 
+@kernel(inline=True)
+def relative_speed_and_reynolds(urx, ury, urz, d, nu):
+    """(|u_r| [m/s], Re = |u_r| d/ν [-]) of the relative velocity u_r: the Reynolds number the drag reads, and
+    the one its jump's event function reads (salt_core.dynamics.particle_reynolds), to the bit."""
+    # u_r,x comes last (from the log law of the flow): its square is added last; and d/ν, not a division on the
+    # path from u_r to the force (see flow.log_branch_velocity)
+    ur = math.sqrt(urx * urx + (ury * ury + urz * urz))
+    return ur, ur * (d / nu)
+
+
+@kernel(inline=True)
+def spin_and_rotational_reynolds(orx, ory, orz, d, nu):
+    """(|Ω_r| [rad/s], Re_ω = |Ω_r| (d/2)²/ν [-]) of the relative spin Ω_r: the Reynolds number the spin torque
+    reads, and the one its kink's event function reads (salt_core.dynamics.rotational_reynolds), to the bit."""
+    om = math.sqrt(orx * orx + ory * ory + orz * orz)
+    r = 0.5 * d
+    return om, om * (r * r / nu)
+
+
 @kernel
 def drag_force(urx, ury, urz, d, rho_f, nu, law):
     """Drag on a sphere, F_D = ½ ρ_f C_D(Re) A |u_r| u_r.
@@ -146,11 +165,9 @@ def drag_force(urx, ury, urz, d, rho_f, nu, law):
         (F_x, F_y, F_z) [N], parallel to u_r (so opposing the sphere's motion through the fluid); exactly zero at
         u_r = 0.
     """
-    # u_r,x comes last (from the log law of the flow): its square is added last
-    ur = math.sqrt(urx * urx + (ury * ury + urz * urz))
+    ur, re = relative_speed_and_reynolds(urx, ury, urz, d, nu)
     if ur == 0.0:
         return 0.0, 0.0, 0.0
-    re = ur * (d / nu)   # d/ν, not a division on the path from u_r to the force (see flow.log_branch_velocity)
     # ½ ρ C_D (π d²/4) |u_r| = (π/8) ρ ν d (C_D Re): regular as |u_r| -> 0
     k = 0.125 * math.pi * rho_f * nu * d * drag_coefficient_re(re, law)
     return k * urx, k * ury, k * urz
@@ -286,11 +303,10 @@ def spin_torque(orx, ory, orz, d, rho_f, nu):
     tuple of float
         (T_x, T_y, T_z) [N m], antiparallel to Ω_r; exactly zero at Ω_r = 0; −π μ d³ Ω_r for Re_ω < 7.93.
     """
-    om = math.sqrt(orx * orx + ory * ory + orz * orz)
+    om, re_w = spin_and_rotational_reynolds(orx, ory, orz, d, nu)
     if om == 0.0:
         return 0.0, 0.0, 0.0
     r = 0.5 * d
-    re_w = om * (r * r / nu)   # as the drag's Re (drag_force)
     # (ρ/2) r⁵ C_ω |Ω| = (ρ/2) r³ ν (C_ω Re_ω): no division by Re_ω
     k = -0.5 * rho_f * r * r * r * nu * rotation_coefficient_re(re_w)
     return k * orx, k * ory, k * orz

@@ -104,6 +104,7 @@ EV_SPIN_BREAK = 13   # the rotational Reynolds number crosses SPIN_RE_CROSSING, 
 KINK_AIM = 1e-5          # a step toward a kink (the flow's or the spin torque's) ends this fraction of itself past it
 KINK_REDO = 1.0 - 1e-4   # a kink (or the spin torque's) found before this fraction of a step: taken again to end there
 EXCURSION_BAND = 0.05    # a step with both ends within this fraction of Re = 1000 is searched for an excursion across
+SINGULAR_ROOM = 0.5      # a step moves the centre at most this fraction of its height above a log term's singular level
 # the drag's branch in free flight (_set_branches): the model's own law, the side of Re = 1000, or held
 DRAG_OWN, DRAG_BY_SIDE, DRAG_HELD = 0, 1, 2
 # a path that clings to Re = 1000 (a discontinuous law can hold the motion on its jump: a sliding mode) would be
@@ -116,7 +117,6 @@ DRAG_HOLD_BAND = EXCURSION_BAND
 def _in_hold_band(g):
     """Whether Re - NEWTON_RE = ``g`` lies in the band where a held drag branch stays held (DRAG_HOLD_BAND)."""
     return abs(g) <= DRAG_HOLD_BAND * NEWTON_RE
-SINGULAR_ROOM = 0.5      # a step moves the centre at most this fraction of its height above a log term's singular level
 
 
 @kernel
