@@ -28,6 +28,7 @@ import numba
 import numpy as np
 
 from comparisons.speed import fastest_runs
+from salt_core import layouts as lay
 from salt_core import trajectory as tr
 from salt_core.integrate import dp5_step
 from salt_core.motion import MODE_FREE, N_CTX, rhs
@@ -73,9 +74,9 @@ def _time_rhs(n, states, model):
 def _flight_states(runs):
     """States of free flight from the runs: every take-off (after a collision) and every entry into the bed zone,
     the two ends of the flights, so that the drag law is timed on both sides of Re = 1000 as the runs meet them."""
-    take_offs = [np.concatenate([c[tr.COLL_X:tr.COLL_Z + 1], c[tr.COLL_VX1:tr.COLL_WZ1 + 1]])
+    take_offs = [np.concatenate([c[lay.COLL_X:lay.COLL_Z + 1], c[lay.COLL_VX_AFTER:lay.COLL_WZ_AFTER + 1]])
                  for r in runs for c in r.collisions]
-    entries = [s[tr.SECT_STATE0:tr.SECT_STATE0 + 9] for r in runs for s in r.sectors]
+    entries = [s[lay.SECT_X:lay.SECT_X + 9] for r in runs for s in r.sectors]
     return np.ascontiguousarray(take_offs + entries)
 
 

@@ -30,6 +30,7 @@ import time
 import numpy as np
 
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
+from salt_core import layouts as lay
 from salt_core import trajectory as tr
 from salt_core.collision import walton_single
 from salt_core.params import SaltationParams
@@ -272,7 +273,7 @@ def run(preset, workdir) -> Section:
     # ---- YADE: one impact over tc and dt ----------------------------------------------------------------------
     yade_rows, yade_error, startup = [], "", math.nan
     coll = np.concatenate([r.collisions for r in default_runs])
-    landing_speed = float(np.median(np.linalg.norm(coll[:, tr.COLL_VX:tr.COLL_VZ + 1], axis=1)))
+    landing_speed = float(np.median(np.linalg.norm(coll[:, lay.COLL_VX:lay.COLL_VZ + 1], axis=1)))
     with Timer(section.timings, "YADE impacts (all processes, start-up included)"):
         try:
             specs, keys = impact_scenes(base, landing_speed, size["tcs"], size["dt_fractions"])

@@ -7,7 +7,7 @@ which the tests use to check that both paths agree.
 Numba's on-disk cache keys a kernel on its own file only: a kernel that inlines a callee from another module
 would keep running the callee's old code after that module changed. So the cache lives in a directory named by
 a hash of the source of every module that defines kernels, and an edit to any of them compiles everything afresh
-(modules without kernels, such as the Python shells, do not count).
+(modules without kernels, such as the Python shells, do not count, unless kernels read their constants).
 """
 
 import hashlib
@@ -16,11 +16,15 @@ import sys
 from pathlib import Path
 
 
+# a module without kernels whose constants kernels read (numba freezes them into the compiled code) says so
+KERNEL_CONSTANTS = b"# kernels read the constants of this module"
+
+
 def _source_hash():
     digest = hashlib.sha256()
     for path in sorted(Path(__file__).parent.glob("*.py")):
         source = path.read_bytes()
-        if b"@kernel" in source:
+        if b"@kernel" in source or KERNEL_CONSTANTS in source:
             digest.update(path.name.encode())
             digest.update(source)
     return digest.hexdigest()[:16]

@@ -371,6 +371,135 @@ def _feasible(xx, xy, xz, normals, k, slack):
     return True
 
 
+@kernel(inline=True)
+def _contact_point_velocity(vx, vy, vz, wx, wy, wz, nx, ny, nz, a):
+    """Velocity (x, y, z) of the contact point at -a n, u_c = v - a w x n [m/s], and its normal part u_n."""
+    cx = vx - a * (wy * nz - wz * ny)
+    cy = vy - a * (wz * nx - wx * nz)
+    cz = vz - a * (wx * ny - wy * nx)
+    return cx, cy, cz, cx * nx + cy * ny + cz * nz
+
+
+@kernel(inline=True)
+def _within_cone(jx, jy, jz, cap):
+    """A tangential impulse (jx, jy, jz) scaled back onto the friction cone |J| <= cap."""
+    jabs = math.sqrt(jx * jx + jy * jy + jz * jz)
+    if jabs > cap or cap <= 0.0:  # (cap test: jabs may underflow to 0 for a denormal j)
+        f = cap / jabs if jabs > cap else 0.0
+        jx *= f
+        jy *= f
+        jz *= f
+    return jx, jy, jz
+
+
+@kernel
+def _sweep(normals, k, a, mu, work, vx, vy, vz, wx, wy, wz):
+    """One projected Gauss-Seidel sweep over the ``k`` contacts: each contact's normal impulse (W_nn = 1 per unit
+    mass) and tangential impulse (W_tt = 7/2, capped by friction) toward its targets; the new (v, w)."""
+    c_rot = 2.5 / a  # a / (I/m) = a / (0.4 a^2)
+    for i in range(k):
+        nx = normals[i, 0]
+        ny = normals[i, 1]
+        nz = normals[i, 2]
+        cx, cy, cz, un = _contact_point_velocity(vx, vy, vz, wx, wy, wz, nx, ny, nz, a)
+        p_old = work[i, 0]
+        p_new = p_old + (work[i, 4] - un)
+        if p_new < 0.0:
+            p_new = 0.0
+        dp = p_new - p_old
+        work[i, 0] = p_new
+        vx += dp * nx
+        vy += dp * ny
+        vz += dp * nz
+        # tangential: dp changed u_c only along n
+        tx = cx - un * nx
+        ty = cy - un * ny
+        tz = cz - un * nz
+        jx, jy, jz = _within_cone(work[i, 1] + _TWO_SEVENTHS * (work[i, 5] - tx),
+                                  work[i, 2] + _TWO_SEVENTHS * (work[i, 6] - ty),
+                                  work[i, 3] + _TWO_SEVENTHS * (work[i, 7] - tz), mu * p_new)
+        dx = jx - work[i, 1]
+        dy = jy - work[i, 2]
+        dz = jz - work[i, 3]
+        work[i, 1] = jx
+        work[i, 2] = jy
+        work[i, 3] = jz
+        vx += dx
+        vy += dy
+        vz += dz
+        # dw = r x dJ / (I/m) = -(5/(2a)) n x dJ
+        wx -= c_rot * (ny * dz - nz * dy)
+        wy -= c_rot * (nz * dx - nx * dz)
+        wz -= c_rot * (nx * dy - ny * dx)
+    return vx, vy, vz, wx, wy, wz
+
+
+@kernel
+def _worst_residual(normals, k, a, mu, work, vx, vy, vz, wx, wy, wz):
+    """The largest impulse change one more projected step would make at any contact (the natural residual)."""
+    worst = 0.0
+    for i in range(k):
+        nx = normals[i, 0]
+        ny = normals[i, 1]
+        nz = normals[i, 2]
+        cx, cy, cz, un = _contact_point_velocity(vx, vy, vz, wx, wy, wz, nx, ny, nz, a)
+        p_try = work[i, 0] + (work[i, 4] - un)
+        if p_try < 0.0:
+            p_try = 0.0
+        res = abs(p_try - work[i, 0])
+        jx, jy, jz = _within_cone(work[i, 1] + _TWO_SEVENTHS * (work[i, 5] - (cx - un * nx)),
+                                  work[i, 2] + _TWO_SEVENTHS * (work[i, 6] - (cy - un * ny)),
+                                  work[i, 3] + _TWO_SEVENTHS * (work[i, 7] - (cz - un * nz)), mu * p_try)
+        res_t = math.sqrt((jx - work[i, 1]) ** 2 + (jy - work[i, 2]) ** 2 + (jz - work[i, 3]) ** 2)
+        if res_t > res:
+            res = res_t
+        if res > worst:
+            worst = res
+    return worst
+
+
+@kernel
+def _toward_walton(px, py, pz, vx, vy, vz, wx, wy, wz, w0x, w0y, w0z, a, e, e_in):
+    """The largest s in [0, 1] on q(s) = q_c + s (q_N - q_c), from the plastic projection q_c = (p, w0) toward the
+    Walton-Newton solution q_N = (v, w), with energy <= E_c + e^2 (E^- - E_c) (and never above E^- = ``e_in``)."""
+    s = 0.0
+    e_c = 0.5 * (px * px + py * py + pz * pz + 0.4 * a * a * (w0x * w0x + w0y * w0y + w0z * w0z))
+    e_target = e_c + e * e * (e_in - e_c)
+    if e_target > e_in:
+        e_target = e_in
+    dvx = vx - px
+    dvy = vy - py
+    dvz = vz - pz
+    dwx = wx - w0x
+    dwy = wy - w0y
+    dwz = wz - w0z
+    qa = 0.5 * (dvx * dvx + dvy * dvy + dvz * dvz + 0.4 * a * a * (dwx * dwx + dwy * dwy + dwz * dwz))
+    qb = px * dvx + py * dvy + pz * dvz + 0.4 * a * a * (w0x * dwx + w0y * dwy + w0z * dwz)
+    gap = e_target - e_c
+    if gap > 0.0 and qa > 0.0:
+        root = math.sqrt(qb * qb + 4.0 * qa * gap)
+        if qb > 0.0:
+            s = 2.0 * gap / (qb + root)
+        else:
+            s = (root - qb) / (2.0 * qa)
+        if s > 1.0:
+            s = 1.0
+    return s
+
+
+@kernel
+def impact_restitution(e_dry, wet, v, normals, k, rho_s, d_s, mu_f):
+    """The normal restitution of an impact at velocity ``v`` [m/s] on the ``k`` contacts ``normals[:k]``: ``e_dry``,
+    or with ``wet`` its wet value at the Stokes number of the fastest normal approach (:func:`wet_restitution`).
+    The one place where dry or wet is chosen."""
+    if not wet:
+        return e_dry
+    un = 0.0
+    for p in range(k):
+        un = max(un, -(v[0] * normals[p, 0] + v[1] * normals[p, 1] + v[2] * normals[p, 2]))
+    return wet_restitution(e_dry, impact_stokes(rho_s, un, d_s, mu_f))
+
+
 @kernel(allocates=True)
 def resolve_contacts(v, w, normals, k, a, e, mu, beta0, tol, max_iter, out_v, out_w):
     """Resolve ``k`` simultaneous contacts with fixed spheres together (multi-contact Walton law).
@@ -430,17 +559,13 @@ def resolve_contacts(v, w, normals, k, a, e, mu, beta0, tol, max_iter, out_v, ou
     if k <= 0 or scale == 0.0:
         return 0, CONVERGED
     atol = tol * scale
-    c_rot = 2.5 / a  # a / (I/m) = a / (0.4 a^2)
     # work columns: 0 P, 1-3 T, 4 normal target b, 5-7 tangential target
     work = np.zeros((k, 8))
     for i in range(k):
         nx = normals[i, 0]
         ny = normals[i, 1]
         nz = normals[i, 2]
-        cx = v0x - a * (w0y * nz - w0z * ny)
-        cy = v0y - a * (w0z * nx - w0x * nz)
-        cz = v0z - a * (w0x * ny - w0y * nx)
-        un = cx * nx + cy * ny + cz * nz
+        cx, cy, cz, un = _contact_point_velocity(v0x, v0y, v0z, w0x, w0y, w0z, nx, ny, nz, a)
         work[i, 4] = -e * un if un < 0.0 else 0.0
         work[i, 5] = -beta0 * (cx - un * nx)
         work[i, 6] = -beta0 * (cy - un * ny)
@@ -462,90 +587,17 @@ def resolve_contacts(v, w, normals, k, a, e, mu, beta0, tol, max_iter, out_v, ou
         swx = wx
         swy = wy
         swz = wz
-        for i in range(k):
-            nx = normals[i, 0]
-            ny = normals[i, 1]
-            nz = normals[i, 2]
-            cx = vx - a * (wy * nz - wz * ny)
-            cy = vy - a * (wz * nx - wx * nz)
-            cz = vz - a * (wx * ny - wy * nx)
-            un = cx * nx + cy * ny + cz * nz
-            # normal: W_nn = 1 per unit mass
-            p_old = work[i, 0]
-            p_new = p_old + (work[i, 4] - un)
-            if p_new < 0.0:
-                p_new = 0.0
-            dp = p_new - p_old
-            work[i, 0] = p_new
-            vx += dp * nx
-            vy += dp * ny
-            vz += dp * nz
-            # tangential: W_tt = 7/2 per unit mass; dp changed u_c only along n
-            tx = cx - un * nx
-            ty = cy - un * ny
-            tz = cz - un * nz
-            jx = work[i, 1] + _TWO_SEVENTHS * (work[i, 5] - tx)
-            jy = work[i, 2] + _TWO_SEVENTHS * (work[i, 6] - ty)
-            jz = work[i, 3] + _TWO_SEVENTHS * (work[i, 7] - tz)
-            jabs = math.sqrt(jx * jx + jy * jy + jz * jz)
-            cap = mu * p_new
-            if jabs > cap or cap <= 0.0:  # (cap test: jabs may underflow to 0 for a denormal j)
-                f = cap / jabs if jabs > cap else 0.0
-                jx *= f
-                jy *= f
-                jz *= f
-            dx = jx - work[i, 1]
-            dy = jy - work[i, 2]
-            dz = jz - work[i, 3]
-            work[i, 1] = jx
-            work[i, 2] = jy
-            work[i, 3] = jz
-            vx += dx
-            vy += dy
-            vz += dz
-            # dw = r x dJ / (I/m) = -(5/(2a)) n x dJ
-            wx -= c_rot * (ny * dz - nz * dy)
-            wy -= c_rot * (nz * dx - nx * dz)
-            wz -= c_rot * (nx * dy - ny * dx)
+        vx, vy, vz, wx, wy, wz = _sweep(normals, k, a, mu, work, vx, vy, vz, wx, wy, wz)
         # Cheap gate: the net impulse of the sweep (the particle's state change, spin as a contact-point velocity).
         change = math.sqrt((vx - sx) ** 2 + (vy - sy) ** 2 + (vz - sz) ** 2) + a * math.sqrt(
             (wx - swx) ** 2 + (wy - swy) ** 2 + (wz - swz) ** 2
         )
-        if change <= atol:
-            # Then the test proper: the impulse change one more projected step would make at each contact (the
-            # natural residual) must be below atol everywhere. In a friction-locked squeeze the state is stationary
-            # but this stays large: no solution of the targets exists.
-            worst = 0.0
-            for i in range(k):
-                nx = normals[i, 0]
-                ny = normals[i, 1]
-                nz = normals[i, 2]
-                cx = vx - a * (wy * nz - wz * ny)
-                cy = vy - a * (wz * nx - wx * nz)
-                cz = vz - a * (wx * ny - wy * nx)
-                un = cx * nx + cy * ny + cz * nz
-                p_try = work[i, 0] + (work[i, 4] - un)
-                if p_try < 0.0:
-                    p_try = 0.0
-                res = abs(p_try - work[i, 0])
-                jx = work[i, 1] + _TWO_SEVENTHS * (work[i, 5] - (cx - un * nx))
-                jy = work[i, 2] + _TWO_SEVENTHS * (work[i, 6] - (cy - un * ny))
-                jz = work[i, 3] + _TWO_SEVENTHS * (work[i, 7] - (cz - un * nz))
-                jabs = math.sqrt(jx * jx + jy * jy + jz * jz)
-                cap = mu * p_try
-                if jabs > cap or cap <= 0.0:
-                    f = cap / jabs if jabs > cap else 0.0
-                    jx *= f
-                    jy *= f
-                    jz *= f
-                res_t = math.sqrt((jx - work[i, 1]) ** 2 + (jy - work[i, 2]) ** 2 + (jz - work[i, 3]) ** 2)
-                if res_t > res:
-                    res = res_t
-                if res > worst:
-                    worst = res
-            if worst <= atol:
-                converged = True
-                break
+        # Then the test proper: the impulse change one more projected step would make at each contact (the natural
+        # residual) must be below atol everywhere. In a friction-locked squeeze the state is stationary but this
+        # stays large: no solution of the targets exists.
+        if change <= atol and _worst_residual(normals, k, a, mu, work, vx, vy, vz, wx, wy, wz) <= atol:
+            converged = True
+            break
 
     e_in = 0.5 * (v0x * v0x + v0y * v0y + v0z * v0z + 0.4 * a * a * (w0x * w0x + w0y * w0y + w0z * w0z))
     e_out = 0.5 * (vx * vx + vy * vy + vz * vz + 0.4 * a * a * (wx * wx + wy * wy + wz * wz))
@@ -572,28 +624,7 @@ def resolve_contacts(v, w, normals, k, a, e, mu, beta0, tol, max_iter, out_v, ou
     px, py, pz = _project_on_cone(v0x, v0y, v0z, normals, k)
     s = 0.0
     if converged:
-        # largest s in [0, 1] on q(s) = q_c + s (q_N - q_c) with energy <= E_c + e^2 (E^- - E_c)
-        e_c = 0.5 * (px * px + py * py + pz * pz + 0.4 * a * a * (w0x * w0x + w0y * w0y + w0z * w0z))
-        e_target = e_c + e * e * (e_in - e_c)
-        if e_target > e_in:
-            e_target = e_in
-        dvx = vx - px
-        dvy = vy - py
-        dvz = vz - pz
-        dwx = wx - w0x
-        dwy = wy - w0y
-        dwz = wz - w0z
-        qa = 0.5 * (dvx * dvx + dvy * dvy + dvz * dvz + 0.4 * a * a * (dwx * dwx + dwy * dwy + dwz * dwz))
-        qb = px * dvx + py * dvy + pz * dvz + 0.4 * a * a * (w0x * dwx + w0y * dwy + w0z * dwz)
-        gap = e_target - e_c
-        if gap > 0.0 and qa > 0.0:
-            root = math.sqrt(qb * qb + 4.0 * qa * gap)
-            if qb > 0.0:
-                s = 2.0 * gap / (qb + root)
-            else:
-                s = (root - qb) / (2.0 * qa)
-            if s > 1.0:
-                s = 1.0
+        s = _toward_walton(px, py, pz, vx, vy, vz, wx, wy, wz, w0x, w0y, w0z, a, e, e_in)
     # not converged: no (or no timely) solution of the targets, and the iterate depends on the sweep order: v_c
     out_v[0] = px + s * (vx - px)
     out_v[1] = py + s * (vy - py)

@@ -17,29 +17,8 @@ C_m m_f (du/dt|_path − dv/dt) with du/dt|_path = v_y du_x/dy x̂; it is part o
 zero with added mass off. The full (1 + C_m) m_f Du/Dt of the Maxey–Riley equation is zero in this steady uniform
 flow. Gravity and buoyancy, (m − m_f) g, are always on; every other term has its switch.
 
-**The model vector** is a float64 array of length :data:`N_MODEL`, built by :func:`pack_model`, read by index
-constants:
-
-==================== ===== ============================================================
-index                unit  meaning
-==================== ===== ============================================================
-``M_D``              m     particle diameter d_s
-``M_RHO_S``          kg/m³ particle density
-``M_RHO_F``          kg/m³ fluid density
-``M_NU``             m²/s  kinematic viscosity
-``M_GX, M_GY, M_GZ`` m/s²  gravity vector (a bed slope rotates it)
-``M_U_STAR``         m/s   friction velocity u*
-``M_Y_REF``          m     log-law origin y_ref
-``M_Y_R``            m     roughness length y_r = k_s/30
-``M_KAPPA``          −     von Kármán constant
-``M_DRAG_LAW``       −     drag-law code (:data:`salt_core.forces.DRAG_LAWS`), as a float
-``M_C_L``            −     shear-lift coefficient
-``M_C_M``            −     added-mass coefficient
-``M_DRAG_ON`` …      −     switches, 0.0 or 1.0: drag, shear lift, Magnus, added mass,
-``M_SPIN_TORQUE_ON``       fluid acceleration, spin torque
-``M_FLOW_SIDE``      −     branch of the log law at the centre (:func:`centre_flow`): 0.0 the law itself (what
-                           :func:`pack_model` sets); −1.0 / +1.0 a branch continued across the roughness level
-==================== ===== ============================================================
+**The model vector** is a float64 array of length ``N_MODEL``, built by :func:`pack_model`; its layout (name, unit,
+doc of each entry) is :data:`salt_core.layouts.MODEL`, read by its index constants (``M_D``, ``M_U_STAR``, ...).
 
 **Imposing the same motion in a DEM code (YADE).** YADE's python imports this module and calls the same kernels, so
 the fluid force comes from the same source. The module and what it imports (:mod:`salt_core.flow`,
@@ -78,40 +57,20 @@ import numpy as np
 
 from salt_core._jit import kernel
 from salt_core.flow import log_branch_gradient, log_branch_velocity, log_law_velocity
+from salt_core.layouts import (M_ADDED_MASS_ON, M_C_L, M_C_M, M_D, M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE,
+                               M_FLUID_ACCEL_ON, M_GX, M_GY, M_GZ, M_KAPPA, M_MAGNUS_ON, M_NU, M_RHO_F, M_RHO_S,
+                               M_SHEAR_LIFT_ON, M_SPIN_TORQUE_ON, M_U_STAR, M_Y_R, M_Y_REF, MODEL, N_MODEL)
 from salt_core.forces import (DRAG_LAWS, drag_force, magnus_force, relative_speed_and_reynolds, shear_lift_force,
                               spin_and_rotational_reynolds, spin_torque)
 
-M_D = 0
-M_RHO_S = 1
-M_RHO_F = 2
-M_NU = 3
-M_GX = 4
-M_GY = 5
-M_GZ = 6
-M_U_STAR = 7
-M_Y_REF = 8
-M_Y_R = 9
-M_KAPPA = 10
-M_DRAG_LAW = 11
-M_C_L = 12
-M_C_M = 13
-M_DRAG_ON = 14
-M_SHEAR_LIFT_ON = 15
-M_MAGNUS_ON = 16
-M_ADDED_MASS_ON = 17
-M_FLUID_ACCEL_ON = 18
-M_SPIN_TORQUE_ON = 19
-M_FLOW_SIDE = 20
-N_MODEL = 21
 # Basset entries appended after N_MODEL when the term is on (see basset_modes)
 B_COEF, B_BETA, B_N = 0, 1, 2      # offsets: c_B [kg s^-1/2], beta [s^1/2], number of modes n
 B_MODES = 3                        # then w_0..w_{n-1} [s^-1/2], x_0..x_{n-1} [1/s]
 BASSET_DXI = 1.0                   # trapezoidal step in xi = ln x: kernel error about exp(-2 pi^2 / 1.0) ~ 3e-9
 BASSET_SLOW = 1e-6                 # slowest rate kept, in units of 1/basset_history: kernel error ~ 2 sqrt(1e-6 s/pi T)
 
-#: Names of the model-vector entries, in index order (for reports and unpacking).
-MODEL_FIELDS = ("d", "rho_s", "rho_f", "nu", "gx", "gy", "gz", "u_star", "y_ref", "y_r", "kappa", "drag_law",
-                "c_l", "c_m", "drag", "shear_lift", "magnus", "added_mass", "fluid_accel", "spin_torque", "flow_side")
+#: Names of the model-vector entries, in index order (salt_core.layouts.MODEL).
+MODEL_FIELDS = MODEL.names
 
 
 def pack_model(*, d, rho_s, rho_f, nu, gravity=(0.0, -9.81, 0.0), u_star, y_ref, y_r, kappa=0.41, drag_law=0,

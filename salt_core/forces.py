@@ -41,9 +41,28 @@ DRAG_SN_ABOVE = 4   # the Newton 0.44 at every Re
 SPIN_RE_CROSSING = ((16.0 * math.pi - 32.1) / 6.45) ** 2
 
 
-#: Particle Reynolds number where the Schiller–Naumann law joins the Newton plateau; the drag jumps there by 0.4 %,
-#: so the saltation loop ends its integrator steps at the crossing (salt_core.trajectory)
+#: Particle Reynolds number where the Schiller–Naumann law joins the Newton plateau; the drag jumps there by 0.4 %
 NEWTON_RE = 1000.0
+
+
+# ---- the breaks of the laws: the loop reads these and names no law ------------------------------------------
+@kernel
+def drag_jump_reynolds(law):
+    """Particle Reynolds number [-] at which drag law ``law`` (or one of its branches) jumps, or 0.0 if it is
+    continuous. The saltation loop switches the law's branch where Re crosses it (:mod:`salt_core.events`)."""
+    if law == DRAG_SCHILLER_NAUMANN or law == DRAG_SN_BELOW or law == DRAG_SN_ABOVE:
+        return NEWTON_RE
+    return 0.0
+
+
+@kernel
+def drag_branch(law, above):
+    """Code of the branch of drag law ``law`` on one side of its jump (``above``: Re above it), continued across the
+    jump, so that a step can integrate one side's law on both sides; the law itself if it has no jump."""
+    if law == DRAG_SCHILLER_NAUMANN or law == DRAG_SN_BELOW or law == DRAG_SN_ABOVE:
+        return DRAG_SN_ABOVE if above else DRAG_SN_BELOW
+    return law
+
 
 @kernel
 def drag_coefficient_re(re, law):

@@ -20,6 +20,8 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
+from salt_core import layouts as _layouts
+
 __all__ = ["OutputError", "write_csv", "prepare_dir", "plot_sector", "write_run", "JUMP_UNITS", "COLLISION_UNITS",
            "SECTOR_UNITS", "SPHERE_COLUMNS", "column_header"]
 
@@ -28,21 +30,16 @@ class OutputError(ValueError):
     """An output path that cannot be written (a directory, a file in the way, no permission)."""
 
 
-# Units of the record columns (salt_core.saltation.*_COLUMNS); "" = dimensionless or a count/index/code.
-JUMP_UNITS = {"t_start": "s", "t_end": "s", "x_start": "m", "x_end": "m", "length": "m", "lateral_shift": "m",
-              "duration": "s", "height": "m", "mean_velocity": "m_per_s", "impact_angle": "deg",
-              "rebound_angle": "deg", "takeoff_collisions": "", "sector": ""}
-_V, _W = "m_per_s", "rad_per_s"
-COLLISION_UNITS = {"t": "s", "sector": "", "sphere": "", "nx": "", "ny": "", "nz": "", "x": "m", "y": "m", "z": "m",
-                   "vx": _V, "vy": _V, "vz": _V, "wx": _W, "wy": _W, "wz": _W,
-                   "vx_after": _V, "vy_after": _V, "vz_after": _V, "wx_after": _W, "wy_after": _W, "wz_after": _W,
-                   "simultaneous": "", "restitution": "", "mode": ""}
-SECTOR_UNITS = {"t_entry": "s", "centre_x": "m", "centre_z": "m", "shift_x": "m", "shift_z": "m", "origin_x": "m",
-                "origin_z": "m", "theta": "rad", "y0": "m", "first_sphere": "", "n_spheres": "", "extensions": "",
-                "collisions": "", "outcome": "", "footprint_i": "", "footprint_j": "", "x": "m", "y": "m", "z": "m",
-                "vx": _V, "vy": _V, "vz": _V, "wx": _W, "wy": _W, "wz": _W, "t_exit": "s", "x_exit": "m",
-                "y_exit": "m", "z_exit": "m", "vx_exit": _V, "vy_exit": _V, "vz_exit": _V, "wx_exit": _W,
-                "wy_exit": _W, "wz_exit": _W}
+def _csv_units(layout) -> dict:
+    """Column units of a record layout as they go into CSV headers ("m/s" -> "m_per_s"; "" for pure numbers)."""
+    spelled = {"1": "", "m/s": "m_per_s", "rad/s": "rad_per_s"}
+    return {n: spelled.get(u, u) for n, u in layout.units.items()}
+
+
+# Units of the record columns, from their layouts (salt_core.layouts); "" = dimensionless or a count/index/code.
+JUMP_UNITS = _csv_units(_layouts.JUMP)
+COLLISION_UNITS = _csv_units(_layouts.COLLISION)
+SECTOR_UNITS = _csv_units(_layouts.SECTOR)
 # integer-valued columns (written without a decimal point)
 _JUMP_INTS = ("takeoff_collisions", "sector")
 _COLLISION_INTS = ("sector", "sphere", "simultaneous", "mode")
@@ -470,7 +467,6 @@ def write_run(out_dir, run, *, seed_entropy, wall_time: float, params_toml: str)
     """
     from salt_core import analysis
     from salt_core.saltation import COLLISION_COLUMNS, ENTRY_OUTCOMES, JUMP_COLUMNS, SECTOR_COLUMNS
-    from salt_core.motion import MODE_FREE, MODE_ROLL, MODE_SLIDE
 
     if run.params is None:
         raise ValueError("`run.params` must be the SaltationParams of the run (got None): the summary and the "
@@ -504,7 +500,7 @@ def write_run(out_dir, run, *, seed_entropy, wall_time: float, params_toml: str)
         "statistics": analysis.summarize(run),
         "files": {k: v.name for k, v in written.items()},
         "codes": {"sector_outcome": {str(k): v for k, v in ENTRY_OUTCOMES.items()},
-                  "collision_mode": {str(MODE_FREE): "free", str(MODE_ROLL): "rolling", str(MODE_SLIDE): "sliding"}},
+                  "collision_mode": {str(k): v for k, v in enumerate(_layouts.MODE_NAMES)}},
     }
     json_path = out / "summary.json"
     text = json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n"

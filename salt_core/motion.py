@@ -21,25 +21,11 @@ import math
 import numpy as np
 
 from salt_core._jit import kernel
+from salt_core.layouts import (C_C2X, C_C2Y, C_C2Z, C_CX, C_CY, C_CZ, C_MU, C_RC, C_UREG,
+                               MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE, N_CTX)
 from salt_core.dynamics import (M_ADDED_MASS_ON, M_C_M, M_D, M_GX, M_GY, M_GZ, M_RHO_F, M_RHO_S, basset_window_mass,
                                 derivatives, hydro_force_torque, path_fluid_acceleration_x, _fluid_accel_force_x)
 
-MODE_FREE = 0
-MODE_ROLL = 1
-MODE_SLIDE = 2
-MODE_GROOVE = 3   # sliding along the groove between two bed spheres, touching both
-
-# context vector layout
-C_CX = 0      # contact bed-sphere centre [m]
-C_CY = 1
-C_CZ = 2
-C_RC = 3      # contact distance (d_s + d_b)/2 [m]
-C_MU = 4      # friction coefficient
-C_C2X = 5     # second contact sphere centre (groove mode) [m]
-C_C2Y = 6
-C_C2Z = 7
-C_UREG = 8    # slip speed below which groove friction is regularised (viscous) [m/s]
-N_CTX = 9
 
 
 @kernel

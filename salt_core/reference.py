@@ -8,7 +8,7 @@ initial state, and bed entry i of the reference uses sector i of the run, exactl
 ``MODE_FREE``), collisions go through :func:`salt_core.collision.resolve_contacts` with the same gathering of
 simultaneous contacts (every sphere within ``TOUCH_TOL`` of touching that is approaching, plus the one whose event
 fired), the same wet restitution and the same tolerances, and the jump and collision records have the layouts and
-definitions of :mod:`salt_core.trajectory` (``JUMP_*``, ``COLL_*``): a jump runs from the last collision of one bed
+definitions of :mod:`salt_core.layouts` and the kernels of :mod:`salt_core.records`: a jump runs from the last collision of one bed
 entry (take-off) to the first collision of a later entry, its height is the highest centre minus (d_s + d_b)/2.
 
 Events are solve_ivp event functions, located by its root finder on the solver's dense output; a terminal one
@@ -68,11 +68,14 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from salt_core import bed as _bed
-from salt_core import trajectory as _tr
-from salt_core.collision import impact_stokes, resolve_contacts, wet_restitution
+from salt_core import layouts as _lay
+from salt_core.collision import impact_restitution, resolve_contacts
+from salt_core.contact_modes import presses
+from salt_core.detect import MAX_TOUCHING, TOUCH_TOL, gather_touching
 from salt_core.dynamics import derivatives_py, history_size
 from salt_core.flow import log_law_velocity
-from salt_core.motion import MODE_FREE
+from salt_core.layouts import MODE_FREE
+from salt_core.records import record_collisions, record_jump, record_takeoff
 from salt_core.saltation import (COLLISION_COLUMNS, JUMP_COLUMNS, Trajectory, absolute_tolerances, bed_zone,
                                  config_vector, model_vector)
 
@@ -272,7 +275,7 @@ def replay(run: Trajectory, *, method: str = "DOP853", rtol: float = 1e-12, atol
     if max_jumps < 1:
         raise ValueError(f"`max_jumps` must be >= 1 (got {max_jumps})")
     if state0 is None:
-        released_in_zone = len(run.sectors) and run.sectors[0, _tr.SECT_T] == 0.0
+        released_in_zone = len(run.sectors) and run.sectors[0, _lay.SECT_T_ENTRY] == 0.0
         state0 = run.entry_state(0) if released_in_zone else run.state0
     y = np.asarray(state0, dtype=float).copy()
     if y.shape != (9,) or not np.isfinite(y).all():
@@ -300,10 +303,11 @@ class _Replay:
         self.rc = 0.5 * (self.d_s + self.d_b)
         self.e_dry, self.mu, self.beta0 = p.contact.restitution, p.contact.friction, p.contact.beta0
         self.wet = p.contact.wet
-        self.mu_f = cfg[_tr.P_MU_F]
-        self.v_rest = cfg[_tr.P_V_REST]
-        self.collapse_dt = cfg[_tr.P_COLLAPSE_DT]
-        self.t_max = cfg[_tr.P_T_MAX]
+        self.rho_s = p.particle.density
+        self.mu_f = cfg[_lay.P_MU_F]
+        self.v_rest = cfg[_lay.P_V_REST]
+        self.collapse_dt = cfg[_lay.P_COLLAPSE_DT]
+        self.t_max = cfg[_lay.P_T_MAX]
         self.max_coll = p.numerics.max_collisions
         self.g = p.flow.gravity
         self.u_top = log_law_velocity(self.y_high, p.flow.u_star, p.y_ref, p.y_r, p.flow.kappa)
@@ -356,7 +360,7 @@ class _Replay:
             ended = {k for (kind, k), tms in zip(tags, sol.t_events) if kind == "gap" and len(tms)
                      and tms[-1] == sol.t[-1]}
             gaps = np.linalg.norm(sol.y[:3, -1] - sec.centres, axis=1) - self.rc
-            if any(g < -_tr.TOUCH_TOL * self.rc for k, g in enumerate(gaps) if k not in ended):
+            if any(g < -TOUCH_TOL * self.rc for k, g in enumerate(gaps) if k not in ended):
                 times.append(sol.t[-1])
         if sol.status == 1:
             apex = [i for i, tag in enumerate(tags) if tag[0] == "apex"]
@@ -391,27 +395,29 @@ class _Replay:
     def run(self, y):
         run = self.run_
         t = 0.0
-        coll, jumps, entry_t, entry_y = [], [], [], []
+        entry_t, entry_y = [], []
+        # the bookkeeping of salt_core's loop, in its own state record and record buffers
+        st = _lay.new_run_state()
+        st.sector = -1
+        st.max_y = y[1]
+        st.last_coll_t = -1e300
+        coll = np.empty((2 * len(run.collisions) + 64, _lay.N_COLL))
+        jumps = np.empty((self.max_jumps + 1, _lay.N_JUMP))
+        touch = np.empty(MAX_TOUCHING, dtype=np.int64)
+        normals = np.zeros((MAX_TOUCHING, 3))
+        v_out, w_out = np.empty(3), np.empty(3)
         in_zone = y[1] < self.y_high
         sec = None
-        entry = -1
-        entry_coll = 0
-        have_takeoff = left_zone = False
-        to_t = to_x = to_z = 0.0
-        to_v = np.zeros(3)
-        to_entry_coll = 0
-        max_y = y[1]
-        last_coll_t = -1e300
         status = None
         n_groups = 0
 
         def enter(t, y):
-            nonlocal sec, entry, entry_coll
-            entry += 1
-            entry_coll = 0
-            if entry >= len(run.sectors):
+            nonlocal sec
+            st.sector += 1
+            st.entry_coll = 0
+            if st.sector >= len(run.sectors):
                 return "no_replayed_sector"
-            sec = _Sector(run.sector(entry), self.rc, run.fixed_bed)
+            sec = _Sector(run.sector(st.sector), self.rc, run.fixed_bed)
             entry_t.append(t)
             entry_y.append(y[:9].copy())
             return None
@@ -440,7 +446,7 @@ class _Replay:
                     break
                 i = int(np.searchsorted(sol.t, tm)) - 1
                 self.counters["rewinds"] += 1
-                max_y = max(max_y, float(np.max(sol.y[1, :i + 1])))
+                st.max_y = max(st.max_y, float(np.max(sol.y[1, :i + 1])))
                 sol = self._solve(sol.t[i], sol.y[:, i], tm, events, max_step)
             else:
                 status = "failed"     # the repeats keep missing the event: give up rather than pass through
@@ -450,7 +456,7 @@ class _Replay:
                 break
             t_seg_end = sol.t[-1]
             # the highest point: step ends (the apex ends a segment)
-            max_y = max(max_y, float(np.max(sol.y[1])))
+            st.max_y = max(st.max_y, float(np.max(sol.y[1])))
             fired = [i for i, (ev, te) in enumerate(zip(events, sol.t_events))
                      if ev.terminal and len(te) and te[-1] == t_seg_end]
             t = float(t_seg_end)
@@ -462,12 +468,10 @@ class _Replay:
                 continue     # a rewound segment that found no contact at its bound: go on from there
             kind, ev_k = tags[fired[0]]
             y = np.asarray(sol.y_events[fired[0]][-1], dtype=float).copy()
-            if kind == "kink":
+            if kind in ("kink", "trough"):
                 continue
             if kind == "apex":
                 with_apex = False
-                continue
-            if kind == "trough":
                 continue
             if kind == "entry":
                 in_zone = True
@@ -475,8 +479,8 @@ class _Replay:
                 continue
             if kind == "exit":
                 in_zone = False
-                if entry_coll > 0:
-                    left_zone = True
+                if st.entry_coll > 0:
+                    st.left_zone = True
                 continue
             if kind == "bottom":
                 status = "passed_through"
@@ -484,116 +488,75 @@ class _Replay:
             if kind == "left_bed":
                 status = "left_replayed_bed"
                 break
-            # ---- contact: every sphere touching now, resolved together (as salt_core's loop) ---------------
-            d = y[:3] - sec.centres
-            dist = np.sqrt(np.einsum("ij,ij->i", d, d))
-            rate = (d @ y[3:6]) / dist
-            touch = [k for k in range(len(dist))
-                     if dist[k] - self.rc <= _tr.TOUCH_TOL * self.rc and (k == ev_k or rate[k] <= 0.0)][:8]
-            normals = np.zeros((8, 3))
-            for row, k in enumerate(touch):
-                normals[row] = d[k] / dist[k]
-            n_t = len(touch)
+            # ---- contact: the loop's own gathering, impact law and records (salt_core.detect, .records) ------
+            st.t = t
+            centres = np.ascontiguousarray(sec.centres)
+            n_t = gather_touching(y, centres, np.arange(len(centres), dtype=np.int64), len(centres), ev_k, -1, -1,
+                                  self.rc, touch, normals)
             v_in, w_in = y[3:6].copy(), y[6:9].copy()
-            e = self.e_dry
-            if self.wet:
-                un = max(-float(v_in @ normals[q]) for q in range(n_t))
-                e = wet_restitution(self.e_dry, impact_stokes(run.params.particle.density, un, self.d_s,
-                                                              self.mu_f))
-            v_out, w_out = np.empty(3), np.empty(3)
+            e = impact_restitution(self.e_dry, self.wet, v_in, normals, n_t, self.rho_s, self.d_s, self.mu_f)
             resolve_contacts(v_in, w_in, normals, n_t, 0.5 * self.d_s, e, self.mu, self.beta0, _RESOLVE_TOL,
                              _RESOLVE_ITER, v_out, w_out)
             y[3:6], y[6:9] = v_out, w_out
             y[9:] = 0.0   # the Basset history restarts at a collision, as in salt_core
-            for q, k in enumerate(touch):
-                row = np.empty(_tr.N_COLL)
-                row[_tr.COLL_T] = t
-                row[_tr.COLL_SECTOR] = entry
-                row[_tr.COLL_SPHERE] = k
-                row[_tr.COLL_NX:_tr.COLL_NZ + 1] = normals[q]
-                row[_tr.COLL_X:_tr.COLL_Z + 1] = y[:3]
-                row[_tr.COLL_VX:_tr.COLL_VZ + 1] = v_in
-                row[_tr.COLL_WX:_tr.COLL_WZ + 1] = w_in
-                row[_tr.COLL_VX1:_tr.COLL_VZ1 + 1] = v_out
-                row[_tr.COLL_WX1:_tr.COLL_WZ1 + 1] = w_out
-                row[_tr.COLL_NSIM] = n_t
-                row[_tr.COLL_E] = e
-                row[_tr.COLL_MODE] = MODE_FREE
-                coll.append(row)
+            while not record_collisions(st, coll, touch, normals, n_t, y, v_in, w_in, v_out, w_out, e):
+                coll = np.concatenate([coll, np.empty_like(coll)])
             # a jump ends at the first collision after the particle left the zone
-            if entry_coll == 0 and left_zone and have_takeoff:
-                jr = np.empty(_tr.N_JUMP)
-                jr[_tr.JUMP_T0] = to_t
-                jr[_tr.JUMP_T1] = t
-                jr[_tr.JUMP_X0] = to_x
-                jr[_tr.JUMP_X1] = y[0]
-                jr[_tr.JUMP_LENGTH] = y[0] - to_x
-                jr[_tr.JUMP_DZ] = y[2] - to_z
-                jr[_tr.JUMP_DURATION] = t - to_t
-                jr[_tr.JUMP_HEIGHT] = max_y - 0.5 * self.d_s - 0.5 * self.d_b
-                jr[_tr.JUMP_U] = (y[0] - to_x) / (t - to_t)
-                jr[_tr.JUMP_IMPACT_ANGLE] = math.degrees(math.atan2(-v_in[1], math.hypot(v_in[0], v_in[2])))
-                jr[_tr.JUMP_REBOUND_ANGLE] = math.degrees(math.atan2(to_v[1], math.hypot(to_v[0], to_v[2])))
-                jr[_tr.JUMP_TAKEOFF_COLLISIONS] = to_entry_coll
-                jr[_tr.JUMP_SECTOR] = entry
-                jumps.append(jr)
-                if len(jumps) >= self.max_jumps:
+            if st.entry_coll == 0 and st.left_zone and st.have_takeoff:
+                record_jump(st, jumps, y, v_in, self.d_s, self.d_b)
+                if st.n_jumps >= self.max_jumps:
                     status = "max_jumps"
+            touched = sorted(int(k) for k in touch[:n_t])
             if self.resync and status is None:
                 if n_groups >= len(self.groups):
                     status = "diverged"
                     break
                 first, n = self.groups[n_groups]
                 rows = run.collisions[first:first + n]
-                if (int(rows[0, _tr.COLL_SECTOR]) != entry
-                        or sorted(int(s) for s in rows[:, _tr.COLL_SPHERE]) != sorted(touch)):
+                if (int(rows[0, _lay.COLL_SECTOR]) != st.sector
+                        or sorted(int(s) for s in rows[:, _lay.COLL_SPHERE]) != touched):
                     status = "diverged"
                     break
-                t = float(rows[0, _tr.COLL_T])
-                y = np.concatenate([rows[0, _tr.COLL_X:_tr.COLL_Z + 1], rows[0, _tr.COLL_VX1:_tr.COLL_VZ1 + 1],
-                                    rows[0, _tr.COLL_WX1:_tr.COLL_WZ1 + 1], np.zeros(self.n_hist)])
+                t = float(rows[0, _lay.COLL_T])
+                y = np.concatenate([rows[0, _lay.COLL_X:_lay.COLL_Z + 1],
+                                    rows[0, _lay.COLL_VX_AFTER:_lay.COLL_VZ_AFTER + 1],
+                                    rows[0, _lay.COLL_WX_AFTER:_lay.COLL_WZ_AFTER + 1], np.zeros(self.n_hist)])
                 self.counters["resyncs"] += 1
             n_groups += 1
-            hit = tuple(touch)
-            left_zone = False
-            entry_coll += 1
-            if entry_coll > self.max_coll and status is None:
+            hit = tuple(touched)
+            st.left_zone = False
+            st.entry_coll += 1
+            if st.entry_coll > self.max_coll and status is None:
                 status = "failed"
-            have_takeoff = True
-            to_t, to_x, to_z = t, y[0], y[2]
-            to_v = y[3:6].copy()
-            to_entry_coll = entry_coll
-            max_y = y[1]
-            dt_prev = t - last_coll_t
-            last_coll_t = t
+            st.have_takeoff = True
+            st.t = t
+            record_takeoff(st, y)
+            st.to_entry_coll = st.entry_coll
+            dt_prev = t - st.last_coll_t
+            st.last_coll_t = t
             if status is None and self._leaves_free_flight(y, normals, n_t, dt_prev):
                 status = "enduring_contact"
         self.counters["entries"] = len(entry_t)
         return ReferenceRun(
             status=status, message=REFERENCE_STATUS[status], method=self.method, rtol=self.rtol, t_end=t,
-            final_state=y[:9].copy(),
-            jumps=np.array(jumps).reshape(-1, _tr.N_JUMP), collisions=np.array(coll).reshape(-1, _tr.N_COLL),
-            entry_times=np.array(entry_t), entry_states=np.array(entry_y).reshape(-1, 9), counters=self.counters)
+            final_state=y[:9].copy(), jumps=jumps[:min(st.n_jumps, len(jumps))].copy(),
+            collisions=coll[:st.n_coll].copy(), entry_times=np.array(entry_t),
+            entry_states=np.array(entry_y).reshape(-1, 9), counters=self.counters)
 
     def _leaves_free_flight(self, y, normals, n_t, dt_prev):
-        """salt_core's test after a collision for rest or enduring contact (see trajectory.run_trajectory)."""
+        """salt_core's test after a collision for rest or enduring contact (salt_core.contact_modes)."""
         a = 0.5 * self.d_s
         speed = math.sqrt(float(y[3:6] @ y[3:6]))
         spin_speed = a * math.sqrt(float(y[6:9] @ y[6:9]))
         if speed + spin_speed < self.v_rest:
             return True
         acc = derivatives_py(0.0, y, self.model)
-        for q in range(n_t):
-            vn = float(y[3:6] @ normals[q])
-            an = float(acc[3:6] @ normals[q])
-            if an < 0.0 and (vn < self.v_rest or dt_prev < self.collapse_dt):
-                return True
-        return False
+        return any(presses(y, acc, normals, q, self.v_rest, self.collapse_dt, dt_prev) for q in range(n_t))
 
 
 def _rebound_angle(rows):
     """Rebound angle [deg] of collision records: the post-collision velocity to the horizontal."""
-    vx, vy, vz = rows[:, _tr.COLL_VX1], rows[:, _tr.COLL_VY1], rows[:, _tr.COLL_VZ1]
+    vx, vy, vz = rows[:, _lay.COLL_VX_AFTER], rows[:, _lay.COLL_VY_AFTER], rows[:, _lay.COLL_VZ_AFTER]
     return np.degrees(np.arctan2(vy, np.hypot(vx, vz)))
 
 
@@ -617,36 +580,36 @@ def jump_differences(run, ref: ReferenceRun) -> dict:
         error δ normal to the sphere, so its jump length is ill-conditioned); ``same_spheres``: whether every collision up to
         the last compared landing hit the same entry and spheres in the same order.
     """
-    mode = run.collisions[:, _tr.COLL_MODE]
+    mode = run.collisions[:, _lay.COLL_MODE]
     t_cut = math.inf
     enduring = np.nonzero(mode != MODE_FREE)[0]
     if enduring.size:
         first = enduring[0]
-        t_cut = run.collisions[first - 1, _tr.COLL_T] if first > 0 else -math.inf
-    n_run = int(np.sum(run.jumps[:, _tr.JUMP_T1] <= t_cut))
+        t_cut = run.collisions[first - 1, _lay.COLL_T] if first > 0 else -math.inf
+    n_run = int(np.sum(run.jumps[:, _lay.JUMP_T_END] <= t_cut))
     n = min(n_run, len(ref.jumps))
     rc, fc = run.collisions, ref.collisions
-    idx_run = [int(np.nonzero(rc[:, _tr.COLL_T] == tj)[0][0]) for tj in run.jumps[:n, _tr.JUMP_T1]]
-    idx_ref = [int(np.nonzero(fc[:, _tr.COLL_T] == tj)[0][0]) for tj in ref.jumps[:n, _tr.JUMP_T1]]
+    idx_run = [int(np.nonzero(rc[:, _lay.COLL_T] == tj)[0][0]) for tj in run.jumps[:n, _lay.JUMP_T_END]]
+    idx_ref = [int(np.nonzero(fc[:, _lay.COLL_T] == tj)[0][0]) for tj in ref.jumps[:n, _lay.JUMP_T_END]]
     keep = 0
     for a, b in zip(idx_run, idx_ref):
-        if a != b or any(rc[a, c] != fc[b, c] for c in (_tr.COLL_SECTOR, _tr.COLL_SPHERE)):
+        if a != b or any(rc[a, c] != fc[b, c] for c in (_lay.COLL_SECTOR, _lay.COLL_SPHERE)):
             break
         keep += 1
     n = keep
     last = idx_run[n - 1] + 1 if n else 0
-    cols = [_tr.COLL_SECTOR, _tr.COLL_SPHERE]
+    cols = [_lay.COLL_SECTOR, _lay.COLL_SPHERE]
     same = bool(np.array_equal(rc[:last][:, cols], fc[:last][:, cols]))
     ja, jb = run.jumps[:n], ref.jumps[:n]
     th_run = _rebound_angle(rc[idx_run[:n]]) if n else np.empty(0)
     th_ref = _rebound_angle(fc[idx_ref[:n]]) if n else np.empty(0)
     return {
         "n": n,
-        "length": np.abs(jb[:, _tr.JUMP_LENGTH] - ja[:, _tr.JUMP_LENGTH]) / np.abs(jb[:, _tr.JUMP_LENGTH]),
-        "height": np.abs(jb[:, _tr.JUMP_HEIGHT] - ja[:, _tr.JUMP_HEIGHT]) / np.abs(jb[:, _tr.JUMP_HEIGHT]),
+        "length": np.abs(jb[:, _lay.JUMP_LENGTH] - ja[:, _lay.JUMP_LENGTH]) / np.abs(jb[:, _lay.JUMP_LENGTH]),
+        "height": np.abs(jb[:, _lay.JUMP_HEIGHT] - ja[:, _lay.JUMP_HEIGHT]) / np.abs(jb[:, _lay.JUMP_HEIGHT]),
         "rebound_angle": np.abs(th_ref - th_run) / np.abs(th_ref),
         "rebound_angle_deg": np.abs(th_ref - th_run),
-        "t_landing": np.abs(jb[:, _tr.JUMP_T1] - ja[:, _tr.JUMP_T1]),
+        "t_landing": np.abs(jb[:, _lay.JUMP_T_END] - ja[:, _lay.JUMP_T_END]),
         "landing_incidence": _incidence(fc[idx_ref[:n]]) if n else np.empty(0),
         "same_spheres": same,
     }
@@ -654,6 +617,6 @@ def jump_differences(run, ref: ReferenceRun) -> dict:
 
 def _incidence(rows):
     """|v_n|/|v| of the incoming velocity at collision records ``rows`` against their normals."""
-    v = rows[:, _tr.COLL_VX:_tr.COLL_VZ + 1]
-    nrm = rows[:, _tr.COLL_NX:_tr.COLL_NZ + 1]
+    v = rows[:, _lay.COLL_VX:_lay.COLL_VZ + 1]
+    nrm = rows[:, _lay.COLL_NX:_lay.COLL_NZ + 1]
     return np.abs(np.sum(v * nrm, axis=1)) / np.linalg.norm(v, axis=1)

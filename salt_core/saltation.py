@@ -13,14 +13,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from salt_core import bed as _bed
+from salt_core import layouts as _lay
 from salt_core import trajectory as _tr
+from salt_core.detect import MAX_CANDIDATES
 from salt_core.dynamics import history_size, pack_model, with_basset
 from salt_core.forces import DRAG_LAWS
 from salt_core.params import SaltationParams
 
-STATUS_NAMES = {_tr.RUNNING: "running", _tr.STUCK: "stuck", _tr.SUSPENDED: "suspended",
-                _tr.PASSED_THROUGH: "passed_through", _tr.MAX_JUMPS: "max_jumps", _tr.TIME_LIMIT: "time_limit",
-                _tr.FAILED: "failed"}
+STATUS_NAMES = dict(enumerate(_lay.STATUS_NAMES))
 STATUS_MESSAGES = {
     "stuck": "the particle came to rest among the bed spheres",
     "suspended": "no return to the bed in the second half of the time limit",
@@ -30,33 +30,30 @@ STATUS_MESSAGES = {
     "failed": "the computation failed",
 }
 FAIL_MESSAGES = {
-    _tr.FAIL_NONE: "",
-    _tr.FAIL_COLLISION_CAP: "more collisions in one bed entry than numerics.max_collisions",
-    _tr.FAIL_EXTENSION_CAP: "more sector extensions in one bed entry than numerics.max_extensions",
-    _tr.FAIL_BUFFER: "a record buffer is full",
-    _tr.FAIL_STEP_UNDERFLOW: "the step size fell below the round-off limit",
-    _tr.FAIL_NONFINITE: "the state became non-finite",
-    _tr.FAIL_STEP_BUDGET: "more integrator steps than numerics.max_steps (a stiff enduring contact)",
+    _lay.FAIL_NONE: "",
+    _lay.FAIL_COLLISION_CAP: "more collisions in one bed entry than numerics.max_collisions",
+    _lay.FAIL_EXTENSION_CAP: "more sector extensions in one bed entry than numerics.max_extensions",
+    _lay.FAIL_BUFFER: "a record buffer is full",
+    _lay.FAIL_STEP_UNDERFLOW: "the step size fell below the round-off limit",
+    _lay.FAIL_NONFINITE: "the state became non-finite",
+    _lay.FAIL_STEP_BUDGET: "more integrator steps than numerics.max_steps (a stiff enduring contact)",
 }
 
-JUMP_COLUMNS = ("t_start", "t_end", "x_start", "x_end", "length", "lateral_shift", "duration", "height",
-                "mean_velocity", "impact_angle", "rebound_angle", "takeoff_collisions", "sector")
-COLLISION_COLUMNS = ("t", "sector", "sphere", "nx", "ny", "nz", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz",
-                     "vx_after", "vy_after", "vz_after", "wx_after", "wy_after", "wz_after", "simultaneous",
-                     "restitution", "mode")
-SECTOR_COLUMNS = ("t_entry", "centre_x", "centre_z", "shift_x", "shift_z", "origin_x", "origin_z", "theta", "y0",
-                  "first_sphere", "n_spheres", "extensions", "collisions", "outcome", "footprint_i",
-                  "footprint_j", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz", "t_exit", "x_exit", "y_exit",
-                  "z_exit", "vx_exit", "vy_exit", "vz_exit", "wx_exit", "wy_exit", "wz_exit")
-ENTRY_OUTCOMES = {_tr.ENTRY_OPEN: "open", _tr.ENTRY_LEFT: "left_zone", _tr.ENTRY_STUCK: "stuck",
-                  _tr.ENTRY_PASSED: "passed_through", _tr.ENTRY_ENDED: "run_ended"}
+JUMP_COLUMNS = _lay.JUMP.names
+COLLISION_COLUMNS = _lay.COLLISION.names
+SECTOR_COLUMNS = _lay.SECTOR.names
+ENTRY_OUTCOMES = dict(enumerate(_lay.ENTRY_NAMES))
+
+#: Trajectory.counters: name -> field of the loop state (salt_core.layouts.RUN)
+RUN_COUNTERS = {"collisions": "n_coll", "jumps": "n_jumps", "sectors": "n_sect", "spheres": "n_sph",
+                "steps": "n_steps", "rejected_steps": "n_rej", "rhs_evaluations": "n_rhs", "extensions": "n_ext"}
 
 
 def entry_outcomes(sectors) -> tuple[list, np.ndarray]:
     """Outcome names (:data:`ENTRY_OUTCOMES`) and collision counts of bed entries, from sector records (rows of
     :data:`SECTOR_COLUMNS`, e.g. ``Trajectory.sectors``)."""
     sectors = np.asarray(sectors, dtype=float).reshape(-1, len(SECTOR_COLUMNS))
-    return [ENTRY_OUTCOMES[int(o)] for o in sectors[:, _tr.SECT_OUTCOME]], sectors[:, _tr.SECT_COLLISIONS]
+    return [ENTRY_OUTCOMES[int(o)] for o in sectors[:, _lay.SECT_OUTCOME]], sectors[:, _lay.SECT_COLLISIONS]
 
 
 def model_vector(params: SaltationParams) -> np.ndarray:
@@ -79,33 +76,33 @@ def bed_zone(params: SaltationParams) -> tuple[float, float]:
 
 def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=math.inf) -> np.ndarray:
     """The packed configuration vector of :func:`salt_core.trajectory.run_trajectory`."""
-    cfg = np.zeros(_tr.N_CFG)
+    cfg = np.zeros(_lay.N_CFG)
     d_s = params.particle.diameter
     g = params.flow.gravity
     y_low, y_high = bed_zone(params)
-    cfg[_tr.P_KIND] = _bed.BED_KINDS[params.bed.kind]
-    cfg[_tr.P_DB] = params.bed.diameter
-    cfg[_tr.P_SIGMA] = params.sigma
-    cfg[_tr.P_Y0H] = params.bed.y0_half_range_rel * params.bed.diameter
-    cfg[_tr.P_RINGS] = params.bed.rings
-    cfg[_tr.P_Y_LOW] = y_low
-    cfg[_tr.P_Y_HIGH] = y_high
-    cfg[_tr.P_E] = params.contact.restitution
-    cfg[_tr.P_MU] = params.contact.friction
-    cfg[_tr.P_BETA0] = params.contact.beta0
-    cfg[_tr.P_WET] = float(params.contact.wet)
-    cfg[_tr.P_MU_F] = params.fluid.density * params.fluid.kinematic_viscosity
-    cfg[_tr.P_RTOL] = params.numerics.rtol
-    cfg[_tr.P_T0] = t0
-    cfg[_tr.P_T_MAX] = t0 + params.numerics.t_max
-    cfg[_tr.P_MAX_JUMPS] = params.numerics.max_jumps
-    cfg[_tr.P_MAX_COLL] = params.numerics.max_collisions
-    cfg[_tr.P_MAX_EXT] = params.numerics.max_extensions
-    cfg[_tr.P_V_REST] = params.numerics.rest_speed_rel * math.sqrt(g * d_s)
-    cfg[_tr.P_COLLAPSE_DT] = params.numerics.collapse_gap_rel * math.sqrt(d_s / g)
-    cfg[_tr.P_RECORD_PATH] = float(record_path)
-    cfg[_tr.P_H_MAX] = h_max
-    cfg[_tr.P_MAX_STEPS] = params.numerics.max_steps
+    cfg[_lay.P_KIND] = _bed.BED_KINDS[params.bed.kind]
+    cfg[_lay.P_DB] = params.bed.diameter
+    cfg[_lay.P_SIGMA] = params.sigma
+    cfg[_lay.P_Y0H] = params.bed.y0_half_range_rel * params.bed.diameter
+    cfg[_lay.P_RINGS] = params.bed.rings
+    cfg[_lay.P_Y_LOW] = y_low
+    cfg[_lay.P_Y_HIGH] = y_high
+    cfg[_lay.P_E] = params.contact.restitution
+    cfg[_lay.P_MU] = params.contact.friction
+    cfg[_lay.P_BETA0] = params.contact.beta0
+    cfg[_lay.P_WET] = float(params.contact.wet)
+    cfg[_lay.P_MU_F] = params.fluid.density * params.fluid.kinematic_viscosity
+    cfg[_lay.P_RTOL] = params.numerics.rtol
+    cfg[_lay.P_T0] = t0
+    cfg[_lay.P_T_MAX] = t0 + params.numerics.t_max
+    cfg[_lay.P_MAX_JUMPS] = params.numerics.max_jumps
+    cfg[_lay.P_MAX_COLL] = params.numerics.max_collisions
+    cfg[_lay.P_MAX_EXT] = params.numerics.max_extensions
+    cfg[_lay.P_V_REST] = params.numerics.rest_speed_rel * math.sqrt(g * d_s)
+    cfg[_lay.P_COLLAPSE_DT] = params.numerics.collapse_gap_rel * math.sqrt(d_s / g)
+    cfg[_lay.P_RECORD_PATH] = float(record_path)
+    cfg[_lay.P_H_MAX] = h_max
+    cfg[_lay.P_MAX_STEPS] = params.numerics.max_steps
     return cfg
 
 
@@ -184,19 +181,19 @@ class Trajectory:
 
     def entry_state(self, index: int) -> np.ndarray:
         """Particle state (9,) at the zone entry of bed entry ``index``."""
-        return self.sectors[index, _tr.SECT_STATE0:_tr.SECT_STATE0 + 9].copy()
+        return self.sectors[index, _lay.SECT_X:_lay.SECT_X + 9].copy()
 
     def exit_state(self, index: int) -> np.ndarray:
         """Particle state (9,) where bed entry ``index`` left the zone (NaN if it did not)."""
-        return self.sectors[index, _tr.SECT_EXIT:_tr.SECT_EXIT + 9].copy()
+        return self.sectors[index, _lay.SECT_X_EXIT:_lay.SECT_X_EXIT + 9].copy()
 
 
 def fixed_bed(centres, params: SaltationParams) -> np.ndarray:
     """Validated (n, 3) centres [m] of a fixed bed for :func:`simulate` (``bed=``)."""
     c = np.array(centres, dtype=float, ndmin=2)
-    if c.ndim != 2 or c.shape[1] != 3 or not 1 <= c.shape[0] <= _tr.MAX_CANDIDATES:
+    if c.ndim != 2 or c.shape[1] != 3 or not 1 <= c.shape[0] <= MAX_CANDIDATES:
         raise ValueError(f"`bed` must be an (n, 3) array of sphere centres [m] with 1 <= n <= "
-                         f"{_tr.MAX_CANDIDATES} (got shape {c.shape})")
+                         f"{MAX_CANDIDATES} (got shape {c.shape})")
     if not np.isfinite(c).all():
         raise ValueError("`bed` sphere centres must be finite [m]")
     y_low, y_high = bed_zone(params)
@@ -240,31 +237,28 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     cap_sect = 4 * num.max_jumps + 64
     cap_sph = cap_sect * n_base + 10 * (2 * params.bed.rings + 1) * (num.max_extensions + 8 * num.max_jumps + 64)
     cap_coll = 32 * num.max_jumps + 2 * num.max_collisions + 64
-    jumps = np.empty((num.max_jumps + 1, _tr.N_JUMP))
-    path = np.empty((400 * num.max_jumps + 2000 if record_path else 0, 4))
-    info = np.zeros(_tr.N_INFO, dtype=np.int64)
-    final = np.empty(10)
+    jumps = np.empty((num.max_jumps + 1, _lay.N_JUMP))
+    path = np.empty((400 * num.max_jumps + 2000 if record_path else 0, _lay.N_PATH))
+    final = np.empty(1 + _lay.N_STATE)
     model, cfg, atol = model_vector(params), config_vector(params, record_path=record_path, h_max=h_max), \
         absolute_tolerances(params)
     start = rng.bit_generator.state
     # a full record buffer is no physics: run again from the same random state with larger buffers
     for grow in (1, 8, 64):
-        coll = np.empty((grow * cap_coll, _tr.N_COLL))
-        sects = np.empty((grow * cap_sect, _tr.N_SECT))
-        sph = np.empty((grow * cap_sph, _tr.N_SPH))
-        _tr.run_trajectory(y0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, info, final)
-        if info[_tr.I_REASON] != _tr.FAIL_BUFFER:
+        coll = np.empty((grow * cap_coll, _lay.N_COLL))
+        sects = np.empty((grow * cap_sect, _lay.N_SECT))
+        sph = np.empty((grow * cap_sph, _lay.N_SPH))
+        st = _lay.new_run_state()
+        _tr.run_trajectory(y0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, st, final)
+        if st.reason != _lay.FAIL_BUFFER:
             break
         rng.bit_generator.state = start
-    counters = {name: int(info[i]) for name, i in (
-        ("collisions", _tr.I_N_COLL), ("jumps", _tr.I_N_JUMPS), ("sectors", _tr.I_N_SECT),
-        ("spheres", _tr.I_N_SPH), ("steps", _tr.I_N_STEPS), ("rejected_steps", _tr.I_N_REJECTED),
-        ("rhs_evaluations", _tr.I_N_RHS), ("extensions", _tr.I_N_EXT))}
-    return Trajectory(status=STATUS_NAMES[int(info[_tr.I_STATUS])], reason=FAIL_MESSAGES[int(info[_tr.I_REASON])],
+    counters = {name: int(st[field]) for name, field in RUN_COUNTERS.items()}
+    return Trajectory(status=STATUS_NAMES[int(st.status)], reason=FAIL_MESSAGES[int(st.reason)],
                       t_end=float(final[0]), final_state=final[1:].copy(),
-                      jumps=jumps[:info[_tr.I_N_JUMPS]], collisions=coll[:info[_tr.I_N_COLL]],
-                      sectors=sects[:info[_tr.I_N_SECT]], spheres=sph[:info[_tr.I_N_SPH]],
-                      path=path[:info[_tr.I_N_PATH]], counters=counters, params=params, state0=y0,
+                      jumps=jumps[:st.n_jumps], collisions=coll[:st.n_coll],
+                      sectors=sects[:st.n_sect], spheres=sph[:st.n_sph],
+                      path=path[:st.n_path], counters=counters, params=params, state0=y0,
                       fixed_bed=bed is not None)
 
 
@@ -295,9 +289,9 @@ def bed_entries(params: SaltationParams, rng, n: int, *, with_collision_only=Tru
             coll = run.collisions[run.collisions[:, sector_col] == i]
             if with_collision_only and len(coll) == 0:
                 continue
-            out.append(BedEntry(index=len(out), sector=run.sector(i), t0=float(run.sectors[i, _tr.SECT_T]),
+            out.append(BedEntry(index=len(out), sector=run.sector(i), t0=float(run.sectors[i, _lay.SECT_T_ENTRY]),
                                 state0=run.entry_state(i), outcome=outcome, collisions=coll.copy(),
-                                t_exit=float(run.sectors[i, _tr.SECT_T_EXIT]), exit_state=run.exit_state(i)))
+                                t_exit=float(run.sectors[i, _lay.SECT_T_EXIT]), exit_state=run.exit_state(i)))
             if len(out) == n:
                 return out
     return out

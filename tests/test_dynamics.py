@@ -69,7 +69,7 @@ def test_pack_model_places_every_value():
     expected = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, DRAG_LAWS["yade-hydro"], 13, 14, 1, 0, 1, 0, 1, 0, 0]
     assert m.tolist() == [float(v) for v in expected]
     u = dy.unpack_model(m)
-    assert u["drag_law"] == 2 and u["shear_lift"] is False and u["fluid_accel"] is True and u["gy"] == 6.0
+    assert u["drag_law"] == 2 and u["shear_lift_on"] is False and u["fluid_accel_on"] is True and u["gy"] == 6.0
 
 
 def test_pack_model_defaults():

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from salt_core import layouts as lay
 from salt_core import trajectory as tr
 from salt_core.dynamics import derivatives_py, particle_reynolds, rotational_reynolds
 from salt_core.flow import log_law_velocity
@@ -40,9 +41,9 @@ def _first_landing_difference(p, state0, y_bed):
     run = simulate(p, 0, state0=state0, bed=_row(y_bed))
     ref = replay(run, method="DOP853", rtol=1e-12, max_jumps=1)
     a, b = run.collisions[0], ref.collisions[0]
-    assert a[tr.COLL_SPHERE] == b[tr.COLL_SPHERE]
-    dr = np.linalg.norm(a[tr.COLL_X:tr.COLL_Z + 1] - b[tr.COLL_X:tr.COLL_Z + 1])
-    return abs(a[tr.COLL_T] - b[tr.COLL_T]), dr, run
+    assert a[lay.COLL_SPHERE] == b[lay.COLL_SPHERE]
+    dr = np.linalg.norm(a[lay.COLL_X:lay.COLL_Z + 1] - b[lay.COLL_X:lay.COLL_Z + 1])
+    return abs(a[lay.COLL_T] - b[lay.COLL_T]), dr, run
 
 
 def test_a_flight_through_the_drag_jump_at_re_1000_lands_where_the_reference_does():
@@ -59,7 +60,7 @@ def test_a_flight_through_the_drag_jump_at_re_1000_lands_where_the_reference_doe
     re = np.array([particle_reynolds(sol.sol(t), model) for t in np.linspace(0.0, 0.15, 301)])
     assert np.count_nonzero(np.diff(np.sign(re - NEWTON_RE))) == 2
     dt, dr, run = _first_landing_difference(p, state0, 0.0)
-    assert run.collisions[0, tr.COLL_T] > 0.15
+    assert run.collisions[0, lay.COLL_T] > 0.15
     assert dr < 2e-8 and dt < 2e-8, (dr, dt)
 
 
@@ -77,7 +78,7 @@ def test_a_take_off_below_the_flow_kinks_lands_where_the_reference_does():
     assert 0.0 < y < base
     state0 = np.array([0.0, y, 0.0, 0.3, 0.45, 0.0, 0.0, 0.0, 0.0])
     dt, dr, run = _first_landing_difference(p, state0, -D)
-    t_landing = run.collisions[0, tr.COLL_T]
+    t_landing = run.collisions[0, lay.COLL_T]
     assert t_landing > 0.05
     assert dr < 2e-8 and dt < 2e-8, (dr, dt)
     assert np.count_nonzero(run.path[:, 0] < t_landing) < 100
@@ -101,9 +102,9 @@ def test_a_flight_through_the_kink_of_the_spin_torque_lands_where_the_reference_
     run = simulate(p, 0, state0=state0, bed=np.array([[k * d, 0.0, 0.0] for k in range(-20, 200)]))
     ref = replay(run, method="DOP853", rtol=1e-12, max_jumps=1)
     a, b = run.collisions[0], ref.collisions[0]
-    assert a[tr.COLL_SPHERE] == b[tr.COLL_SPHERE] and a[tr.COLL_T] > 0.04
-    dr = np.linalg.norm(a[tr.COLL_X:tr.COLL_Z + 1] - b[tr.COLL_X:tr.COLL_Z + 1])
-    dt = abs(a[tr.COLL_T] - b[tr.COLL_T])
+    assert a[lay.COLL_SPHERE] == b[lay.COLL_SPHERE] and a[lay.COLL_T] > 0.04
+    dr = np.linalg.norm(a[lay.COLL_X:lay.COLL_Z + 1] - b[lay.COLL_X:lay.COLL_Z + 1])
+    dt = abs(a[lay.COLL_T] - b[lay.COLL_T])
     assert dr < 2e-10 and dt < 2e-10, (dr, dt)
 
 

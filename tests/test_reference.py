@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
+from salt_core import layouts as lay
 from salt_core import trajectory as tr
 from salt_core.params import SaltationParams
 from salt_core.reference import METHODS, REFERENCE_STATUS, jump_differences, reference_tolerances, replay
@@ -29,8 +30,8 @@ def _landing_rows_agree(run, ref):
     """Times [s] of the collisions both recorded, and whether they hit the same entries and spheres."""
     n = len(ref.collisions)
     a, b = run.collisions[:n], ref.collisions
-    cols = [tr.COLL_SECTOR, tr.COLL_SPHERE]
-    return a[:, tr.COLL_T], b[:, tr.COLL_T], bool(np.array_equal(a[:, cols], b[:, cols]))
+    cols = [lay.COLL_SECTOR, lay.COLL_SPHERE]
+    return a[:, lay.COLL_T], b[:, lay.COLL_T], bool(np.array_equal(a[:, cols], b[:, cols]))
 
 
 @pytest.mark.slow
@@ -53,7 +54,7 @@ def test_jumps_agree_with_the_dop853_replay_at_the_default_tolerance(seed):
     assert np.all(np.abs(t_ref - t_run) <= 1e-5 * interval)
     # the zone entries: same count, the same times to the same accuracy
     assert len(ref.entry_times) == len(run.sectors)
-    assert np.allclose(ref.entry_times, run.sectors[:, tr.SECT_T], rtol=1e-6, atol=0.0)
+    assert np.allclose(ref.entry_times, run.sectors[:, lay.SECT_T_ENTRY], rtol=1e-6, atol=0.0)
 
 
 def test_first_jump_agrees_without_resync_and_later_ones_drift():
@@ -65,7 +66,7 @@ def test_first_jump_agrees_without_resync_and_later_ones_drift():
     ref = replay(run)
     d = jump_differences(run, ref)
     assert d["n"] >= 2
-    assert abs(ref.collisions[0, tr.COLL_T] / run.collisions[0, tr.COLL_T] - 1.0) < 1e-6
+    assert abs(ref.collisions[0, lay.COLL_T] / run.collisions[0, lay.COLL_T] - 1.0) < 1e-6
     assert d["length"][0] < 1e-4 and d["height"][0] < 1e-4
     assert max(d["length"][d["n"] - 1], d["height"][d["n"] - 1]) > 10.0 * max(d["length"][0], d["height"][0])
 
@@ -83,7 +84,7 @@ def test_free_fall_in_still_fluid_matches_the_closed_form():
     speed = fall_closed_form(model, t_entry)[1]
     assert abs(ref.entry_times[0] - t_entry) <= 1e-10 * t_entry
     assert abs(-ref.entry_states[0][4] - speed) <= 1e-10 * speed
-    assert abs(run.sectors[0, tr.SECT_T] - t_entry) <= 1e-6 * t_entry
+    assert abs(run.sectors[0, lay.SECT_T_ENTRY] - t_entry) <= 1e-6 * t_entry
     assert abs(-run.entry_state(0)[4] - speed) <= 1e-6 * speed
     assert np.all(ref.entry_states[0][[0, 2, 3, 5, 6, 7, 8]] == 0.0)   # a vertical fall without spin
 
@@ -93,11 +94,11 @@ def test_replay_stops_where_salt_core_leaves_free_flight(seed):
     """Paper Fig. 4 (u* = 0.025 m/s): the particle ends in enduring contact; the replay stops at the collision
     after which salt_core switched (the one before its first record in a contact mode)."""
     run = simulate(SaltationParams(), seed, record_path=False)
-    modes = run.collisions[:, tr.COLL_MODE]
+    modes = run.collisions[:, lay.COLL_MODE]
     first = int(np.nonzero(modes != 0)[0][0])
     ref = replay(run, resync=True)
     assert ref.status == "enduring_contact"
-    assert ref.t_end == run.collisions[first - 1, tr.COLL_T]
+    assert ref.t_end == run.collisions[first - 1, lay.COLL_T]
     assert len(ref.collisions) == first
 
 
@@ -120,7 +121,7 @@ def test_replay_stops_near_a_site_the_run_did_not_build():
     assert ref.status == "left_replayed_bed"
     centres = run.sector(0).centres
     # it stopped before touching any sphere of the sector, at reach of the missing ones
-    assert len(ref.collisions) == 0 or ref.collisions[-1, tr.COLL_T] < ref.t_end
+    assert len(ref.collisions) == 0 or ref.collisions[-1, lay.COLL_T] < ref.t_end
     assert np.min(np.linalg.norm(centres - ref.final_state[:3], axis=1)) > 0.5 * (p.particle.diameter +
                                                                                 p.bed.diameter)
 
@@ -166,7 +167,7 @@ def test_a_flight_with_two_apexes_has_the_higher_one_as_its_height():
         run = simulate(p, seed)
         t, y = run.path[:, 0], run.path[:, 2]
         twice = []
-        for j, (t0, t1) in enumerate(run.jumps[:, [tr.JUMP_T0, tr.JUMP_T1]]):
+        for j, (t0, t1) in enumerate(run.jumps[:, [lay.JUMP_T_START, lay.JUMP_T_END]]):
             inside = np.nonzero((t >= t0) & (t <= t1))[0]
             ys = y[inside]
             peaks = np.nonzero((ys[1:-1] > ys[:-2]) & (ys[1:-1] >= ys[2:]) & (ys[1:-1] > y_high))[0]

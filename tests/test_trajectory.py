@@ -15,7 +15,7 @@ from salt_core.dynamics import derivatives_py
 from salt_core.motion import mass_properties
 from salt_core.params import SaltationParams
 from salt_core.saltation import STATUS_MESSAGES, bed_zone, initial_state, model_vector, simulate
-from salt_core.trajectory import _chord_deviation, _path_misses
+from salt_core.detect import chord_deviation as _chord_deviation, path_misses as _path_misses
 
 ENDINGS = set(STATUS_MESSAGES)
 
@@ -201,7 +201,7 @@ def test_a_sphere_the_chord_test_skips_is_never_reached_by_the_path(q, centre, r
 def _apex_locator(vy0, vy_coefficients, monkeypatch):
     """Locate the apex (v_y = 0) on a dense output whose v_y is vy0 + sum_k c_k s^k, with the locator's Python
     source and the compiled dense output counted: (the fraction returned, the dense-output evaluations)."""
-    import salt_core.trajectory as tr
+    import salt_core.events as ev
     from salt_core.integrate import dense_eval
     from salt_core.motion import MODE_FREE, N_CTX
     from salt_core.saltation import config_vector
@@ -211,13 +211,13 @@ def _apex_locator(vy0, vy_coefficients, monkeypatch):
         calls.append(s)
         dense_eval(y0, Q, s, out)
 
-    monkeypatch.setattr(tr, "dense_eval", counted)
+    monkeypatch.setattr(ev, "dense_eval", counted)
     p = SaltationParams()
     y0 = np.zeros(9)
     y0[4] = vy0
     Q = np.zeros((9, 4))
     Q[4, :len(vy_coefficients)] = vy_coefficients
-    s = tr._locate_scalar.py_func(tr.EV_APEX, MODE_FREE, y0, Q, 0.0, 1.0, vy0, model_vector(p),
+    s = ev.locate_scalar.py_func(ev.EV_APEX, MODE_FREE, y0, Q, 0.0, 1.0, vy0, model_vector(p),
                                   np.zeros(N_CTX), config_vector(p, record_path=False, h_max=math.inf),
                                   np.zeros(3), np.zeros(9))
     return s, len(calls)
@@ -235,7 +235,7 @@ def test_an_iterate_on_the_root_ends_the_scalar_event_search(monkeypatch):
 def test_an_iterate_on_the_root_from_below_is_followed_by_one_just_past_it(monkeypatch):
     """v_y = -1 + 2 s (the start negative): the iterate 0.5 with g = 0 counts on the start's side, so the root
     is at the bracket's start; the next point, half the tolerance past it, closes the bracket."""
-    from salt_core.trajectory import LOCATE_FREE_TOL
+    from salt_core.events import LOCATE_FREE_TOL
     s, evaluations = _apex_locator(-1.0, [2.0], monkeypatch)
     assert 0.5 < s <= 0.5 + LOCATE_FREE_TOL
     assert evaluations == 3
@@ -245,7 +245,7 @@ def test_an_iterate_on_the_root_from_below_is_followed_by_one_just_past_it(monke
 def test_a_smooth_crossing_is_located_to_the_tolerance_in_few_evaluations(coefficients, monkeypatch):
     """A curved v_y(s) over a whole step: the returned fraction lies past the root by less than the tolerance, in
     9-11 evaluations of the dense output (bisection alone would take about 40)."""
-    from salt_core.trajectory import LOCATE_FREE_TOL
+    from salt_core.events import LOCATE_FREE_TOL
     vy0 = 0.3
     s, evaluations = _apex_locator(vy0, coefficients, monkeypatch)
     roots = np.polynomial.Polynomial([vy0] + coefficients).roots()

@@ -1,0 +1,179 @@
+"""The loop's bed: a sector drawn where the particle is about to land, extended while it stays in the zone.
+
+The paper's steps (:mod:`salt_core.bed` draws and extends): on zone entry a sector is drawn around the anticipated
+collision point, the point where the path, extrapolated at constant acceleration, reaches the contact level of a
+sphere at y = 0; while the particle stays in the zone, each step's candidate spheres (:mod:`salt_core.detect`) must
+all be there, and the sector is extended toward the missing site nearest to the particle until they are. On a
+fixed bed (``simulate(bed=...)``) the same spheres serve every entry and nothing is drawn.
+
+The current sector lives in buffers allocated once per run (``sites``, ``centres``, the hash ``grid``); its frame,
+counts and footprint are fields of the loop state ``st`` (:data:`salt_core.layouts.RUN`). Every sphere drawn is
+appended to the sphere records, and the entry's row of the sector records follows each change.
+"""
+
+import math
+
+from salt_core import bed as _bed
+from salt_core._jit import kernel
+from salt_core.detect import chord_deviation, fixed_candidates, near_sites
+from salt_core.events import time_to_level
+from salt_core.layouts import (ENTRY_LEFT, ENTRY_OPEN, FAIL_BUFFER, FAIL_EXTENSION_CAP, FAIL_NONE, P_DB, P_KIND,
+                               P_MAX_EXT, P_SIGMA, P_Y0H, SECT_CENTRE_X, SECT_CENTRE_Z, SECT_COLLISIONS,
+                               SECT_EXTENSIONS, SECT_FIRST_SPHERE, SECT_FOOTPRINT_I, SECT_FOOTPRINT_J,
+                               SECT_N_SPHERES, SECT_ORIGIN_X, SECT_ORIGIN_Z, SECT_OUTCOME, SECT_SHIFT_X,
+                               SECT_SHIFT_Z, SECT_T_ENTRY, SECT_T_EXIT, SECT_THETA, SECT_X, SECT_X_EXIT, SECT_Y0,
+                               SPH_I, SPH_J, SPH_SECTOR, SPH_X, SPH_Y, SPH_Z)
+
+
+@kernel
+def record_spheres(sph, n_sph, sector, sites, centres, first, n):
+    """Append the sector's spheres first..n-1 to the sphere records; returns the new record count."""
+    for k in range(first, n):
+        sph[n_sph, SPH_SECTOR] = sector
+        sph[n_sph, SPH_I] = sites[k, 0]
+        sph[n_sph, SPH_J] = sites[k, 1]
+        sph[n_sph, SPH_X] = centres[k, 0]
+        sph[n_sph, SPH_Y] = centres[k, 1]
+        sph[n_sph, SPH_Z] = centres[k, 2]
+        n_sph += 1
+    return n_sph
+
+
+@kernel
+def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, grid, sects, sph):
+    """A new bed entry at the state ``y`` (derivative ``f0``): its sector drawn around the anticipated collision
+    point (or the fixed bed), its row of the sector records opened. Returns False if a record buffer is full."""
+    # constant-acceleration extrapolation of the path to the contact level of a sphere at y = 0
+    tau = 0.0
+    if y[1] > rc:
+        tau = time_to_level(y[1] - rc, y[4], f0[4])
+        if tau == math.inf:
+            tau = 0.0
+    x_c = y[0] + y[3] * tau + 0.5 * f0[3] * tau * tau
+    z_c = y[2] + y[5] * tau + 0.5 * f0[5] * tau * tau
+    if fixed.shape[0] > 0:
+        ox = oz = theta = y0 = shx = shz = 0.0
+        n_sites = fixed.shape[0]
+        for k in range(n_sites):
+            for i in range(3):
+                centres[k, i] = fixed[k, i]
+    else:
+        ox, oz, theta, y0, shx, shz, n_sites = _bed.draw_into(rng, int(cfg[P_KIND]), cfg[P_DB], x_c, z_c,
+                                                              cfg[P_Y0H], cfg[P_SIGMA], base, sites, centres, grid)
+    st.ox = ox
+    st.oz = oz
+    st.theta = theta
+    st.y0 = y0
+    st.n_sites = n_sites
+    st.cos_theta = math.cos(theta)
+    st.sin_theta = math.sin(theta)
+    st.fi = 0
+    st.fj = 0
+    if st.n_sect >= sects.shape[0] or st.n_sph + n_sites > sph.shape[0]:
+        return False
+    sector = st.n_sect
+    row = sects[sector]
+    row[SECT_T_ENTRY] = st.t
+    row[SECT_CENTRE_X] = x_c
+    row[SECT_CENTRE_Z] = z_c
+    row[SECT_SHIFT_X] = shx
+    row[SECT_SHIFT_Z] = shz
+    row[SECT_ORIGIN_X] = ox
+    row[SECT_ORIGIN_Z] = oz
+    row[SECT_THETA] = theta
+    row[SECT_Y0] = y0
+    row[SECT_FIRST_SPHERE] = st.n_sph
+    row[SECT_N_SPHERES] = n_sites
+    row[SECT_EXTENSIONS] = 0
+    row[SECT_COLLISIONS] = 0
+    row[SECT_OUTCOME] = ENTRY_OPEN
+    row[SECT_FOOTPRINT_I] = 0
+    row[SECT_FOOTPRINT_J] = 0
+    for i in range(9):
+        row[SECT_X + i] = y[i]
+        row[SECT_X_EXIT + i] = math.nan
+    row[SECT_T_EXIT] = math.nan
+    st.sector = sector
+    st.n_sph = record_spheres(sph, st.n_sph, sector, sites, centres, 0, n_sites)
+    st.n_sect += 1
+    st.n_ext_entry = 0
+    st.entry_coll = 0
+    return True
+
+
+@kernel
+def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, grid, cand, sph, sects):
+    """Extend the current sector (paper: by the base's spheres, toward the missing site nearest to (x, z), the
+    direction the particle is going) until it holds every lattice site within horizontal ``radius`` [m] of (x, z)
+    [m]; its spheres there into ``cand``. Returns (n_cand, reason), with reason FAIL_NONE, or FAIL_EXTENSION_CAP /
+    FAIL_BUFFER if the sector could not be extended (then the run fails)."""
+    kind = int(cfg[P_KIND])
+    d_b = cfg[P_DB]
+    ox = st.ox
+    oz = st.oz
+    c = st.cos_theta
+    s = st.sin_theta
+    pu, pw = _bed._to_turned_frame(d_b, ox, oz, c, s, x, z)
+    while True:
+        n_cand, missing, mi, mj = near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, cand)
+        if not missing:
+            return n_cand, FAIL_NONE
+        if st.n_ext_entry >= int(cfg[P_MAX_EXT]):
+            return n_cand, FAIL_EXTENSION_CAP
+        if st.n_sph + base.shape[0] > sph.shape[0]:
+            return n_cand, FAIL_BUFFER
+        fx_c, fz_c = _bed._site_xz_turned(kind, d_b, ox, oz, c, s, st.fi, st.fj)
+        mx, mz = _bed._site_xz_turned(kind, d_b, ox, oz, c, s, mi, mj)
+        n_old = st.n_sites
+        n_sites, fi, fj = _bed.extend_into(rng, kind, d_b, cfg[P_SIGMA], ox, oz, st.theta, st.y0, base, sites,
+                                           centres, n_old, grid, st.fi, st.fj, mx - fx_c, mz - fz_c)
+        st.n_sites = n_sites
+        st.fi = fi
+        st.fj = fj
+        st.n_sph = record_spheres(sph, st.n_sph, st.sector, sites, centres, n_old, n_sites)
+        st.n_ext_entry += 1
+        sects[st.sector, SECT_N_SPHERES] = n_sites
+        sects[st.sector, SECT_EXTENSIONS] = st.n_ext_entry
+        sects[st.sector, SECT_FOOTPRINT_I] = fi
+        sects[st.sector, SECT_FOOTPRINT_J] = fj
+
+
+@kernel(inline=True)
+def step_candidates(st, y, Q, rc, rng, cfg, fixed, base, sites, centres, grid, cand, sph, sects):
+    """The spheres a step in the zone could touch, into ``cand``: those within R_c of the path, whose horizontal
+    projection lies within half the chord plus the path's deviation from it of the chord's midpoint; the sector
+    extended until it holds them all. Returns (n_cand, deviation [m], reason)."""
+    deviation = chord_deviation(Q)
+    bx = Q[0, 0] + Q[0, 1] + Q[0, 2] + Q[0, 3]
+    bz = Q[2, 0] + Q[2, 1] + Q[2, 2] + Q[2, 3]
+    mx = y[0] + 0.5 * bx
+    mz = y[2] + 0.5 * bz
+    radius = (rc + 0.5 * math.sqrt(bx * bx + bz * bz) + deviation) * (1.0 + 1e-9)
+    if fixed.shape[0] > 0:
+        return fixed_candidates(centres, st.n_sites, mx, mz, radius, cand), deviation, FAIL_NONE
+    n_cand, reason = extend_to_hold(st, mx, mz, radius, rng, cfg, base, sites, centres, grid, cand, sph, sects)
+    return n_cand, deviation, reason
+
+
+@kernel(inline=True)
+def leave_zone(st, t_exit, state, sects, grid, sites, fixed):
+    """The particle leaves the zone at ``t_exit`` [s] in ``state``: its entry ends (the rest of the step is above
+    every sphere) and the sector is dropped."""
+    st.in_zone = False
+    if fixed.shape[0] == 0:
+        _bed.grid_clear(grid, sites, st.n_sites)
+    sector = st.sector
+    sects[sector, SECT_OUTCOME] = ENTRY_LEFT
+    sects[sector, SECT_COLLISIONS] = st.entry_coll
+    sects[sector, SECT_T_EXIT] = t_exit
+    for i in range(9):
+        sects[sector, SECT_X_EXIT + i] = state[i]
+    if st.entry_coll > 0:
+        st.left_zone = True
+
+
+@kernel
+def close_entry(st, sects, outcome):
+    """The current entry ends with ``outcome`` (an ENTRY_* code)."""
+    sects[st.sector, SECT_OUTCOME] = outcome
+    sects[st.sector, SECT_COLLISIONS] = st.entry_coll

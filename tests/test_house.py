@@ -1,0 +1,103 @@
+"""The house stays enterable: small modules, small functions, shallow nesting, every layout declared once."""
+
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from salt_core import layouts
+
+CORE = Path(__file__).resolve().parents[1] / "salt_core"
+MAX_MODULE_LINES = 800
+MAX_FUNCTION_LINES = 150
+MAX_DRIVER_LINES = 120
+MAX_NESTING = 5
+_BLOCKS = (ast.If, ast.For, ast.While, ast.With, ast.Try)
+
+
+def _functions():
+    for path in sorted(CORE.glob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                yield path.name, node
+
+
+def _depth(node, level=0):
+    """Deepest nesting of blocks (if, for, while, with, try) inside ``node``; an elif is no deeper than its if."""
+    deepest = level
+    for child in ast.iter_child_nodes(node):
+        if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            continue
+        if isinstance(child, ast.If) and isinstance(node, ast.If) and node.orelse == [child]:
+            deepest = max(deepest, _depth(child, level))
+        elif isinstance(child, _BLOCKS):
+            deepest = max(deepest, _depth(child, level + 1))
+        else:
+            deepest = max(deepest, _depth(child, level))
+    return deepest
+
+
+@pytest.mark.parametrize("path", sorted(CORE.glob("*.py")), ids=lambda p: p.name)
+def test_no_module_is_over_800_lines(path):
+    assert len(path.read_text().splitlines()) <= MAX_MODULE_LINES
+
+
+def test_no_function_is_over_150_lines_and_the_driver_is_short():
+    long = [(f, n.name, n.end_lineno - n.lineno + 1) for f, n in _functions()
+            if n.end_lineno - n.lineno + 1 > MAX_FUNCTION_LINES]
+    assert long == []
+    driver = [n for f, n in _functions() if f == "trajectory.py" and n.name == "run_trajectory"][0]
+    assert driver.end_lineno - driver.lineno + 1 <= MAX_DRIVER_LINES
+
+
+def test_nesting_is_at_most_five_blocks():
+    deep = [(f, n.name, _depth(n)) for f, n in _functions() if _depth(n) > MAX_NESTING]
+    assert deep == []
+
+
+@pytest.mark.parametrize("layout", layouts.LAYOUTS, ids=lambda lay: lay.name)
+def test_every_layout_field_has_a_unit_a_doc_and_its_constant(layout):
+    assert len(layout) == len(set(layout.names)) > 0
+    for i, name in enumerate(layout.names):
+        assert name.isidentifier() and name == name.lower()
+        assert isinstance(layout.units[name], str)
+        assert layout.docs[name].strip(), f"{layout.name}.{name} has no doc"
+        assert getattr(layouts, layout.constant(name)) == i
+    assert getattr(layouts, layout.count) == len(layout)
+    assert layout.dtype.names == layout.names
+
+
+def test_each_constant_belongs_to_exactly_one_layout():
+    owners = {}
+    for layout in layouts.LAYOUTS:
+        for const in layout.constants():
+            owners.setdefault(const, []).append(layout.name)
+    assert {c: o for c, o in owners.items() if len(o) > 1} == {}
+
+
+def test_an_unknown_field_names_the_fields_there_are():
+    with pytest.raises(KeyError, match="jump record has no field 'lenght'; its fields are t_start, t_end"):
+        layouts.JUMP.index("lenght")
+
+
+def test_the_records_of_a_run_have_their_layouts():
+    from salt_core.params import SaltationParams
+    from salt_core.saltation import simulate
+    run = simulate(SaltationParams().replace(flow={"u_star": 0.1}, numerics={"max_jumps": 3}), 2)
+    assert run.jumps.shape[1] == layouts.N_JUMP and run.collisions.shape[1] == layouts.N_COLL
+    assert run.sectors.shape[1] == layouts.N_SECT and run.spheres.shape[1] == layouts.N_SPH
+    assert run.path.shape[1] == layouts.N_PATH
+    # the named columns read what their names say
+    assert np.allclose(run.jump("length"), run.jump("x_end") - run.jump("x_start"))
+    assert np.allclose(run.jump("duration"), run.jump("t_end") - run.jump("t_start"))
+    k = layouts.SECT_X
+    assert np.array_equal(run.sectors[:, k:k + 9], np.array([run.entry_state(i) for i in range(len(run.sectors))]))
+
+
+def test_codes_have_names():
+    assert layouts.MODE_NAMES[layouts.MODE_GROOVE] == "groove"
+    assert layouts.STATUS_NAMES[layouts.STUCK] == "stuck"
+    assert layouts.ENTRY_NAMES[layouts.ENTRY_LEFT] == "left_zone"
+    assert layouts.FAIL_NAMES[layouts.FAIL_EXTENSION_CAP] == "extension_cap"
