@@ -29,7 +29,6 @@ import numpy as np
 
 from comparisons.speed import fastest_runs
 from salt_core import layouts as lay
-from salt_core import trajectory as tr
 from salt_core.integrate import dp5_step
 from salt_core.motion import MODE_FREE, N_CTX, rhs
 from salt_core.params import SaltationParams

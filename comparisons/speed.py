@@ -31,7 +31,6 @@ import numpy as np
 
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
 from salt_core import layouts as lay
-from salt_core import trajectory as tr
 from salt_core.collision import walton_single
 from salt_core.params import SaltationParams
 from salt_core.reference import jump_differences, replay

@@ -54,8 +54,8 @@ def kernel(func=None, *, allocates=False, inline=False):
     """Compile ``func`` in nopython mode with an on-disk cache, or return it unchanged without numba.
 
     A kernel works on the arrays it is given and never creates one, so it is compiled without numba's
-    reference-counting runtime: with it, every call of a small kernel paid atomic increments and decrements on
-    each array argument, which took 70 % of a trajectory's time. A kernel that creates or returns arrays is
+    reference-counting runtime: with it, every call of a small kernel pays atomic increments and decrements on
+    each array argument, which would dominate a trajectory's time. A kernel that creates or returns arrays is
     declared ``@kernel(allocates=True)``, and so is any kernel that calls one.
     """
     if func is None:

@@ -502,6 +502,13 @@ def impact_restitution(e_dry, wet, v, normals, k, rho_s, d_s, mu_f):
 
 @kernel(allocates=True)
 def resolve_contacts(v, w, normals, k, a, e, mu, beta0, tol, max_iter, out_v, out_w):
+    """:func:`resolve_contacts_into` with a work array of its own (shape (k, 8)); the same arguments and results."""
+    return resolve_contacts_into(v, w, normals, k, a, e, mu, beta0, tol, max_iter, out_v, out_w,
+                                 np.empty((max(k, 1), 8)))
+
+
+@kernel
+def resolve_contacts_into(v, w, normals, k, a, e, mu, beta0, tol, max_iter, out_v, out_w, work):
     """Resolve ``k`` simultaneous contacts with fixed spheres together (multi-contact Walton law).
 
     Parameters
@@ -538,10 +545,12 @@ def resolve_contacts(v, w, normals, k, a, e, mu, beta0, tol, max_iter, out_v, ou
         Walton-Newton solution gains more energy than its residuals explain, so the safeguard set the result).
         Gains at the level of the residuals are removed too, without changing the flag from 1.
 
+    work : ndarray, shape (K, 8), K >= k
+        Scratch (impulses and targets per contact); :func:`resolve_contacts` allocates it.
+
     Notes
     -----
-    Formulation, guarantees and assumptions: module docstring, "Several simultaneous contacts". Allocates one
-    ``(k, 8)`` work array per call.
+    Formulation, guarantees and assumptions: module docstring, "Several simultaneous contacts".
     """
     v0x = v[0] * 1.0
     v0y = v[1] * 1.0
@@ -560,8 +569,9 @@ def resolve_contacts(v, w, normals, k, a, e, mu, beta0, tol, max_iter, out_v, ou
         return 0, CONVERGED
     atol = tol * scale
     # work columns: 0 P, 1-3 T, 4 normal target b, 5-7 tangential target
-    work = np.zeros((k, 8))
     for i in range(k):
+        for j in range(4):
+            work[i, j] = 0.0
         nx = normals[i, 0]
         ny = normals[i, 1]
         nz = normals[i, 2]

@@ -10,8 +10,6 @@ another touching sphere without time passing.
 
 import math
 
-import numpy as np
-
 from salt_core._jit import kernel
 from salt_core.detect import fixed_candidates, gap_and_rate, near_sites, store_normal
 from salt_core import bed as _bed
@@ -127,15 +125,48 @@ def single_contact(y, model, ctx, centres, k, touch, n_t, mu, v_rest, a, slip, t
     return mode, -1
 
 
-@kernel(allocates=True)
-def held(y, model, normals, k, mu):
+@kernel
+def _solve3(g, b, sol):
+    """Solve the 3x3 system g x = b into ``sol`` by Gaussian elimination with partial pivoting (``g`` and ``b`` are
+    overwritten); returns det(g), and leaves ``sol`` unset when it is 0."""
+    det = 1.0
+    for c in range(3):
+        p = c
+        for r in range(c + 1, 3):
+            if abs(g[r, c]) > abs(g[p, c]):
+                p = r
+        if p != c:
+            for j in range(3):
+                g[c, j], g[p, j] = g[p, j], g[c, j]
+            b[c], b[p] = b[p], b[c]
+            det = -det
+        det *= g[c, c]
+        if g[c, c] == 0.0:
+            return 0.0
+        for r in range(c + 1, 3):
+            f = g[r, c] / g[c, c]
+            for j in range(c, 3):
+                g[r, j] -= f * g[c, j]
+            b[r] -= f * b[c]
+    for c in range(2, -1, -1):
+        acc = b[c]
+        for j in range(c + 1, 3):
+            acc -= g[c, j] * sol[j]
+        sol[c] = acc / g[c, c]
+    return det
+
+
+@kernel
+def held(y, model, normals, k, mu, rest, lin, idx):
     """Whether a particle at rest at ``y`` touching ``k`` spheres is held against the external force.
 
     Quasi-static: the normal forces N_i >= 0 that best balance the external force at rest F (least squares over
     the active sets of at most three contacts) must leave a residual that friction can carry, |r| <= mu sum N_i.
-    A single contact holds only an exactly balanced particle (no rolling resistance).
+    A single contact holds only an exactly balanced particle (no rolling resistance). Scratch: ``rest`` (as ``y``),
+    ``lin`` (3, 5) floats, ``idx`` (3,) ints.
     """
-    rest = y.copy()
+    for i in range(y.shape[0]):
+        rest[i] = y[i]
     for i in range(3, 9):
         rest[i] = 0.0
     fx, fy, fz, tx, ty, tz = external_force_torque(rest, model)
@@ -145,27 +176,28 @@ def held(y, model, normals, k, mu):
     best_res = 1e300
     best_sum = 0.0
     kk = min(k, 3)
+    g = lin[:, 0:3]
+    b = lin[:, 3]
+    sol = lin[:, 4]
     # enumerate non-empty subsets of the first kk contacts
     for mask in range(1, 1 << kk):
-        idx = np.empty(3, dtype=np.int64)
         m = 0
         for i in range(kk):
             if mask & (1 << i):
                 idx[m] = i
                 m += 1
         # normal equations G N = -n.F
-        g = np.zeros((3, 3))
-        b = np.zeros(3)
+        for p in range(3):
+            b[p] = 0.0
+            for q in range(3):
+                g[p, q] = 1.0 if p == q else 0.0
         for p in range(m):
             for q in range(m):
                 g[p, q] = (normals[idx[p], 0] * normals[idx[q], 0] + normals[idx[p], 1] * normals[idx[q], 1]
                            + normals[idx[p], 2] * normals[idx[q], 2])
             b[p] = -(normals[idx[p], 0] * fx + normals[idx[p], 1] * fy + normals[idx[p], 2] * fz)
-        for p in range(m, 3):
-            g[p, p] = 1.0
-        if abs(np.linalg.det(g)) < 1e-12:
+        if abs(_solve3(g, b, sol)) < 1e-12:
             continue
-        sol = np.linalg.solve(g, b)
         ok = True
         for p in range(m):
             if sol[p] < 0.0:
@@ -261,16 +293,16 @@ def _on_one_sphere(st, y, model, ctx, centres, k, touch, n_t, mu, v_rest, a, sli
         st.contact_k2 = -1
 
 
-@kernel(allocates=True)
+@kernel
 def after_collision(st, y, model, ctx, centres, touch, normals, n_t, mu, v_rest, collapse_dt, dt_prev, a, slip,
-                    tmp, work):
+                    tmp, work, lin, idx):
     """The motion after a collision at ``y`` with the spheres ``touch[:n_t]``: rest (the run ends stuck), enduring
     contact (rolling, sliding, groove), or free flight; into ``st.mode``, ``st.contact_k``, ``st.contact_k2``."""
     speed = math.sqrt(y[3] ** 2 + y[4] ** 2 + y[5] ** 2)
     spin_speed = a * math.sqrt(y[6] ** 2 + y[7] ** 2 + y[8] ** 2)
     # at rest against two or more spheres: stuck if friction holds it, or if every motion the contact modes offer
     # ran into another touching sphere without time passing (a spin left in such a pocket only grinds)
-    if n_t >= 2 and ((speed + spin_speed < v_rest and held(y, model, normals, n_t, mu))
+    if n_t >= 2 and ((speed + spin_speed < v_rest and held(y, model, normals, n_t, mu, tmp, lin, idx))
                      or (speed < v_rest and st.stalled >= MAX_STALLED)):
         st.status = STUCK
         return
@@ -324,8 +356,8 @@ def follow_contact(st, y, model, ctx, mu, v_rest, a, slip):
             slip[2] = ucz / uc
 
 
-@kernel(allocates=True)
-def at_rest_in_contact(st, y, model, cfg, rc, mu, fixed, grid, sites, centres, cand, normals):
+@kernel
+def at_rest_in_contact(st, y, model, cfg, rc, mu, fixed, grid, sites, centres, cand, normals, tmp, lin, idx):
     """Whether the particle in enduring contact, slower than the rest speed, is held by the spheres it touches."""
     n_t = 0
     if fixed.shape[0] > 0:
@@ -341,4 +373,4 @@ def at_rest_in_contact(st, y, model, cfg, rc, mu, fixed, grid, sites, centres, c
         if (g <= 1e-6 * rc or k == st.contact_k or k == st.contact_k2) and n_t < 8:
             store_normal(normals, n_t, y, centres, k)
             n_t += 1
-    return held(y, model, normals, n_t, mu)
+    return held(y, model, normals, n_t, mu, tmp, lin, idx)

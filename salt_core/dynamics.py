@@ -249,7 +249,7 @@ def hydro_force_torque(x, y, z, vx, vy, vz, wx, wy, wz, model):
         fy += my
         fz += mz
     # the drag last: its chain (log law, |u_r|, Re^0.687) is the longest, and each stage of a step waits for it;
-    # added last, no other term's addition follows it (a step took 7 % longer with the drag first)
+    # added last, no other term's addition waits behind it
     if model[M_DRAG_ON] != 0.0:
         dx, dy, dz = drag_force(ux - vx, -vy, -vz, d, rho_f, nu, model[M_DRAG_LAW])
         fx += dx

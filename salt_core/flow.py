@@ -57,8 +57,8 @@ def log_branch_velocity(h, u_star, y_r, kappa):
     """(u*/κ) ln(h/y_r) [m/s] at the height ``h`` = y − y_ref > 0 [m] above the law's origin: the logarithm alone,
     without the cut at the roughness level (the saltation loop continues it across that level, see
     :func:`salt_core.dynamics.centre_flow`)."""
-    # 1/y_r and u*/κ depend on the model only, so no division lies between the height and the force: a division
-    # on that path, and the two like it in the Reynolds numbers, cost 5 % of a run
+    # 1/y_r and u*/κ depend on the model only, so no division lies between the height and the force (a division
+    # is slow, and this path is in every stage of every step)
     return u_star / kappa * math.log(h * (1.0 / y_r))
 
 

@@ -46,7 +46,7 @@ N_STATE = 9   # the state without Basset history; with it the arrays are longer 
 @kernel(inline=True)
 def _stage_derivative(mode, y, model, ctx, out):
     """f(y) of one stage (:func:`salt_core.motion.rhs`), with free flight's right-hand side compiled into the step
-    itself: a call per stage cost about 2 % of a run."""
+    itself: it runs six times a step."""
     if mode == MODE_FREE:
         derivatives(y, model, out)
     else:
@@ -168,7 +168,7 @@ def dense_coefficients(h, K, Q):
 def dense_eval(y0, Q, s, out):
     """The state at the fraction ``s`` of the step whose coefficients :func:`dense_coefficients` gave, into ``out``
     (its first ``out.shape[0]`` components: events need only the first nine). Inlined, as the event functions are:
-    the locators call it at every iteration (+1.6 % on runs of 300 jumps, the same runs)."""
+    the locators call it at every iteration."""
     for i in range(out.shape[0]):
         out[i] = y0[i] + s * (Q[i, 0] + s * (Q[i, 1] + s * (Q[i, 2] + s * Q[i, 3])))
 

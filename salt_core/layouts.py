@@ -71,8 +71,8 @@ class Layout:
 
     @property
     def dtype(self) -> np.dtype:
-        """A structured dtype with one field per entry (for the state record)."""
-        return np.dtype([(n, t) for n, t in zip(self.names, self.dtypes)])
+        """A structured dtype with one field per entry (for the state record), each field aligned."""
+        return np.dtype([(n, t) for n, t in zip(self.names, self.dtypes)], align=True)
 
 
 _STATE = (("x", "m", "centre, streamwise"), ("y", "m", "centre, vertical"), ("z", "m", "centre, lateral"),

@@ -15,6 +15,8 @@ import warnings
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+from salt_core.forces import DRAG_LAWS
+
 __all__ = [
     "Particle", "Bed", "Fluid", "Flow", "Contact", "Forces", "Numerics", "Start", "SaltationParams",
     "PhysicsWarning", "SHIELDS_CURVES", "critical_shields", "load_toml", "dumps_toml", "params_from_dict",
@@ -152,7 +154,7 @@ class Forces(_Group):
     """Which terms of the equation of motion are on, and their coefficients."""
     _section = "forces"
     drag_law: str = _p("schiller-naumann", "", "drag coefficient law",
-                       choices=("schiller-naumann", "yen", "yade-hydro"),
+                       choices=tuple(DRAG_LAWS),
                        source="Schiller & Naumann 1933; Yen 1992; YADE HydroForceEngine")
     drag: bool = _p(True, "", "drag force")
     shear_lift: bool = _p(True, "", "shear lift (Wiberg & Smith 1985)")

@@ -101,7 +101,7 @@ def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, grid, sect
     return True
 
 
-@kernel
+@kernel(inline=True)
 def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, grid, cand, sph, sects):
     """Extend the current sector (paper: by the base's spheres, toward the missing site nearest to (x, z), the
     direction the particle is going) until it holds every lattice site within horizontal ``radius`` [m] of (x, z)

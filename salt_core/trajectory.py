@@ -23,7 +23,7 @@ import numpy as np
 
 from salt_core import bed as _bed
 from salt_core._jit import kernel
-from salt_core.collision import impact_restitution, resolve_contacts
+from salt_core.collision import impact_restitution, resolve_contacts_into
 from salt_core.contact_modes import after_collision, at_rest_in_contact, follow_contact
 from salt_core.detect import (MAX_CANDIDATES, MAX_TOUCHING, STEP_REACH, TOUCH_TOL, TRAVEL_FRACTION,
                               first_gap_root, gather_touching, lift_clear, path_misses, path_speed_bound)
@@ -78,13 +78,15 @@ def _bed_buffers(cfg, rc, travel, fixed):
 
 @kernel(allocates=True)
 def _contact_buffers(rc, mu, v_rest):
-    """Contact context, slip direction, touching spheres and their normals, velocities around an impact."""
+    """Contact context, slip direction, touching spheres and their normals, velocities around an impact, and the
+    scratch of the impact law and of the rest test."""
     ctx = np.zeros(N_CTX)
     ctx[C_RC] = rc
     ctx[C_MU] = mu
     ctx[C_UREG] = v_rest
     return (ctx, np.zeros(3), np.empty((MAX_TOUCHING, 3)), np.empty(MAX_TOUCHING, dtype=np.int64), np.empty(3),
-            np.empty(3), np.empty(3), np.empty(3))
+            np.empty(3), np.empty(3), np.empty(3), np.empty((MAX_TOUCHING, 8)), np.empty((3, 5)),
+            np.empty(3, dtype=np.int64))
 
 
 @kernel(allocates=True)
@@ -351,9 +353,9 @@ def advance(st, y, y_new, f0, K, model, flight, ctx, err, n_kinks, break_prev, b
     st.h = min(next_step_size(h, err), cfg[P_H_MAX])
 
 
-@kernel(allocates=True)
+@kernel
 def impact(st, y, model, cfg, ctx, centres, cand, ev_k, coll, jumps, sects, touch, normals, v_in, w_in, v_out,
-           w_out, slip, tmp, work):
+           w_out, slip, tmp, work, scratch):
     """A collision at ``y`` with every sphere touching at this instant, resolved together; its records, the jump it
     ends, and the motion after it. Returns False if a record buffer is full."""
     d_s = model[M_D]
@@ -368,7 +370,8 @@ def impact(st, y, model, cfg, ctx, centres, cand, ev_k, coll, jumps, sects, touc
     e = impact_restitution(cfg[P_E], cfg[P_WET] != 0.0, v_in, normals, n_t, model[M_RHO_S], d_s, cfg[P_MU_F])
     # a non-converged multi-contact sweep returns the frictionless plastic impulse: dissipative, order-independent
     # and non-penetrating, so the run goes on
-    resolve_contacts(v_in, w_in, normals, n_t, a, e, cfg[P_MU], cfg[P_BETA0], 1e-12, 2000, v_out, w_out)
+    rwork, lin, idx = scratch
+    resolve_contacts_into(v_in, w_in, normals, n_t, a, e, cfg[P_MU], cfg[P_BETA0], 1e-12, 2000, v_out, w_out, rwork)
     for i in range(3):
         y[3 + i] = v_out[i]
         y[6 + i] = w_out[i]
@@ -397,15 +400,15 @@ def impact(st, y, model, cfg, ctx, centres, cand, ev_k, coll, jumps, sects, touc
     st.t_last_bed = st.t
     if st.status == RUNNING:
         after_collision(st, y, model, ctx, centres, touch, normals, n_t, cfg[P_MU], cfg[P_V_REST],
-                        cfg[P_COLLAPSE_DT], dt_prev, a, slip, tmp, work)
+                        cfg[P_COLLAPSE_DT], dt_prev, a, slip, tmp, work, lin, idx)
     if st.status == STUCK:
         close_entry(st, sects, ENTRY_STUCK)
     return True
 
 
-@kernel(allocates=True, inline=True)
+@kernel(inline=True)
 def take_event(st, y, f0, K, Q, tmp, model, flight, ctx, cfg, err, s_ev, ev, ev_k, q_ready, break_prev, slip,
-               centres, cand, coll, jumps, sects, touch, normals, v_in, w_in, v_out, w_out, work):
+               centres, cand, coll, jumps, sects, touch, normals, v_in, w_in, v_out, w_out, work, scratch):
     """To the event ``ev`` at the fraction ``s_ev`` of the step, and what it changes. Returns False if a record
     buffer is full (the run then ends at once)."""
     q_ready = dense_ready(q_ready, st.h, K, Q)
@@ -453,7 +456,7 @@ def take_event(st, y, f0, K, Q, tmp, model, flight, ctx, cfg, err, s_ev, ev, ev_
             project_onto_contact(st.mode, y, model, ctx)
     elif ev == EV_CONTACT:
         if not impact(st, y, model, cfg, ctx, centres, cand, ev_k, coll, jumps, sects, touch, normals, v_in, w_in,
-                      v_out, w_out, slip, tmp, work):
+                      v_out, w_out, slip, tmp, work, scratch):
             return False
     restart(st.mode, y, model, flight, ctx, f0, st.drag_rule)
     st.n_rhs += 1
@@ -466,16 +469,31 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     :data:`salt_core.layouts.RUN` record: status, reason, counters); return the status.
 
     ``fixed`` (n, 3): with n > 0, the bed is these sphere centres at every entry, never extended and never drawn
-    (a scene of known geometry); with n = 0 the random sectors of :mod:`salt_core.bed`.
+    (a scene of known geometry); with n = 0 the random sectors of :mod:`salt_core.bed`. The buffers are allocated
+    here, once; the loop itself (:func:`_loop`) allocates nothing, so it runs without reference counting.
     """
     rc = 0.5 * (model[M_D] + cfg[P_DB])
     travel = TRAVEL_FRACTION * rc   # the most a zone step may travel at its start speed [m]
+    state = _state_buffers(state0, 9 + history_size(model))
+    bed = _bed_buffers(cfg, rc, travel, fixed)
+    contact = _contact_buffers(rc, cfg[P_MU], cfg[P_V_REST])
+    breaks = _break_buffers(model)
+    _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final, rc, travel, state, bed, contact,
+          breaks)
+    return st.status
+
+
+@kernel
+def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final, rc, travel, state, bed, contact,
+          breaks):
+    """The loop of :func:`run_trajectory`: one pass per step, until the run ends."""
+    y, y_new, tmp, work, f0, K, Q, ev9, ev6 = state
+    cand, grid, base, sites, centres = bed
+    ctx, slip, normals, touch, v_in, w_in, v_out, w_out, rwork, lin, idx = contact
+    scratch = (rwork, lin, idx)
+    kink_at, break_on, break_prev, break_end, flight = breaks
     t_max = cfg[P_T_MAX]
     record_path = cfg[P_RECORD_PATH] != 0.0
-    y, y_new, tmp, work, f0, K, Q, ev9, ev6 = _state_buffers(state0, 9 + history_size(model))
-    cand, grid, base, sites, centres = _bed_buffers(cfg, rc, travel, fixed)
-    ctx, slip, normals, touch, v_in, w_in, v_out, w_out = _contact_buffers(rc, cfg[P_MU], cfg[P_V_REST])
-    kink_at, break_on, break_prev, break_end, flight = _break_buffers(model)
     n_kinks = 0
     if flow_has_kinks(model):
         n_kinks = 3 if model[M_SHEAR_LIFT_ON] != 0.0 else 1
@@ -557,15 +575,14 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
             advance(st, y, y_new, f0, K, model, flight, ctx, err, n_kinks, break_prev, break_end, slip, cfg)
         elif not take_event(st, y, f0, K, Q, tmp, model, flight, ctx, cfg, err, s_ev, ev, ev_k, q_ready,
                             break_prev, slip, centres, cand, coll, jumps, sects, touch, normals, v_in, w_in,
-                            v_out, w_out, work):
+                            v_out, w_out, work, scratch):
             break
         if record_path:
             record_path_point(st, path, st.t, y)
         if (st.status == RUNNING and st.mode != MODE_FREE
                 and math.sqrt(y[3] ** 2 + y[4] ** 2 + y[5] ** 2) < cfg[P_V_REST]
                 and at_rest_in_contact(st, y, model, cfg, rc, cfg[P_MU], fixed, grid, sites, centres, cand,
-                                       normals)):
+                                       normals, tmp, lin, idx)):
             st.status = STUCK
             close_entry(st, sects, ENTRY_STUCK)
     finish_run(st, sects, jumps, y, final)
-    return st.status

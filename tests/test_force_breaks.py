@@ -17,7 +17,6 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from salt_core import layouts as lay
-from salt_core import trajectory as tr
 from salt_core.dynamics import derivatives_py, particle_reynolds, rotational_reynolds
 from salt_core.flow import log_law_velocity
 from salt_core.forces import NEWTON_RE, SPIN_RE_CROSSING

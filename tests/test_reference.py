@@ -13,7 +13,6 @@ import pytest
 from scipy.optimize import brentq
 
 from salt_core import layouts as lay
-from salt_core import trajectory as tr
 from salt_core.params import SaltationParams
 from salt_core.reference import METHODS, REFERENCE_STATUS, jump_differences, reference_tolerances, replay
 from salt_core.saltation import absolute_tolerances, bed_zone, initial_state, model_vector, simulate
