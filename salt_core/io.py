@@ -21,7 +21,8 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 __all__ = ["OutputError", "write_csv", "prepare_dir", "plot_sector", "write_run", "JUMP_UNITS", "COLLISION_UNITS",
-           "SECTOR_UNITS", "SPHERE_COLUMNS", "column_header"]
+           "SECTOR_UNITS", "SPHERE_COLUMNS", "RUN_FILES", "column_header", "check_output_file", "check_run_dir",
+           "collision_mode_names", "sphere_rows"]
 
 
 class OutputError(ValueError):
@@ -47,7 +48,10 @@ SECTOR_UNITS = {"t_entry": "s", "centre_x": "m", "centre_z": "m", "shift_x": "m"
 _JUMP_INTS = ("takeoff_collisions", "sector")
 _COLLISION_INTS = ("sector", "sphere", "simultaneous", "mode")
 _SECTOR_INTS = ("first_sphere", "n_spheres", "extensions", "collisions", "outcome", "footprint_i", "footprint_j")
-SPHERE_COLUMNS = ("sector", "i", "j", "x_m", "y_m", "z_m")
+SPHERE_COLUMNS = ("sector", "sphere", "i", "j", "x_m", "y_m", "z_m")
+# the files of a run directory, in the order they are written
+RUN_FILES = ("jumps.csv", "collisions.csv", "sectors.csv", "spheres.csv", "params.toml", "summary.json",
+             "trajectory.png")
 
 # colours of the figures
 _BASE_COLOUR = "#9ecae1"
@@ -93,6 +97,53 @@ def _check_file_target(path, what: str) -> pathlib.Path:
         raise OutputError(f"cannot write {what} {str(path)!r}: it is a directory; give a file name")
     _ensure_parent(path, what)
     return path
+
+
+def _replace_file(path: pathlib.Path, what: str, write) -> pathlib.Path:
+    """Write a file through a temporary one beside it, renamed into place: a reader (or a run interrupted while
+    writing) sees either the old file or the complete new one. ``write(tmp_path)`` writes the content."""
+    import tempfile
+    if path.is_dir():
+        raise OutputError(f"cannot write {what} {str(path)!r}: it is a directory; give a file name")
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise OutputError(f"cannot write {what} {str(path)!r}: {_os_reason(exc)}") from None
+    os.close(fd)
+    try:
+        write(pathlib.Path(tmp))
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"cannot write {what} {str(path)!r}: {_os_reason(exc)}") from None
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
+
+
+def check_output_file(path, what: str = "output file") -> pathlib.Path:
+    """Check, before any computation, that ``path`` can be written as a file: it names a file, is no directory,
+    and its nearest existing parent is a writable directory. Nothing is created. Raises :class:`OutputError`."""
+    path = pathlib.Path(path)
+    if str(path) in ("", "."):
+        raise OutputError(f"the {what} path must name a file (got {str(path)!r})")
+    if path.is_dir():
+        raise OutputError(f"cannot write {what} {str(path)!r}: it is a directory; give a file name")
+    _check_ancestor(path, what)
+    return path
+
+
+def _check_ancestor(path: pathlib.Path, what: str) -> None:
+    parent = path.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"cannot write {what} {str(path)!r}: a parent, {str(parent)!r}, is a file, not a "
+                          f"directory; choose another path")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot write {what} {str(path)!r}: the directory {str(parent)!r} is not writable; "
+                          f"choose another path")
 
 
 def _open_for_writing(path: pathlib.Path, what: str, mode="w"):
@@ -146,7 +197,8 @@ def _fmt_int(v) -> str:
     return _fmt_float(f)   # a non-integer in an int column is written as it is, never silently truncated
 
 
-def write_csv(path, header: str, rows, int_columns: int | Iterable[int] = 0) -> pathlib.Path:
+def write_csv(path, header: str, rows, int_columns: int | Iterable[int] = 0,
+              name_columns: dict | None = None) -> pathlib.Path:
     """Write a table as CSV: one header line, then one line per row.
 
     Parameters
@@ -161,6 +213,8 @@ def write_csv(path, header: str, rows, int_columns: int | Iterable[int] = 0) -> 
         An int ``k``: the first ``k`` columns are integers. An iterable: the indices of the integer columns.
         Integers are written without a decimal point; all other values as ``%.17g`` (exact round trip of a
         float64).
+    name_columns : dict, optional
+        {column index: {code: name}}: these columns hold integer codes, written as their names.
 
     Returns
     -------
@@ -187,21 +241,33 @@ def write_csv(path, header: str, rows, int_columns: int | Iterable[int] = 0) -> 
         if bad:
             raise ValueError(f"`int_columns` indices must be in [0, {n_col - 1}] (got {sorted(bad)})")
     fmts = [_fmt_int if k in int_set else _fmt_float for k in range(n_col)]
+    for k, names_of in (name_columns or {}).items():
+        fmts[k] = _fmt_name(names_of)
     lines = [header]
     for r, row in enumerate(rows):
         if len(row) != n_col:
             raise ValueError(f"row {r} of {str(path)!r} has {len(row)} values, the header {n_col} names")
         lines.append(",".join(f(v) for f, v in zip(fmts, row)))
     text = "\n".join(lines) + "\n"
-    with _open_for_writing(path, "CSV file") as fh:
-        fh.write(text)
-    return path
+
+    def write(tmp):
+        with _open_for_writing(tmp, "CSV file") as fh:
+            fh.write(text)
+    return _replace_file(path, "CSV file", write)
 
 
-def _write_records(path, array, columns, units, int_names):
+def _fmt_name(names_of):
+    def fmt(v):
+        code = int(v) if math.isfinite(float(v)) else None
+        return names_of.get(code, _fmt_int(v))   # an unknown code is written as the number, never dropped
+    return fmt
+
+
+def _write_records(path, array, columns, units, int_names, names=None):
     array = np.asarray(array, dtype=float).reshape(-1, len(columns))
     ints = [k for k, c in enumerate(columns) if c in int_names]
-    return write_csv(path, column_header(columns, units), array, int_columns=ints)
+    name_columns = {columns.index(c): m for c, m in (names or {}).items()}
+    return write_csv(path, column_header(columns, units), array, int_columns=ints, name_columns=name_columns)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -215,13 +281,7 @@ def _new_figure(width, height):
 
 def _save_figure(fig, path, what):
     path = _check_file_target(path, what)
-    try:
-        fig.savefig(path)
-    except IsADirectoryError:
-        raise OutputError(f"cannot write {what} {str(path)!r}: it is a directory; give a file name") from None
-    except OSError as exc:
-        raise OutputError(f"cannot write {what} {str(path)!r}: {_os_reason(exc)}") from None
-    return path
+    return _replace_file(path, what, lambda tmp: fig.savefig(tmp, format="png"))
 
 
 def _circles(ax, xy_mm, diameter_mm, facecolors, edgecolor=_BED_EDGE, linewidth=0.6, zorder=1):
@@ -442,19 +502,84 @@ def _package_version() -> str:
         return "unknown"
 
 
-def write_run(out_dir, run, *, seed_entropy, wall_time: float, params_toml: str) -> dict[str, pathlib.Path]:
-    """Write the records of one trajectory to a directory.
+def collision_mode_names() -> dict[int, str]:
+    """{code: name} of the ``mode`` column of collisions: the particle's motion just before the collision."""
+    from salt_core.motion import MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE
+    return {MODE_FREE: "free", MODE_ROLL: "rolling", MODE_SLIDE: "sliding", MODE_GROOVE: "groove"}
 
-    Files: ``jumps.csv``, ``collisions.csv``, ``sectors.csv`` (columns of :data:`salt_core.saltation.JUMP_COLUMNS`,
-    ``COLLISION_COLUMNS``, ``SECTOR_COLUMNS`` with units in the names), ``spheres.csv`` (:data:`SPHERE_COLUMNS`),
+
+def sphere_rows(run) -> np.ndarray:
+    """The rows of ``spheres.csv``: ``run.spheres`` (sector, i, j, x, y, z) with the sphere's index within its
+    sector inserted as the second column (the ``sphere`` of collisions.csv)."""
+    sph = np.asarray(run.spheres, dtype=float).reshape(-1, 6)
+    index = np.zeros(len(sph))
+    counts: dict[int, int] = {}
+    for r, s in enumerate(sph[:, 0].astype(np.int64).tolist()):
+        index[r] = counts.get(s, 0)
+        counts[s] = index[r] + 1
+    return np.column_stack([sph[:, :1], index, sph[:, 1:]])
+
+
+def _is_run_dir(path: pathlib.Path) -> bool:
+    """True for a directory that holds nothing but the files of a run (so replacing it loses nothing else)."""
+    return all(entry.name in RUN_FILES and entry.is_file() for entry in path.iterdir())
+
+
+def check_run_dir(path) -> pathlib.Path:
+    """Check, before any computation, that ``path`` can receive a run directory; nothing is created.
+
+    Allowed: a path that does not exist yet (below a writable directory), an empty directory, or the directory
+    of an earlier run (only :data:`RUN_FILES` in it), which the new run replaces as a whole.
+
+    Raises
+    ------
+    OutputError
+        For an empty path, the working directory or one above it, a file, a directory that holds other files, or
+        no permission.
+    """
+    path = pathlib.Path(path)
+    if str(path).strip() == "":
+        raise OutputError("the output directory must be named (got '')")
+    absolute = path.absolute()
+    try:
+        cwd = pathlib.Path.cwd().resolve()
+        if absolute.resolve() == cwd or absolute.resolve() in cwd.parents:
+            raise OutputError(f"output directory {str(path)!r} is the working directory or one above it; name a "
+                              f"new directory for the run")
+    except FileNotFoundError:   # the working directory was removed
+        pass
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"output directory {str(path)!r} exists as a file; choose another path or remove it")
+    if path.is_dir():
+        try:
+            if not _is_run_dir(path):
+                others = sorted(e.name for e in path.iterdir() if e.name not in RUN_FILES)
+                raise OutputError(f"output directory {str(path)!r} holds files that are not a run's (e.g. "
+                                  f"{(others or ['a sub-directory'])[0]!r}); choose a new directory or empty it")
+        except PermissionError:
+            raise OutputError(f"output directory {str(path)!r} is not readable; choose another path") from None
+    _check_ancestor(path, "the output directory")
+    return path
+
+
+def write_run(out_dir, run, *, seed_entropy, wall_time: float, params_toml: str) -> dict[str, pathlib.Path]:
+    """Write the records of one trajectory as a directory, atomically.
+
+    Files (:data:`RUN_FILES`, described in ``docs/outputs.md``): ``jumps.csv``, ``collisions.csv``, ``sectors.csv``
+    (columns of :data:`salt_core.saltation.JUMP_COLUMNS`, ``COLLISION_COLUMNS``, ``SECTOR_COLUMNS`` with units in
+    the names; the codes of ``outcome`` and ``mode`` written as names), ``spheres.csv`` (:data:`SPHERE_COLUMNS`),
     ``params.toml`` (``params_toml`` as given), ``summary.json`` (parameters, derived quantities, seed entropy as a
     string, package version, status, counters, times, the statistics of :func:`salt_core.analysis.summarize`) and
     ``trajectory.png`` (side and plan view of the path over the bed spheres; spheres hit are dark).
 
+    The files are written into a temporary directory beside ``out_dir``, which then replaces ``out_dir`` (an
+    earlier run's directory, see :func:`check_run_dir`) by renaming: a failure or an interrupt leaves either the
+    old or the new complete set.
+
     Parameters
     ----------
     out_dir : str or path-like
-        Directory (created if missing).
+        Directory (created with its parents if missing).
     run : salt_core.saltation.Trajectory
     seed_entropy : int or None
         ``numpy.random.SeedSequence.entropy`` of the run (stored as a decimal string: it may exceed 64 bits).
@@ -466,28 +591,57 @@ def write_run(out_dir, run, *, seed_entropy, wall_time: float, params_toml: str)
     Returns
     -------
     dict
-        File kind -> path written.
+        File kind -> path written (inside ``out_dir``).
     """
-    from salt_core import analysis
-    from salt_core.saltation import COLLISION_COLUMNS, ENTRY_OUTCOMES, JUMP_COLUMNS, SECTOR_COLUMNS
-    from salt_core.motion import MODE_FREE, MODE_ROLL, MODE_SLIDE
+    import shutil
+    import tempfile
 
     if run.params is None:
         raise ValueError("`run.params` must be the SaltationParams of the run (got None): the summary and the "
                          "figure need them; salt_core.saltation.simulate sets them")
-    out = prepare_dir(out_dir)
-    written = {}
-    written["jumps"] = _write_records(out / "jumps.csv", run.jumps, JUMP_COLUMNS, JUMP_UNITS, _JUMP_INTS)
-    written["collisions"] = _write_records(out / "collisions.csv", run.collisions, COLLISION_COLUMNS,
-                                           COLLISION_UNITS, _COLLISION_INTS)
-    written["sectors"] = _write_records(out / "sectors.csv", run.sectors, SECTOR_COLUMNS, SECTOR_UNITS,
-                                        _SECTOR_INTS)
-    spheres = np.asarray(run.spheres, dtype=float).reshape(-1, len(SPHERE_COLUMNS))
-    written["spheres"] = write_csv(out / "spheres.csv", ",".join(SPHERE_COLUMNS), spheres, int_columns=3)
-    toml_path = out / "params.toml"
-    with _open_for_writing(toml_path, "parameter file") as fh:
+    out = check_run_dir(out_dir)
+    _ensure_parent(out.absolute(), "the output directory")
+    try:
+        tmp = pathlib.Path(tempfile.mkdtemp(dir=out.absolute().parent, prefix=f".{out.name}.", suffix=".tmp"))
+    except OSError as exc:
+        raise OutputError(f"cannot create output directory {str(out)!r}: {_os_reason(exc)}") from None
+    try:
+        names = _write_run_files(tmp, run, seed_entropy=seed_entropy, wall_time=wall_time, params_toml=params_toml)
+        os.chmod(tmp, 0o755)
+        old = None
+        if out.is_dir():
+            old = pathlib.Path(tempfile.mkdtemp(dir=out.absolute().parent, prefix=f".{out.name}.", suffix=".old"))
+            os.replace(out, old)
+        try:
+            os.replace(tmp, out)
+        except OSError:
+            if old is not None:
+                os.replace(old, out)
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+    except OSError as exc:
+        raise OutputError(f"cannot write output directory {str(out)!r}: {_os_reason(exc)}") from None
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+    return {kind: out / name for kind, name in names.items()}
+
+
+def _write_run_files(out, run, *, seed_entropy, wall_time, params_toml) -> dict[str, str]:
+    from salt_core import analysis
+    from salt_core.saltation import COLLISION_COLUMNS, ENTRY_OUTCOMES, JUMP_COLUMNS, SECTOR_COLUMNS
+
+    modes = collision_mode_names()
+    names = dict(zip(("jumps", "collisions", "sectors", "spheres", "params", "summary", "figure"), RUN_FILES))
+    _write_records(out / names["jumps"], run.jumps, JUMP_COLUMNS, JUMP_UNITS, _JUMP_INTS)
+    _write_records(out / names["collisions"], run.collisions, COLLISION_COLUMNS, COLLISION_UNITS, _COLLISION_INTS,
+                   names={"mode": modes})
+    _write_records(out / names["sectors"], run.sectors, SECTOR_COLUMNS, SECTOR_UNITS, _SECTOR_INTS,
+                   names={"outcome": ENTRY_OUTCOMES})
+    write_csv(out / names["spheres"], ",".join(SPHERE_COLUMNS), sphere_rows(run), int_columns=4)
+    with _open_for_writing(out / names["params"], "parameter file") as fh:
         fh.write(params_toml)
-    written["params"] = toml_path
 
     p = run.params
     summary = {
@@ -502,14 +656,12 @@ def write_run(out_dir, run, *, seed_entropy, wall_time: float, params_toml: str)
         "params": p.to_dict(),
         "derived": {name: {"value": v, "unit": u, "doc": doc} for name, (v, u, doc) in p.derived().items()},
         "statistics": analysis.summarize(run),
-        "files": {k: v.name for k, v in written.items()},
-        "codes": {"sector_outcome": {str(k): v for k, v in ENTRY_OUTCOMES.items()},
-                  "collision_mode": {str(MODE_FREE): "free", str(MODE_ROLL): "rolling", str(MODE_SLIDE): "sliding"}},
+        "files": dict(names),
+        "names": {"sectors.csv outcome": list(ENTRY_OUTCOMES.values()),
+                  "collisions.csv mode": list(modes.values())},
     }
-    json_path = out / "summary.json"
     text = json.dumps(_jsonable(summary), indent=2, allow_nan=False) + "\n"
-    with _open_for_writing(json_path, "summary") as fh:
+    with _open_for_writing(out / names["summary"], "summary") as fh:
         fh.write(text)
-    written["summary"] = json_path
-    written["figure"] = _plot_trajectory(out / "trajectory.png", run)
-    return written
+    _plot_trajectory(out / names["figure"], run)
+    return names

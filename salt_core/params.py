@@ -3,7 +3,7 @@
 Every field declares its metadata in one place (``unit``, ``doc``, ``bounds`` or ``choices``, ``source``); the
 same table drives validation, the ``saltation params`` listing, the TOML round trip and the metadata test. All
 values are SI. Defaults are the paper's Fig. 4 case (d_s = d_b = 5 mm, sigma = d_b/3, u* = 0.025 m/s) in water
-at 20 degC; see ``../shared/MODEL.md`` and the README for their sources.
+at 20 degC; see ``docs/model.md`` and the README for their sources.
 """
 
 from __future__ import annotations
@@ -14,6 +14,8 @@ import math
 import warnings
 from dataclasses import dataclass, field, fields
 from typing import Any
+
+import numpy as np
 
 __all__ = [
     "Particle", "Bed", "Fluid", "Flow", "Contact", "Forces", "Numerics", "Start", "SaltationParams",
@@ -62,16 +64,22 @@ class _Group:
                     raise ValueError(f"`{name}` must be one of {allowed} (got {value!r})")
                 continue
             if isinstance(f.default, bool):
-                if not isinstance(value, bool):
+                if not isinstance(value, (bool, np.bool_)):
                     raise ValueError(f"`{name}` must be true or false (got {value!r})")
+                object.__setattr__(self, f.name, bool(value))
                 continue
             if meta.get("integer"):
-                if isinstance(value, bool) or not isinstance(value, int):
+                if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
                     raise ValueError(f"`{name}` must be an integer (got {value!r})")
-            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                value = int(value)   # numpy integers are stored as Python ints (TOML, JSON, repr)
+                object.__setattr__(self, f.name, value)
+            elif isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise ValueError(f"`{name}` must be a number in {meta['unit']} (got {value!r})")
-            elif not math.isfinite(value):
-                raise ValueError(f"`{name}` must be finite (got {value!r})")
+            else:
+                value = float(value) if isinstance(f.default, float) else value
+                object.__setattr__(self, f.name, value)
+                if not math.isfinite(value):
+                    raise ValueError(f"`{name}` must be finite (got {value!r})")
             bounds = meta.get("bounds")
             if bounds is not None:
                 lo, hi, lo_in, hi_in = bounds
@@ -123,9 +131,9 @@ class Flow(_Group):
     u_star: float = _p(0.025, "m/s", "shear velocity u*", (0.0, 2.0, True, True), source="paper Fig. 4")
     kappa: float = _p(0.41, "1", "von Karman constant", (0.3, 0.5, True, True))
     ks_rel: float = _p(1.0, "1", "equivalent roughness k_s / d_b (literature: 1-3); y_r = k_s/30",
-                       (0.1, 10.0, True, True), source="MODEL.md §2")
+                       (0.1, 10.0, True, True), source="docs/model.md §2")
     y_ref_rel: float = _p(0.25, "1", "log-law origin y_ref / d_b (0.25 = a quarter d_b below the mean sphere top)",
-                          (-1.0, 1.5, True, True), source="MODEL.md §2")
+                          (-1.0, 1.5, True, True), source="docs/model.md §2")
     slope: float = _p(0.0, "rad", "bed slope angle (rotates gravity about z)", (0.0, 0.3, True, True))
     gravity: float = _p(9.81, "m/s^2", "gravitational acceleration", (0.1, 100.0, True, True))
     shields_curve: str = _p("soulsby-whitehouse", "", "curve for the critical Shields number",
@@ -138,13 +146,13 @@ class Contact(_Group):
     """Walton's three-parameter hard-sphere impact law."""
     _section = "contact"
     restitution: float = _p(0.65, "1", "normal restitution e", (0.0, 1.0, True, True),
-                            source="fits to sand saltation data (MODEL.md §4)")
+                            source="fits to sand saltation data (docs/model.md §4)")
     friction: float = _p(0.1, "1", "Coulomb friction coefficient mu", (0.0, 2.0, True, True),
-                         source="fits to sand saltation data (MODEL.md §4)")
+                         source="fits to sand saltation data (docs/model.md §4)")
     beta0: float = _p(0.0, "1", "tangential restitution beta0 of a sticking impact (0: contact point stops)",
                       (-1.0, 1.0, True, True), source="Walton 1993; Lukerchenko et al.")
     wet: bool = _p(False, "", "wet restitution e = e_dry exp(-35/St) (impact Stokes number St)",
-                   source="MODEL.md §4")
+                   source="docs/model.md §4")
 
 
 @dataclass(frozen=True)
@@ -164,7 +172,7 @@ class Forces(_Group):
     fluid_accel: bool = _p(False, "", "along-path fluid acceleration C_m m_f v_y du/dy (Wiberg-Smith variant)")
     spin_torque: bool = _p(True, "", "fluid torque on the spin (Dennis et al. 1980, Stokes limit)")
     basset: bool = _p(False, "", "Basset history force (exponential-sum history, reset at each collision; "
-                                 "left out in enduring contact)", source="MODEL.md §3; salt_core.dynamics")
+                                 "left out in enduring contact)", source="docs/model.md §3; salt_core.dynamics")
     basset_window: float = _p(1e-3, "s", "Basset: the most recent part of the history taken at the current "
                                          "relative acceleration (no history state is faster)", (1e-6, 1.0, True, True))
     basset_history: float = _p(1.0, "s", "Basset: the longest history represented to better than 0.2 %",
@@ -194,7 +202,7 @@ class Numerics(_Group):
     max_extensions: int = _p(200, "1", "sector extensions in one bed-zone entry", (1, 200, True, True),
                              integer=True)
     rest_speed_rel: float = _p(1e-3, "1", "speed below which a particle in contact is at rest, in sqrt(g d_s)",
-                               (1e-8, 0.5, True, True), source="sticking criterion (MODEL.md §5)")
+                               (1e-8, 0.5, True, True), source="sticking criterion (docs/model.md §5)")
     collapse_gap_rel: float = _p(1e-6, "1", "bounce interval below which bouncing is an inelastic collapse, in "
                                  "sqrt(d_s/g)", (1e-12, 1e-1, True, True), source="sticking criterion")
 
@@ -251,6 +259,12 @@ class SaltationParams:
     start: Start = field(default_factory=Start)
 
     def __post_init__(self):
+        for name, cls in SECTIONS.items():
+            value = getattr(self, name)
+            if not isinstance(value, cls):
+                raise TypeError(f"`{name}` must be a salt_core.params.{cls.__name__} (got {_describe(value)}); "
+                                f"from a dict: SaltationParams().replace({name}={{...}}) or "
+                                f"params_from_dict({{'{name}': {{...}}}})")
         if self.particle.density <= self.fluid.density:
             raise ValueError(f"`particle.density` must exceed `fluid.density` = {self.fluid.density:g} kg/m^3 "
                              f"(got {self.particle.density:g} kg/m^3): a light particle does not saltate")
@@ -269,6 +283,9 @@ class SaltationParams:
             if isinstance(value, dict):
                 _check_keys(name, value, SECTIONS[name])
                 value = dataclasses.replace(current, **value)
+            elif not isinstance(value, SECTIONS[name]):
+                raise TypeError(f"`{name}` must be a dict of [{name}] fields or a salt_core.params."
+                                f"{SECTIONS[name].__name__} (got {_describe(value)})")
             merged[name] = value
         return dataclasses.replace(self, **merged)
 
@@ -376,6 +393,12 @@ class SaltationParams:
         }
 
 
+def _describe(value) -> str:
+    text = repr(value)
+    text = text if len(text) <= 60 else text[:57] + "..."
+    return f"{type(value).__name__} {text}"
+
+
 # -- dictionaries and TOML --------------------------------------------------------------------------------------
 
 def _unknown_key_message(key, valid, what):
@@ -393,6 +416,8 @@ def _check_keys(section, values, cls):
 
 def params_from_dict(data: dict) -> SaltationParams:
     """Build parameters from a nested dict ``{section: {key: value}}``; unknown keys are errors with a hint."""
+    if not isinstance(data, dict):
+        raise TypeError(f"parameters must be a dict {{section: {{key: value}}}} (got {_describe(data)})")
     groups = {}
     for section, values in data.items():
         if section not in SECTIONS:
@@ -413,8 +438,21 @@ def params_from_dict(data: dict) -> SaltationParams:
     return SaltationParams(**groups)
 
 
-def load_toml(path) -> SaltationParams:
-    """Read parameters from a TOML file (missing keys take their defaults)."""
+def load_toml(path, overrides: dict | None = None) -> SaltationParams:
+    """Read parameters from a TOML file (missing keys take their defaults).
+
+    ``overrides`` ({section: {key: value}}) replace values of the file before the parameters are built, so that
+    only the final set is validated and warned about. ``path`` None reads no file (the defaults).
+    """
+    data = {} if path is None else _read_toml(path)
+    for section, values in (overrides or {}).items():
+        table = data.setdefault(section, {})
+        if isinstance(table, dict):
+            table.update(values)
+    return params_from_dict(data)
+
+
+def _read_toml(path) -> dict:
     try:
         import tomllib
     except ImportError:  # Python < 3.11
@@ -428,7 +466,9 @@ def load_toml(path) -> SaltationParams:
         raise ValueError(f"config file {str(path)!r} cannot be read: {exc.strerror}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"config file {str(path)!r} is not valid TOML: {exc}") from None
-    return params_from_dict(data)
+    except UnicodeDecodeError:
+        raise ValueError(f"config file {str(path)!r} is not valid TOML: it is not UTF-8 text") from None
+    return data
 
 
 def dumps_toml(params: SaltationParams) -> str:

@@ -191,6 +191,12 @@ class Trajectory:
         return self.sectors[index, _tr.SECT_EXIT:_tr.SECT_EXIT + 9].copy()
 
 
+# validation of simulate's inputs
+COINCIDENT_REL = 1e-6     # bed spheres closer than this, in d_b, are one sphere given twice
+MAX_SPEED = 100.0         # m/s: far above any grain speed in a water flow of the allowed u* (<= 2 m/s)
+OVERLAP_REL = 1e-6        # a start deeper than this inside a fixed-bed sphere, in (d_s + d_b)/2, is refused
+
+
 def fixed_bed(centres, params: SaltationParams) -> np.ndarray:
     """Validated (n, 3) centres [m] of a fixed bed for :func:`simulate` (``bed=``)."""
     c = np.array(centres, dtype=float, ndmin=2)
@@ -199,6 +205,12 @@ def fixed_bed(centres, params: SaltationParams) -> np.ndarray:
                          f"{_tr.MAX_CANDIDATES} (got shape {c.shape})")
     if not np.isfinite(c).all():
         raise ValueError("`bed` sphere centres must be finite [m]")
+    # a duplicated centre is a mistake in the input, never a bed: its contacts would be resolved twice
+    gap = np.sqrt(((c[:, None, :] - c[None, :, :]) ** 2).sum(axis=2)) + np.diag(np.full(len(c), np.inf))
+    if (gap <= COINCIDENT_REL * params.bed.diameter).any():
+        i, j = sorted(int(k) for k in np.unravel_index(np.argmin(gap), gap.shape))
+        raise ValueError(f"`bed` spheres {i} and {j} coincide (centres {gap[i, j]:.3g} m apart, at "
+                         f"({c[i, 0]:.6g}, {c[i, 1]:.6g}, {c[i, 2]:.6g}) m): remove the duplicate")
     y_low, y_high = bed_zone(params)
     rc = 0.5 * (params.particle.diameter + params.bed.diameter)
     bad = (c[:, 1] - rc < y_low) | (c[:, 1] + rc > y_high)
@@ -234,8 +246,25 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     y0 = initial_state(params) if state0 is None else np.asarray(state0, dtype=float).copy()
     if y0.shape != (9,) or not np.isfinite(y0).all():
         raise ValueError(f"`state0` must be 9 finite numbers (x, y, z [m], v [m/s], omega [rad/s]) (got {y0!r})")
+    if not (isinstance(h_max, (int, float, np.integer, np.floating)) and h_max > 0):
+        raise ValueError(f"`h_max` must be a step size > 0 s, or math.inf for no limit (got {h_max!r})")
+    y_low = bed_zone(params)[0]
+    if y0[1] < y_low:
+        raise ValueError(f"`state0` y = {y0[1]:.6g} m is below the bed: the particle centre must lie above the "
+                         f"bed zone's bottom y = {y_low:.6g} m (y = 0 is the mean level of bed-sphere centres)")
+    speed = float(np.linalg.norm(y0[3:6]))
+    if speed > MAX_SPEED:
+        raise ValueError(f"`state0` speed must be at most {MAX_SPEED:g} m/s (got {speed:.6g} m/s): the velocity "
+                         f"is state0[3:6] in m/s")
     num = params.numerics
     fixed = np.empty((0, 3)) if bed is None else fixed_bed(bed, params)
+    if len(fixed):
+        rc = 0.5 * (params.particle.diameter + params.bed.diameter)
+        dist = np.sqrt(((fixed - y0[:3]) ** 2).sum(axis=1))
+        k = int(np.argmin(dist))
+        if dist[k] < rc * (1.0 - OVERLAP_REL):
+            raise ValueError(f"`state0` puts the particle inside `bed` sphere {k}: centres {dist[k]:.6g} m apart, "
+                             f"less than (d_s + d_b)/2 = {rc:.6g} m")
     n_base = max(len(_bed.base_sites(_bed.BED_KINDS[params.bed.kind], params.bed.rings)), fixed.shape[0])
     cap_sect = 4 * num.max_jumps + 64
     cap_sph = cap_sect * n_base + 10 * (2 * params.bed.rings + 1) * (num.max_extensions + 8 * num.max_jumps + 64)

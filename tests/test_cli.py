@@ -20,7 +20,7 @@ from salt_core import bed, io
 from salt_core.params import SECTIONS, SaltationParams, dumps_toml, load_toml
 from salt_core.saltation import COLLISION_COLUMNS, JUMP_COLUMNS, SECTOR_COLUMNS, Trajectory
 
-BED_HEADER = "sector,sphere,x_m,y_m,z_m,centre_x_m,centre_z_m,shift_x_m,shift_z_m,rotation_rad,y0_m"
+BED_HEADER = ("sector,sphere,i,j,extension,x_m,y_m,z_m,centre_x_m,centre_z_m,shift_x_m,shift_z_m,theta_rad,y0_m")
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
 
@@ -122,11 +122,13 @@ def test_bed_writes_csv_and_plot(tmp_path):
     # the numbers are the sectors that build_sector draws from default_rng(seed), exactly (%.17g round trip)
     p = SaltationParams()
     rng = np.random.default_rng(1)
-    values = np.array([[float(v) for v in r[2:]] for r in rows])
+    values = np.array([[float(v) for v in r[5:]] for r in rows])
     for s in range(3):
         sec = bed.build_sector(rng, p.bed.kind, p.bed.diameter, p.sigma, 0.0, 0.0, rings=p.bed.rings,
                                y0_half_range=p.bed.y0_half_range_rel * p.bed.diameter)
         block = values[19 * s:19 * (s + 1)]
+        assert [(int(r[2]), int(r[3]), int(r[4])) for r in rows[19 * s:19 * (s + 1)]] == \
+            [(i, j, 0) for i, j in sec.sites.tolist()]
         np.testing.assert_array_equal(block[:, 0:3], sec.centres)
         np.testing.assert_array_equal(block[:, 3:9], np.tile([sec.centre_x, sec.centre_z, sec.shift_x, sec.shift_z,
                                                               sec.theta, sec.y0], (19, 1)))
@@ -147,7 +149,7 @@ def test_bed_same_seed_same_bytes(tmp_path):
 
 def test_bed_count_zero_is_one_line(tmp_path):
     proc = cli("bed", "--seed", 1, "--count", 0, "--out", tmp_path / "x.csv")
-    assert_one_line_error(proc, "`--count` must be an integer >= 1 (got 0)")
+    assert_one_line_error(proc, "saltation bed: error: `--count` must be an integer in [1, 100000] (got 0)")
     assert not (tmp_path / "x.csv").exists()
 
 
@@ -160,7 +162,7 @@ def test_bed_out_is_a_directory_is_one_line(tmp_path):
     (("bed", "--seed", 1, "--out", "x.csv", "--bogus"), "unrecognized arguments: --bogus"),
     (("bed", "--seed", "one", "--out", "x.csv"), "`--seed` must be a non-negative integer (got 'one')"),
     (("frobnicate",), "invalid choice: 'frobnicate'"),
-    (("bed", "--seed", 1, "--count", "many", "--out", "x.csv"), "`--count` must be an integer >= 1 (got 'many')"),
+    (("bed", "--seed", 1, "--count", "many", "--out", "x.csv"), "`--count` must be an integer in [1, 100000] (got 'many')"),
     (("simulate", "--seed", 1, "--jumps", 0, "--out", "run"), "`--jumps` must be an integer >= 1 (got 0)"),
 ])
 def test_bad_command_line_is_one_line(tmp_path, args, fragment):
@@ -292,13 +294,21 @@ def test_write_run(tmp_path):
     assert rows[2][header.index("sector")] == "2"   # integer columns without a decimal point
     header, rows = _read_csv(out / "collisions.csv")
     assert header[:3] == ["t_s", "sector", "sphere"] and "vx_after_m_per_s" in header and "wz_rad_per_s" in header
-    np.testing.assert_array_equal(np.array(rows, dtype=float), run.collisions)
+    mode = header.index("mode")
+    assert [r[mode] for r in rows] == ["free"] * 4   # codes are written as names
+    numbers = [[v for k, v in enumerate(r) if k != mode] for r in rows]
+    np.testing.assert_array_equal(np.array(numbers, dtype=float), np.delete(run.collisions, mode, axis=1))
     header, rows = _read_csv(out / "sectors.csv")
     assert len(header) == len(SECTOR_COLUMNS) and "theta_rad" in header and "first_sphere" in header
-    np.testing.assert_array_equal(np.array(rows, dtype=float), run.sectors)
+    outcome = header.index("outcome")
+    assert [r[outcome] for r in rows] == ["left_zone"] * 4
+    numbers = [[v for k, v in enumerate(r) if k != outcome] for r in rows]
+    np.testing.assert_array_equal(np.array(numbers, dtype=float), np.delete(run.sectors, outcome, axis=1))
     header, rows = _read_csv(out / "spheres.csv")
-    assert header == ["sector", "i", "j", "x_m", "y_m", "z_m"] and len(rows) == 4 * 19
-    np.testing.assert_array_equal(np.array(rows, dtype=float), run.spheres)
+    assert header == ["sector", "sphere", "i", "j", "x_m", "y_m", "z_m"] and len(rows) == 4 * 19
+    values = np.array(rows, dtype=float)
+    np.testing.assert_array_equal(values[:, [0, 2, 3, 4, 5, 6]], run.spheres)
+    assert values[:, 1].tolist() == list(range(19)) * 4   # the index within the sector, as in collisions.csv
 
     assert (out / "params.toml").read_text() == text
     assert load_toml(out / "params.toml") == run.params
@@ -313,6 +323,10 @@ def test_write_run(tmp_path):
     assert summary["version"] == version("saltation")
     assert summary["statistics"]["counts"]["jumps"] == 3
     assert summary["statistics"]["jumps"]["length"]["mean"] == pytest.approx(0.04)
+    assert summary["files"] == {"jumps": "jumps.csv", "collisions": "collisions.csv", "sectors": "sectors.csv",
+                                "spheres": "spheres.csv", "params": "params.toml", "summary": "summary.json",
+                                "figure": "trajectory.png"}
+    assert summary["names"]["collisions.csv mode"] == ["free", "rolling", "sliding", "groove"]
     assert (out / "trajectory.png").read_bytes().startswith(PNG_MAGIC)
     # the spheres hit: row first_sphere(s) + 3 of every sector
     assert io._collision_sphere_rows(run).tolist() == [19 * s + 3 for s in range(4)]

@@ -287,9 +287,10 @@ def test_export_command_writes_scenes(monkeypatch, tmp_path):
     assert json.dumps(scenes[0]) == json.dumps(scenes[1])   # deterministic, to the last digit
 
 
-def test_export_command_refuses_a_large_dt(monkeypatch, tmp_path):
-    with pytest.raises(ValueError, match=r"`--dt-fraction` must be >= 20"):
+def test_export_command_refuses_a_large_dt(monkeypatch, tmp_path, capsys):
+    with pytest.raises(SystemExit):
         export_with_fake_entries(monkeypatch, tmp_path, extra=("--dt-fraction", "10"))
+    assert "`--dt-fraction` must be a number >= 20 (got 10)" in capsys.readouterr().err
 
 
 def test_a_broken_yade_fails_every_scene_once_with_its_exit_code(tmp_path):
