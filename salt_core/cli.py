@@ -213,12 +213,14 @@ def cmd_simulate(args):
     p = load_params(args.config, overrides)
     args.kept = f"nothing was written; {str(out)!r} is unchanged (a run directory is written when the run ends)"
     if sys.stderr.isatty():
-        print(f"saltation simulate: running up to {p.numerics.max_jumps} jumps or {p.numerics.t_max:g} s "
-              f"(the first run also compiles the kernels, about a minute)...", file=sys.stderr, flush=True)
+        print(f"saltation simulate: up to {p.numerics.max_jumps} jumps or {p.numerics.t_max:g} s of motion (the "
+              f"first run on a machine also compiles the kernels)", file=sys.stderr, flush=True)
     seq = np.random.SeedSequence(args.seed)
-    t0 = time.perf_counter()
-    run = simulate(p, np.random.default_rng(seq))
-    wall = time.perf_counter() - t0
+    try:
+        run, wall = _simulate_apart(simulate, p, seq)
+    except MemoryError:
+        raise UsageError(f"the record buffers of a run of up to {p.numerics.max_jumps} jumps do not fit in memory; "
+                         f"choose fewer jumps (`--jumps` or numerics.max_jumps)") from None
     io.write_run(out, run, seed_entropy=seq.entropy, wall_time=wall, params_toml=dumps_toml(p))
     print(f"{run.status}: {run.message}; {run.counters['jumps']} jumps, {run.counters['collisions']} collisions "
           f"in {wall:.2f} s; wrote {out}")
@@ -229,6 +231,67 @@ def cmd_simulate(args):
         print(f"  the transport stage u*/u*c is {p.transport_stage:.2f}: below about 1 the grain comes to rest at its "
               f"first landing; a larger --u-star saltates (e.g. 0.1 m/s)")
     return EXIT_OK
+
+
+def _timed(simulate, params, seq):
+    t0 = time.perf_counter()
+    run = simulate(params, np.random.default_rng(seq))
+    return run, time.perf_counter() - t0
+
+
+def _simulate_apart(simulate, params, seq):
+    """Run ``simulate`` in a forked child process and return (run, wall time [s]).
+
+    The compiled loop does not look at signals, so in this process Ctrl-C would wait for the end of the run; the
+    parent stays free to stop the child at once and to show the elapsed time on a terminal. Without fork (not
+    Linux or macOS) the run is made here.
+    """
+    import multiprocessing
+    import signal
+    try:
+        ctx = multiprocessing.get_context("fork")
+    except ValueError:
+        return _timed(simulate, params, seq)
+    receive, send = ctx.Pipe(duplex=False)
+
+    def child():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)   # the parent decides what Ctrl-C does
+        try:
+            send.send(("ok", _timed(simulate, params, seq)))
+        except BaseException as exc:
+            send.send(("error", exc))
+        finally:
+            send.close()
+
+    proc = ctx.Process(target=child, daemon=True)
+    proc.start()
+    send.close()
+    progress = Progress("saltation simulate", params.numerics.max_jumps)
+    t0 = time.monotonic()
+    try:
+        while not receive.poll(0.25):
+            if not proc.is_alive() and not receive.poll(0.25):
+                break
+            if progress.enabled:
+                progress.stream.write(f"\rsaltation simulate: running, {time.monotonic() - t0:.0f} s\033[K")
+                progress.stream.flush()
+                progress._shown = True
+        try:
+            kind, value = receive.recv()
+        except EOFError:
+            proc.join()
+            raise RuntimeError(f"the simulation process ended without a result (exit code {proc.exitcode}); "
+                               f"it may have run out of memory") from None
+    except BaseException:
+        proc.kill()
+        proc.join()
+        raise
+    finally:
+        progress.close()
+    proc.join()
+    if kind == "error":
+        raise value
+    return value
 
 
 def build_parser(extra_commands=()):

@@ -125,9 +125,10 @@ def _replace_file(path: pathlib.Path, what: str, write) -> pathlib.Path:
 def check_output_file(path, what: str = "output file") -> pathlib.Path:
     """Check, before any computation, that ``path`` can be written as a file: it names a file, is no directory,
     and its nearest existing parent is a writable directory. Nothing is created. Raises :class:`OutputError`."""
+    raw = os.fspath(path)
     path = pathlib.Path(path)
-    if str(path) in ("", "."):
-        raise OutputError(f"the {what} path must name a file (got {str(path)!r})")
+    if str(raw).strip() in ("", "."):
+        raise OutputError(f"the {what} path must name a file (got {raw!r})")
     if path.is_dir():
         raise OutputError(f"cannot write {what} {str(path)!r}: it is a directory; give a file name")
     _check_ancestor(path, what)
@@ -537,9 +538,9 @@ def check_run_dir(path) -> pathlib.Path:
         For an empty path, the working directory or one above it, a file, a directory that holds other files, or
         no permission.
     """
+    if str(os.fspath(path)).strip() == "":
+        raise OutputError(f"the output directory must be named (got {os.fspath(path)!r})")
     path = pathlib.Path(path)
-    if str(path).strip() == "":
-        raise OutputError("the output directory must be named (got '')")
     absolute = path.absolute()
     try:
         cwd = pathlib.Path.cwd().resolve()

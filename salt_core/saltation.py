@@ -194,7 +194,6 @@ class Trajectory:
 # validation of simulate's inputs
 COINCIDENT_REL = 1e-6     # bed spheres closer than this, in d_b, are one sphere given twice
 MAX_SPEED = 100.0         # m/s: far above any grain speed in a water flow of the allowed u* (<= 2 m/s)
-OVERLAP_REL = 1e-6        # a start deeper than this inside a fixed-bed sphere, in (d_s + d_b)/2, is refused
 
 
 def fixed_bed(centres, params: SaltationParams) -> np.ndarray:
@@ -258,13 +257,6 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
                          f"is state0[3:6] in m/s")
     num = params.numerics
     fixed = np.empty((0, 3)) if bed is None else fixed_bed(bed, params)
-    if len(fixed):
-        rc = 0.5 * (params.particle.diameter + params.bed.diameter)
-        dist = np.sqrt(((fixed - y0[:3]) ** 2).sum(axis=1))
-        k = int(np.argmin(dist))
-        if dist[k] < rc * (1.0 - OVERLAP_REL):
-            raise ValueError(f"`state0` puts the particle inside `bed` sphere {k}: centres {dist[k]:.6g} m apart, "
-                             f"less than (d_s + d_b)/2 = {rc:.6g} m")
     n_base = max(len(_bed.base_sites(_bed.BED_KINDS[params.bed.kind], params.bed.rings)), fixed.shape[0])
     cap_sect = 4 * num.max_jumps + 64
     cap_sph = cap_sect * n_base + 10 * (2 * params.bed.rings + 1) * (num.max_extensions + 8 * num.max_jumps + 64)

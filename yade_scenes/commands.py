@@ -88,6 +88,8 @@ def export_command(args) -> int:
     _check_export_dir(out)
     tc = DEFAULT_TC if args.tc is None else args.tc
     params = load_params(args.config)
+    if params.forces.basset or params.contact.wet:
+        scene_from_bed_entry(None, params, name="check")   # raises the reason before any run is computed
     from salt_core.saltation import bed_entries
     entries = bed_entries(params, np.random.default_rng(args.seed), args.entries)
     if not entries:

@@ -1,0 +1,496 @@
+"""The contract of the ``saltation`` command and of the Python entry points, as one table of bad inputs.
+
+Every case is something a user can get wrong. A CLI case must end with exit code 2 and exactly one line on stderr,
+``saltation CMD: error: ...``, that holds the expected text (the option, the value, what is allowed), no traceback,
+nothing on stdout, and no file written or changed. A Python case must raise the expected exception with the
+expected message. The CLI runs in-process (``comparisons.cli.main``) for speed; the tests at the end run real
+processes for the exit codes that need one (Ctrl-C, a failed run).
+"""
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from salt_core import io
+from salt_core.params import SaltationParams, load_toml, params_from_dict
+from salt_core.saltation import bed_entries, simulate
+
+DIR = object()   # a file-table value: make a directory
+
+# -- a valid scene file, to be corrupted ------------------------------------------------------------------------
+
+
+def _scene_doc():
+    from yade_scenes.export import FORMAT
+    from yade_scenes.spec import ContactLaw, SceneSpec
+    law = ContactLaw(e=0.65, mu=0.1, beta0=0.0, tc=1e-5, et=0.5)
+    s = SceneSpec(name="s", d_s=0.01, rho_s=2650.0, state0=(0,) * 9, contact=law, dt=1e-7, t_max=0.01)
+    return {"format": FORMAT, "units": "SI", "about": {}, "scenes": [s.to_json()]}
+
+
+def _scenes(mutate):
+    doc = _scene_doc()
+    mutate(doc)
+    return json.dumps(doc)
+
+
+def _drop(key):
+    def mutate(doc):
+        del doc["scenes"][0][key]
+    return mutate
+
+
+def _set(key, value):
+    def mutate(doc):
+        doc["scenes"][0][key] = value
+    return mutate
+
+
+def _twice(doc):
+    doc["scenes"].append(dict(doc["scenes"][0]))
+
+
+TOML = {
+    "restitution": "[contact]\nrestitution = 1.2\n",
+    "ustar": "[flow]\nustar = 0.03\n",
+    "section": "[flwo]\nu_star = 0.03\n",
+    "syntax": "[flow\nu_star = 0.03\n",
+    "string": "[flow]\nu_star = 'fast'\n",
+    "rings": "[bed]\nrings = 2.5\n",
+    "kind": "[bed]\nkind = 'square'\n",
+    "table": "flow = 5\n",
+    "wet": "[contact]\nwet = 1\n",
+    "light": "[particle]\ndensity = 500.0\n",
+    "nan": "[particle]\ndiameter = nan\n",
+    "inf": "[flow]\nu_star = inf\n",
+    "basset": "[forces]\nbasset = true\nbasset_window = 0.5\n",
+    "basset_ok": "[forces]\nbasset = true\n",
+    "wet_ok": "[contact]\nwet = true\n",
+    "jumps": "[numerics]\nmax_jumps = 0\n",
+}
+
+# (id, argv, files, expected text in the one error line)
+CLI_CASES = [
+    # the command itself
+    ("no-such-command", ["frobnicate"], {}, "invalid choice: 'frobnicate'"),
+    ("unknown-global-option", ["--bogus"], {}, "unrecognized arguments: --bogus"),
+    # params
+    ("params-missing-config", ["params", "--config", "missing.toml"], {}, "config file 'missing.toml' does not exist"),
+    ("params-config-dir", ["params", "--config", "d"], {"d": DIR}, "config file 'd' cannot be read: Is a directory"),
+    ("params-empty-config", ["params", "--config", ""], {}, "config file '' does not exist"),
+    ("params-toml-syntax", ["params", "--config", "c.toml"], {"c.toml": TOML["syntax"]},
+     "config file 'c.toml' is not valid TOML"),
+    ("params-binary-config", ["params", "--config", "c.toml"], {"c.toml": b"\xff\xfe\x00bad"},
+     "config file 'c.toml' is not valid TOML"),
+    ("params-unknown-key", ["params", "--config", "c.toml"], {"c.toml": TOML["ustar"]},
+     "unknown key in [flow] 'ustar'; did you mean 'u_star'?"),
+    ("params-unknown-section", ["params", "--config", "c.toml"], {"c.toml": TOML["section"]},
+     "unknown section 'flwo'; did you mean 'flow'?"),
+    ("params-restitution", ["params", "--config", "c.toml"], {"c.toml": TOML["restitution"]},
+     "`contact.restitution` must be in [0, 1] (got 1.2)"),
+    ("params-string", ["params", "--config", "c.toml"], {"c.toml": TOML["string"]},
+     "`flow.u_star` must be a number in m/s (got 'fast')"),
+    ("params-rings", ["params", "--config", "c.toml"], {"c.toml": TOML["rings"]},
+     "`bed.rings` must be an integer (got 2.5)"),
+    ("params-kind", ["params", "--config", "c.toml"], {"c.toml": TOML["kind"]},
+     "`bed.kind` must be one of 'hexagonal', 'cubic' (got 'square')"),
+    ("params-table", ["params", "--config", "c.toml"], {"c.toml": TOML["table"]},
+     "[flow] must be a table of parameters (got 5)"),
+    ("params-wet", ["params", "--config", "c.toml"], {"c.toml": TOML["wet"]},
+     "`contact.wet` must be true or false (got 1)"),
+    ("params-light", ["params", "--config", "c.toml"], {"c.toml": TOML["light"]},
+     "`particle.density` must exceed `fluid.density` = 998.2 kg/m^3 (got 500 kg/m^3)"),
+    ("params-nan", ["params", "--config", "c.toml"], {"c.toml": TOML["nan"]},
+     "`particle.diameter` must be finite (got nan)"),
+    ("params-inf", ["params", "--config", "c.toml"], {"c.toml": TOML["inf"]}, "`flow.u_star` must be finite (got inf)"),
+    ("params-basset-window", ["params", "--config", "c.toml"], {"c.toml": TOML["basset"]},
+     "`forces.basset_window` must be at most a tenth of `forces.basset_history` (got 0.5 s and 1 s)"),
+    ("params-max-jumps", ["params", "--config", "c.toml"], {"c.toml": TOML["jumps"]},
+     "`numerics.max_jumps` must be in [1, 1e+07] (got 0)"),
+    ("params-positional", ["params", "extra"], {}, "unrecognized arguments: extra"),
+    # bed
+    ("bed-seed-negative", ["bed", "--seed", "-1", "--out", "b.csv"], {}, "`--seed` must be a non-negative integer (got -1)"),
+    ("bed-seed-word", ["bed", "--seed", "one", "--out", "b.csv"], {}, "`--seed` must be a non-negative integer (got 'one')"),
+    ("bed-seed-fraction", ["bed", "--seed", "1.5", "--out", "b.csv"], {},
+     "`--seed` must be a non-negative integer (got '1.5')"),
+    ("bed-count-zero", ["bed", "--count", "0", "--out", "b.csv"], {}, "`--count` must be an integer in [1, 100000] (got 0)"),
+    ("bed-count-huge", ["bed", "--count", "100001", "--out", "b.csv"], {},
+     "`--count` must be an integer in [1, 100000] (got 100001)"),
+    ("bed-count-word", ["bed", "--count", "many", "--out", "b.csv"], {},
+     "`--count` must be an integer in [1, 100000] (got 'many')"),
+    ("bed-extensions-negative", ["bed", "--extensions", "-1", "--out", "b.csv"], {},
+     "`--extensions` must be an integer in [0, 50] (got -1)"),
+    ("bed-extensions-huge", ["bed", "--extensions", "51", "--out", "b.csv"], {},
+     "`--extensions` must be an integer in [0, 50] (got 51)"),
+    ("bed-out-empty", ["bed", "--out", ""], {}, "`--out` must name a path (got '')"),
+    ("bed-out-dot", ["bed", "--out", "."], {}, "the CSV file path must name a file (got '.')"),
+    ("bed-out-dir", ["bed", "--out", "d"], {"d": DIR}, "cannot write CSV file 'd': it is a directory; give a file name"),
+    ("bed-out-under-file", ["bed", "--out", "f/b.csv"], {"f": "x"},
+     "cannot write CSV file 'f/b.csv': a parent, "),
+    ("bed-out-no-value", ["bed", "--out"], {}, "argument --out: expected one argument"),
+    ("bed-out-missing", ["bed", "--seed", "1"], {}, "the following arguments are required: --out"),
+    ("bed-plot-empty", ["bed", "--out", "b.csv", "--plot", ""], {}, "`--plot` must name a path (got '')"),
+    ("bed-plot-dir", ["bed", "--out", "b.csv", "--plot", "d"], {"d": DIR},
+     "cannot write figure 'd': it is a directory; give a file name"),
+    ("bed-plot-is-out", ["bed", "--out", "b.csv", "--plot", "b.csv"], {}, "`--plot` must differ from `--out` (both 'b.csv')"),
+    ("bed-bad-config", ["bed", "--out", "b.csv", "--config", "c.toml"], {"c.toml": TOML["restitution"]},
+     "`contact.restitution` must be in [0, 1] (got 1.2)"),
+    ("bed-unknown-option", ["bed", "--out", "b.csv", "--bogus"], {}, "unrecognized arguments: --bogus"),
+    # simulate
+    ("simulate-ustar-nan", ["simulate", "--u-star", "nan", "--out", "r"], {},
+     "`--u-star` must be a finite number m/s (got nan)"),
+    ("simulate-ustar-inf", ["simulate", "--u-star", "inf", "--out", "r"], {},
+     "`--u-star` must be a finite number m/s (got inf)"),
+    ("simulate-ustar-word", ["simulate", "--u-star", "fast", "--out", "r"], {},
+     "`--u-star` must be a finite number m/s (got 'fast')"),
+    ("simulate-ustar-negative", ["simulate", "--u-star=-0.1", "--out", "r"], {},
+     "`--u-star` (flow.u_star) must be in [0, 2] m/s (got -0.1 m/s)"),
+    ("simulate-ustar-large", ["simulate", "--u-star", "5", "--out", "r"], {},
+     "`--u-star` (flow.u_star) must be in [0, 2] m/s (got 5.0 m/s)"),
+    ("simulate-jumps-zero", ["simulate", "--jumps", "0", "--out", "r"], {}, "`--jumps` must be an integer >= 1 (got 0)"),
+    ("simulate-jumps-float", ["simulate", "--jumps", "1e3", "--out", "r"], {},
+     "`--jumps` must be an integer >= 1 (got '1e3')"),
+    ("simulate-jumps-huge", ["simulate", "--jumps", "20000000", "--out", "r"], {},
+     "`--jumps` (numerics.max_jumps) must be in [1, 1e+07] (got 20000000)"),
+    ("simulate-seed-negative", ["simulate", "--seed", "-3", "--out", "r"], {},
+     "`--seed` must be a non-negative integer (got -3)"),
+    ("simulate-out-empty", ["simulate", "--out", ""], {}, "`--out` must name a path (got '')"),
+    ("simulate-out-dot", ["simulate", "--out", "."], {},
+     "output directory '.' is the working directory or one above it; name a new directory for the run"),
+    ("simulate-out-parent", ["simulate", "--out", ".."], {},
+     "output directory '..' is the working directory or one above it"),
+    ("simulate-out-file", ["simulate", "--out", "r"], {"r": "x"},
+     "output directory 'r' exists as a file; choose another path or remove it"),
+    ("simulate-out-foreign-dir", ["simulate", "--out", "r"], {"r": DIR, "r/notes.txt": "mine"},
+     "output directory 'r' holds files that are not a run's (e.g. 'notes.txt'); choose a new directory or empty it"),
+    ("simulate-out-subdir", ["simulate", "--out", "r"], {"r": DIR, "r/sub": DIR},
+     "output directory 'r' holds files that are not a run's (e.g. 'sub')"),
+    ("simulate-out-under-file", ["simulate", "--out", "f/r"], {"f": "x"},
+     "cannot write the output directory 'f/r': a parent, "),
+    ("simulate-missing-config", ["simulate", "--config", "no.toml", "--out", "r"], {},
+     "config file 'no.toml' does not exist"),
+    ("simulate-light", ["simulate", "--config", "c.toml", "--out", "r"], {"c.toml": TOML["light"]},
+     "`particle.density` must exceed `fluid.density`"),
+    ("simulate-config-jumps", ["simulate", "--config", "c.toml", "--out", "r"], {"c.toml": TOML["jumps"]},
+     "`numerics.max_jumps` must be in [1, 1e+07] (got 0)"),
+    ("simulate-out-missing", ["simulate", "--seed", "1"], {}, "the following arguments are required: --out"),
+    # yade-export
+    ("export-entries-zero", ["yade-export", "--entries", "0", "--out", "e"], {},
+     "`--entries` must be an integer in [1, 10000] (got 0)"),
+    ("export-entries-huge", ["yade-export", "--entries", "10001", "--out", "e"], {},
+     "`--entries` must be an integer in [1, 10000] (got 10001)"),
+    ("export-entries-word", ["yade-export", "--entries", "x", "--out", "e"], {},
+     "`--entries` must be an integer in [1, 10000] (got 'x')"),
+    ("export-tc-zero", ["yade-export", "--tc", "0", "--out", "e"], {}, "`--tc` must be a number > 0 s (got 0)"),
+    ("export-tc-negative", ["yade-export", "--tc=-1", "--out", "e"], {}, "`--tc` must be a number > 0 s (got -1)"),
+    ("export-tc-nan", ["yade-export", "--tc", "nan", "--out", "e"], {}, "`--tc` must be a number > 0 s (got nan)"),
+    ("export-dt-fraction", ["yade-export", "--dt-fraction", "10", "--out", "e"], {},
+     "`--dt-fraction` must be a number >= 20 (got 10)"),
+    ("export-dt-fraction-inf", ["yade-export", "--dt-fraction", "inf", "--out", "e"], {},
+     "`--dt-fraction` must be a number >= 20 (got inf)"),
+    ("export-t-max-zero", ["yade-export", "--t-max", "0", "--out", "e"], {}, "`--t-max` must be a number > 0 s (got 0)"),
+    ("export-t-max-nan", ["yade-export", "--t-max", "nan", "--out", "e"], {},
+     "`--t-max` must be a number > 0 s (got nan)"),
+    ("export-law", ["yade-export", "--law", "foo", "--out", "e"], {},
+     "argument --law: invalid choice: 'foo' (choose from 'viscel', 'hertz')"),
+    ("export-margin-negative", ["yade-export", "--margin-rings", "-1", "--out", "e"], {},
+     "`--margin-rings` must be an integer in [0, 5] (got -1)"),
+    ("export-margin-huge", ["yade-export", "--margin-rings", "9", "--out", "e"], {},
+     "`--margin-rings` must be an integer in [0, 5] (got 9)"),
+    ("export-inertia", ["yade-export", "--contact-inertia", "x", "--out", "e"], {},
+     "argument --contact-inertia: invalid choice: 'x' (choose from 'm', 'M')"),
+    ("export-out-empty", ["yade-export", "--out", ""], {}, "`--out` must name a path (got '')"),
+    ("export-out-file", ["yade-export", "--out", "f"], {"f": "x"},
+     "`--out` must be a directory (got 'f', which is a file); choose another path"),
+    ("export-out-dot", ["yade-export", "--out", "."], {},
+     "`--out` must name a directory for the scenes, not the working directory (got '.')"),
+    ("export-out-results", ["yade-export", "--out", "e"], {"e": DIR, "e/results.json": "{}"},
+     "`--out` 'e' holds results.json of earlier scenes, which new scenes would leave stale"),
+    ("export-out-under-file", ["yade-export", "--out", "f/e"], {"f": "x"},
+     "cannot write scene file 'f/e/scenes.json': a parent, "),
+    ("export-missing-config", ["yade-export", "--config", "no.toml", "--out", "e"], {},
+     "config file 'no.toml' does not exist"),
+    ("export-bad-config", ["yade-export", "--config", "c.toml", "--out", "e"], {"c.toml": TOML["restitution"]},
+     "`contact.restitution` must be in [0, 1] (got 1.2)"),
+    ("export-basset", ["yade-export", "--config", "c.toml", "--out", "e"], {"c.toml": TOML["basset_ok"]},
+     "yade-export cannot reproduce `forces.basset` = true"),
+    ("export-wet", ["yade-export", "--config", "c.toml", "--out", "e"], {"c.toml": TOML["wet_ok"]},
+     "yade-export cannot reproduce `contact.wet` = true"),
+    ("export-seed", ["yade-export", "--seed", "-1", "--out", "e"], {}, "`--seed` must be a non-negative integer (got -1)"),
+    ("export-out-missing", ["yade-export"], {}, "the following arguments are required: --out"),
+    # yade-run
+    ("run-no-scenes", ["yade-run", "e"], {"e": DIR}, "e/scenes.json does not exist: run `saltation yade-export --out e` first"),
+    ("run-missing-dir", ["yade-run", "nowhere"], {}, "nowhere/scenes.json does not exist"),
+    ("run-dir-empty", ["yade-run", ""], {}, "`DIR` must name the directory written by yade-export (got '')"),
+    ("run-dir-file", ["yade-run", "f"], {"f": "x"},
+     "`DIR` must be the directory written by yade-export (got 'f', which is a file)"),
+    ("run-scenes-dir", ["yade-run", "e"], {"e": DIR, "e/scenes.json": DIR},
+     "e/scenes.json is a directory, not a scene file; run `saltation yade-export` again"),
+    ("run-scenes-list", ["yade-run", "e"], {"e": DIR, "e/scenes.json": "[1, 2]"},
+     "e/scenes.json is not a scene file: it holds a JSON list, not an object with 'format' and 'scenes'"),
+    ("run-scenes-truncated", ["yade-run", "e"], {"e": DIR, "e/scenes.json": _scenes(lambda d: None)[:-40]},
+     "e/scenes.json is not valid JSON (line 1, column"),
+    ("run-scenes-empty-file", ["yade-run", "e"], {"e": DIR, "e/scenes.json": ""},
+     "e/scenes.json is not valid JSON (line 1, column 1: Expecting value); it may be truncated"),
+    ("run-scenes-binary", ["yade-run", "e"], {"e": DIR, "e/scenes.json": b"\xff\xfe\x00"},
+     "e/scenes.json is not a scene file: it is not UTF-8 text"),
+    ("run-scenes-format", ["yade-run", "e"], {"e": DIR, "e/scenes.json": '{"format": "other/1", "scenes": []}'},
+     "e/scenes.json is not a scene file (format 'other/1', expected "),
+    ("run-scenes-none", ["yade-run", "e"], {"e": DIR, "e/scenes.json": _scenes(lambda d: d.update(scenes=[]))},
+     "e/scenes.json holds no scenes ('scenes' must be a non-empty list, got list)"),
+    ("run-scenes-not-list", ["yade-run", "e"], {"e": DIR, "e/scenes.json": _scenes(lambda d: d.update(scenes=3))},
+     "e/scenes.json holds no scenes ('scenes' must be a non-empty list, got int)"),
+    ("run-scene-not-object", ["yade-run", "e"],
+     {"e": DIR, "e/scenes.json": _scenes(lambda d: d.update(scenes=["x"]))},
+     "e/scenes.json: scene 0 is a JSON str, not an object"),
+    ("run-scene-lacks-field", ["yade-run", "e"], {"e": DIR, "e/scenes.json": _scenes(_drop("d_s"))},
+     "e/scenes.json: scene 0 ('s') has fields that a scene cannot have (missing 1 required"),
+    ("run-scene-unknown-field", ["yade-run", "e"], {"e": DIR, "e/scenes.json": _scenes(_set("colour", "red"))},
+     "e/scenes.json: scene 0 ('s') has fields that a scene cannot have (got an unexpected keyword argument 'colour')"),
+    ("run-scene-bad-value", ["yade-run", "e"], {"e": DIR, "e/scenes.json": _scenes(_set("d_s", -1.0))},
+     "e/scenes.json: scene 0 ('s') has a bad value (`d_s` must be a positive finite number [m] (got -1.0))"),
+    ("run-scene-null-contact", ["yade-run", "e"], {"e": DIR, "e/scenes.json": _scenes(_set("contact", None))},
+     "e/scenes.json: scene 0 ('s') has a bad value"),
+    ("run-scene-short-state", ["yade-run", "e"], {"e": DIR, "e/scenes.json": _scenes(_set("state0", [0, 0]))},
+     "e/scenes.json: scene 0 ('s') has a bad value"),
+    ("run-scene-names", ["yade-run", "e"], {"e": DIR, "e/scenes.json": _scenes(_twice)},
+     "e/scenes.json: scene names must be unique"),
+    ("run-timeout-zero", ["yade-run", "e", "--timeout", "0"], {"e": DIR, "e/scenes.json": _scenes(lambda d: None)},
+     "`--timeout` must be a number > 0 s (got 0)"),
+    ("run-timeout-negative", ["yade-run", "e", "--timeout=-5"], {"e": DIR}, "`--timeout` must be a number > 0 s (got -5)"),
+    ("run-timeout-nan", ["yade-run", "e", "--timeout", "nan"], {"e": DIR}, "`--timeout` must be a number > 0 s (got nan)"),
+    ("run-timeout-inf", ["yade-run", "e", "--timeout", "inf"], {"e": DIR}, "`--timeout` must be a number > 0 s (got inf)"),
+    ("run-processes-zero", ["yade-run", "e", "--processes", "0"], {"e": DIR},
+     "`--processes` must be an integer in [1, 64] (got 0)"),
+    ("run-processes-huge", ["yade-run", "e", "--processes", "100"], {"e": DIR},
+     "`--processes` must be an integer in [1, 64] (got 100)"),
+    ("run-processes-word", ["yade-run", "e", "--processes", "two"], {"e": DIR},
+     "`--processes` must be an integer in [1, 64] (got 'two')"),
+    ("run-dir-missing", ["yade-run"], {}, "the following arguments are required: DIR"),
+    # report
+    ("report-preset", ["report", "--preset", "huge"], {}, "argument --preset: invalid choice: 'huge'"),
+    ("report-seed", ["report", "--seed", "-1"], {}, "`--seed` must be a non-negative integer (got -1)"),
+    ("report-processes", ["report", "--processes", "0"], {}, "`--processes` must be an integer >= 1 (got 0)"),
+    ("report-out-file", ["report", "--out", "f"], {"f": "x"}, "`--out` must be a directory (got 'f', which is a file)"),
+    ("report-out-empty", ["report", "--out", ""], {}, "`--out` must name a path (got '')"),
+]
+
+
+def _make(root: Path, files: dict) -> None:
+    for name, content in files.items():
+        path = root / name
+        if content is DIR:
+            path.mkdir(parents=True, exist_ok=True)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(content if isinstance(content, bytes) else content.encode())
+
+
+def _snapshot(root: Path) -> dict:
+    return {str(p.relative_to(root)): (p.is_dir(), None if p.is_dir() else p.read_bytes())
+            for p in sorted(root.rglob("*"))}
+
+
+def saltation(argv, capsys):
+    """Run the console script in-process; returns (exit code, stdout, stderr)."""
+    from comparisons.cli import main
+    with pytest.raises(SystemExit) as exit_info:
+        main(list(argv))
+    out = capsys.readouterr()
+    return exit_info.value.code, out.out, out.err
+
+
+@pytest.mark.parametrize("argv,files,expected", [c[1:] for c in CLI_CASES], ids=[c[0] for c in CLI_CASES])
+def test_a_bad_command_line_is_one_clear_line(argv, files, expected, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    _make(tmp_path, files)
+    before = _snapshot(tmp_path)
+    code, out, err = saltation(argv, capsys)
+    assert code == 2, (code, err)
+    assert "Traceback" not in err
+    lines = err.splitlines()
+    assert len(lines) == 1, err
+    assert re.match(r"saltation( [a-z-]+)?: error: ", lines[0]), lines[0]
+    assert expected in lines[0], (expected, lines[0])
+    assert out == ""
+    assert _snapshot(tmp_path) == before   # nothing written, nothing changed
+
+
+# -- the Python entry points ------------------------------------------------------------------------------------
+
+P = SaltationParams()
+D = P.bed.diameter
+TOP = np.array([0.0, 0.5 * D + 1.5 * P.particle.diameter, 0.0, 0, 0, 0, 0, 0, 0])
+
+
+def _simulate(**kw):
+    return lambda: simulate(P, 0, **kw)
+
+
+PY_CASES = [
+    ("replace-int-section", lambda: P.replace(flow=5), TypeError,
+     "`flow` must be a dict of [flow] fields or a salt_core.params.Flow (got int 5)"),
+    ("replace-wrong-group", lambda: P.replace(flow=P.bed), TypeError,
+     "`flow` must be a dict of [flow] fields or a salt_core.params.Flow (got Bed "),
+    ("constructor-dict-section", lambda: SaltationParams(particle={"diameter": 1e-3}), TypeError,
+     "`particle` must be a salt_core.params.Particle (got dict {'diameter': 0.001}); from a dict: "
+     "SaltationParams().replace(particle={...}) or params_from_dict({'particle': {...}})"),
+    ("constructor-none-section", lambda: SaltationParams(flow=None), TypeError,
+     "`flow` must be a salt_core.params.Flow (got NoneType None)"),
+    ("replace-unknown-section", lambda: P.replace(flwo={}), ValueError, "unknown section 'flwo'; did you mean 'flow'?"),
+    ("replace-unknown-key", lambda: P.replace(flow={"ustar": 0.1}), ValueError,
+     "unknown key in [flow] 'ustar'; did you mean 'u_star'?"),
+    ("replace-string-value", lambda: P.replace(flow={"u_star": "x"}), ValueError,
+     "`flow.u_star` must be a number in m/s (got 'x')"),
+    ("replace-float-for-int", lambda: P.replace(numerics={"max_jumps": 2.5}), ValueError,
+     "`numerics.max_jumps` must be an integer (got 2.5)"),
+    ("replace-numpy-out-of-range", lambda: P.replace(contact={"restitution": np.float64(1.2)}), ValueError,
+     "`contact.restitution` must be in [0, 1] (got 1.2)"),
+    ("replace-numpy-int-out-of-range", lambda: P.replace(numerics={"max_jumps": np.int64(0)}), ValueError,
+     "`numerics.max_jumps` must be in [1, 1e+07] (got 0)"),
+    ("replace-numpy-nan", lambda: P.replace(flow={"u_star": np.float32("nan")}), ValueError,
+     "`flow.u_star` must be finite (got nan)"),
+    ("replace-bool-for-number", lambda: P.replace(flow={"u_star": True}), ValueError,
+     "`flow.u_star` must be a number in m/s (got True)"),
+    ("params-from-non-dict", lambda: params_from_dict(5), TypeError,
+     "parameters must be a dict {section: {key: value}} (got int 5)"),
+    ("params-from-dict-non-table", lambda: params_from_dict({"flow": 5}), ValueError,
+     "[flow] must be a table of parameters (got 5)"),
+    ("load-toml-missing", lambda: load_toml("/nonexistent/c.toml"), ValueError,
+     "config file '/nonexistent/c.toml' does not exist"),
+    ("simulate-not-params", lambda: simulate({"flow": {}}, 0), TypeError, "`params` must be a SaltationParams (got dict)"),
+    ("simulate-h-max-zero", _simulate(h_max=0.0), ValueError,
+     "`h_max` must be a step size > 0 s, or math.inf for no limit (got 0.0)"),
+    ("simulate-h-max-negative", _simulate(h_max=-1.0), ValueError, "`h_max` must be a step size > 0 s"),
+    ("simulate-h-max-nan", _simulate(h_max=float("nan")), ValueError, "`h_max` must be a step size > 0 s"),
+    ("simulate-h-max-string", _simulate(h_max="1"), ValueError, "`h_max` must be a step size > 0 s"),
+    ("simulate-state0-below-bed", _simulate(state0=[0, -0.02, 0, 0, 0, 0, 0, 0, 0]), ValueError,
+     "`state0` y = -0.02 m is below the bed: the particle centre must lie above the bed zone's bottom y = -0.01 m"),
+    ("simulate-state0-fast", _simulate(state0=TOP + [0, 0, 0, 1e6, 0, 0, 0, 0, 0]), ValueError,
+     "`state0` speed must be at most 100 m/s (got 1e+06 m/s)"),
+    ("simulate-state0-shape", _simulate(state0=[0, 0.01, 0]), ValueError,
+     "`state0` must be 9 finite numbers (x, y, z [m], v [m/s], omega [rad/s])"),
+    ("simulate-state0-nan", _simulate(state0=TOP + [0, np.nan, 0, 0, 0, 0, 0, 0, 0]), ValueError,
+     "`state0` must be 9 finite numbers"),
+    ("simulate-bed-coincident", _simulate(state0=TOP, bed=[[0, 0, 0], [0.005, 0, 0], [0, 0, 0]]), ValueError,
+     "`bed` spheres 0 and 2 coincide (centres 0 m apart, at (0, 0, 0) m): remove the duplicate"),
+    ("simulate-bed-shape", _simulate(state0=TOP, bed=[[0, 0]]), ValueError,
+     "`bed` must be an (n, 3) array of sphere centres [m]"),
+    ("simulate-bed-nan", _simulate(state0=TOP, bed=[[0, np.nan, 0]]), ValueError,
+     "`bed` sphere centres must be finite [m]"),
+    ("simulate-bed-high", _simulate(state0=TOP, bed=[[0, 0.02, 0]]), ValueError,
+     "`bed` sphere 0 at y = 0.02 m is outside the bed zone"),
+    ("bed-entries-zero", lambda: bed_entries(P, 0, 0), ValueError, "`entries` must be an integer >= 1 (got 0)"),
+    ("io-check-run-dir-empty", lambda: io.check_run_dir(""), io.OutputError,
+     "the output directory must be named (got '')"),
+    ("io-check-output-file-empty", lambda: io.check_output_file(""), io.OutputError,
+     "the output file path must name a file (got '')"),
+    ("io-write-csv-row", lambda: io.write_csv("/tmp/never-written-by-a-bad-row.csv", "a,b", [(1,)]), ValueError,
+     "row 0 of '/tmp/never-written-by-a-bad-row.csv' has 1 values, the header 2 names"),
+]
+
+
+@pytest.mark.parametrize("call,exc,message", [c[1:] for c in PY_CASES], ids=[c[0] for c in PY_CASES])
+def test_a_bad_python_call_is_a_clear_error(call, exc, message):
+    with pytest.raises(exc, match=re.escape(message)):
+        call()
+
+
+def test_the_table_is_large_enough():
+    assert len(CLI_CASES) + len(PY_CASES) >= 100
+    commands = {c[1][0] for c in CLI_CASES}
+    assert {"params", "bed", "simulate", "yade-export", "yade-run", "report"} <= commands
+
+
+# -- what the bad inputs above must not break: good inputs of the same kinds ------------------------------------
+
+def test_numpy_scalars_are_numbers():
+    p = P.replace(flow={"u_star": np.float32(0.1)}, numerics={"max_jumps": np.int64(5)},
+                  contact={"wet": np.bool_(False)})
+    assert type(p.flow.u_star) is float and p.flow.u_star == pytest.approx(0.1)
+    assert type(p.numerics.max_jumps) is int and p.numerics.max_jumps == 5
+    assert type(p.contact.wet) is bool
+    assert load_toml(None, {"flow": {"u_star": 0.1}}).flow.u_star == 0.1
+
+
+def test_a_fixed_bed_with_touching_spheres_and_a_start_on_one_is_accepted():
+    bed = [[0, 0, 0], [D, 0, 0]]   # touching, not coincident
+    rc = 0.5 * (P.particle.diameter + D)
+    run = simulate(P.replace(numerics={"max_jumps": 1, "t_max": 0.05}), 0, bed=bed,
+                   state0=[0, rc, 0, 0, 0, 0, 0, 0, 0], record_path=False)
+    assert run.status != "failed", run.message
+
+
+# -- real processes: Ctrl-C, a failed run, warnings -------------------------------------------------------------
+
+def _process(*args, cwd, **kw):
+    env = dict(os.environ, PYTHONWARNINGS="default")
+    return subprocess.Popen([sys.executable, "-m", "comparisons.cli", *map(str, args)], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_bed_exits_130_and_says_what_was_kept(tmp_path):
+    proc = _process("bed", "--count", 100000, "--out", "b.csv", cwd=tmp_path)
+    time.sleep(6.0)   # imports done, drawing sectors
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == "saltation bed: interrupted (Ctrl-C); nothing was written"
+    assert not (tmp_path / "b.csv").exists()
+    assert list(tmp_path.iterdir()) == []   # no temporary file left either
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_simulate_leaves_the_earlier_run_unchanged(tmp_path):
+    first = _process("simulate", "--seed", 1, "--jumps", 2, "--out", "r", cwd=tmp_path)
+    first.communicate(timeout=600)
+    assert first.returncode == 0
+    before = _snapshot(tmp_path / "r")
+    # a long run: tight tolerance, many jumps, no time limit to speak of
+    (tmp_path / "long.toml").write_text("[flow]\nu_star = 0.3\n[numerics]\nrtol = 1e-12\nmax_jumps = 100000\n"
+                                        "t_max = 100000.0\nmax_steps = 10000000000\n")
+    proc = _process("simulate", "--seed", 2, "--config", "long.toml", "--out", "r", cwd=tmp_path)
+    time.sleep(8.0)
+    assert proc.poll() is None   # still running
+    t_int = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == ("saltation simulate: interrupted (Ctrl-C); nothing was written; 'r' is "
+                                            "unchanged (a run directory is written when the run ends)")
+    assert _snapshot(tmp_path / "r") == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml", "r"]
+    assert time.monotonic() - t_int < 5.0   # at once, not at the end of the run
+
+
+@pytest.mark.slow
+def test_a_failed_run_exits_1_with_its_records(tmp_path):
+    (tmp_path / "c.toml").write_text("[flow]\nu_star = 0.1\n[numerics]\nmax_steps = 100\n")
+    proc = _process("simulate", "--config", "c.toml", "--out", "r", cwd=tmp_path)
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 1, (proc.returncode, out, err)
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == ("saltation simulate: the run failed (more integrator steps than "
+                                            "numerics.max_steps (a stiff enduring contact)); its records are in r")
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["status"] == "failed"
+
+
+@pytest.mark.slow
+def test_a_physics_warning_is_one_line_once(tmp_path):
+    proc = _process("simulate", "--u-star", 0.01, "--jumps", 1, "--out", "r", cwd=tmp_path)
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    lines = err.splitlines()
+    assert lines == ["saltation simulate: warning: k_s+ = u* k_s / nu = 49.8 < 70: the flow is not fully rough, "
+                     "the rough-wall log law is outside its validity range"]
