@@ -13,7 +13,7 @@ Choices (stated in the report by the parts):
   contact has one restitution).
 - **Scenes**: :func:`yade_scenes.export.scene_from_bed_entry` with a margin ring of lattice sites around the sector,
   ViscElMat calibrated to (e, μ, β0), contact inertia "M" (the CLI default: with added mass on, the contact impulse
-  splits between translation and spin as in salt_core's Walton law) and dt = tc/50 (YADE.md: the restitution
+  splits between translation and spin as in salt_core's Walton law) and dt = tc/50 (docs/yade.md: the restitution
   scatters ±0.005 at tc/50).
 - **Sweep scenes** start a short time before salt_core's first contact of the entry, not at zone entry: a stiff
   contact needs a small step, and the flight down to the bed would cost most of the steps. The start state is the

@@ -24,7 +24,7 @@ What is run
 
 Contact time. A stuck scene lasts 0.3-0.8 s of simulated time; at the exporter's default tc = 1e-4 s (dt = tc/50)
 that is some 200 000 Python-driven steps, 7-30 s of wall time per scene (measured here), beyond the part's budget.
-The tiny and quick presets therefore use tc = 1e-3 s with dt = tc/25 (YADE.md: the restitution then scatters by
+The tiny and quick presets therefore use tc = 1e-3 s with dt = tc/25 (docs/yade.md: the restitution then scatters by
 about ±0.01): a contact ten times longer than the default, still short against the 20-50 ms between the first
 bounces (gravity changes the velocity by g tc = 0.01 m/s during one contact, against impact speeds of 0.1-0.3 m/s;
 the YADE points may shift with tc, which the full preset's stiffer contact shows). The full

@@ -1,8 +1,8 @@
 """Bed sectors: the random rough bed of fixed spheres that a saltating sphere collides with.
 
 The bed model is Kharlamova, Kharlamov, Chára & Vlasák, "Modelling of bed in process of particle saltation in
-channel" (``reference/bed-model-paper.txt``), with Sekine & Kikkawa's (1992) cubic packing as a second bed type. A
-*sector* is a small patch of bed built only where the particle is about to collide (MODEL.md §1):
+channel" (the reference paper of docs/model.md), with Sekine & Kikkawa's (1992) cubic packing as a second bed type. A
+*sector* is a small patch of bed built only where the particle is about to collide (docs/model.md §1):
 
 1. its centre is the anticipated collision point ``(x_c, z_c)``;
 2. around it, 19 spheres of diameter ``d_b`` on a hexagonal lattice in x–z (centre, ring of 6, ring of 12);

@@ -1,4 +1,4 @@
-"""Collision resolution: the hard-sphere impulse of the saltating sphere against fixed bed spheres (MODEL.md §4).
+"""Collision resolution: the hard-sphere impulse of the saltating sphere against fixed bed spheres (docs/model.md §4).
 
 This module is the *physics* of a collision (the impulse law). Detection (which bed spheres touch, and when) is
 geometry and lives elsewhere. All kernels take plain floats and numpy arrays in SI units, are compiled with numba
@@ -33,7 +33,7 @@ effective masses ``m`` and ``(2/7) m``. Walton's law prescribes ``u_n' = -e u_n`
     v'  = v - (1+e) u_n - (2/7)(1+beta) u_t,
     w'  = w - a n x J_t / I = w + (5/(7a)) (1+beta) n x u_t.
 
-This is the sign of MODEL.md §4 (it agrees with the derivation for its ``n`` and ``r = -a n``). Coulomb's bound
+This is the sign of docs/model.md §4 (it agrees with the derivation for its ``n`` and ``r = -a n``). Coulomb's bound
 ``|J_t| <= mu |J_n|`` is reached when ``(2/7)(1+beta)|u_t| = mu (1+e)|u_n|``, which gives the sliding value
 ``beta = -1 + (7/2) mu (1+e) |u_n|/|u_t|``; Walton's ``beta = min(beta0, that)`` is "stick with ``beta0`` unless
 that needs more than Coulomb allows".
@@ -289,7 +289,8 @@ def impact_stokes(rho_s, un_abs, d_s, mu_f):
 
 @kernel
 def wet_restitution(e_dry, st):
-    """Restitution of an impact in a viscous fluid, ``e = e_dry exp(-35/St)`` (Legendre et al. 2006 form, MODEL.md §4).
+    """Restitution of an impact in a viscous fluid, ``e = e_dry exp(-35/St)`` (Legendre et al. 2006 form,
+    docs/model.md §4).
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 State (9 floats): x, y, z [m], v_x, v_y, v_z [m/s], ω_x, ω_y, ω_z [rad/s]. The flow is the log law of
 :mod:`salt_core.flow`, u = (u_x(y), 0, 0), whose vorticity is ∇×u = (0, 0, −du_x/dy). With m = ρ_s V, m_f = ρ_f V,
-V = π d³/6, I = m d²/10 (MODEL.md §3):
+V = π d³/6, I = m d²/10 (docs/model.md §3):
 
 .. math::
 
@@ -56,7 +56,7 @@ by path. A DEM integrator solves M dv/dt = F_ext + M g_dem and I_dem dω/dt = T_
 
 :func:`dem_force_torque` returns exactly that (F_ext, T_ext).
 
-**The Basset history force** (off by default; MODEL.md §3) F_B = c_B ∫ (du_r/dτ)(t − τ)^(−1/2) dτ,
+**The Basset history force** (off by default; docs/model.md §3) F_B = c_B ∫ (du_r/dτ)(t − τ)^(−1/2) dτ,
 c_B = (3/2) d² √(π ρ_f μ), u_r = u − v, needs history: with it the model vector is longer (:func:`basset_modes`
 appends its entries) and the state carries 3 n history components after the 9 above. The kernel is written as an
 exponential sum, (t − τ)^(−1/2) = π^(−1/2) ∫ e^(ξ/2) exp(−e^ξ (t − τ)) dξ by the trapezoidal rule in ξ (step

@@ -4,7 +4,7 @@ Every law is a kernel (see :mod:`salt_core._jit`): scalar floats in, a float or 
 separate components, no Python objects and no exceptions, so it runs compiled inside the saltation loop and as plain
 Python in YADE's interpreter (which imposes exactly these forces on its DEM sphere). SI units throughout.
 
-Notation (MODEL.md §3): d sphere diameter, A = π d²/4, V = π d³/6, u fluid velocity at the sphere centre, v sphere
+Notation (docs/model.md §3): d sphere diameter, A = π d²/4, V = π d³/6, u fluid velocity at the sphere centre, v sphere
 velocity, u_r = u − v (fluid relative to sphere), Re = |u_r| d/ν, Ω_r = ω − ½∇×u (spin relative to the fluid's own
 rotation), Re_ω = |Ω_r| (d/2)²/ν.
 

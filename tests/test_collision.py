@@ -1,4 +1,4 @@
-"""Collision resolution (MODEL.md §4): Walton's law for one contact, the multi-contact rule, wet restitution.
+"""Collision resolution (docs/model.md §4): Walton's law for one contact, the multi-contact rule, wet restitution.
 
 Every test asserts a known answer or an invariant derived in ``salt_core/collision.py``'s docstring:
 the contact-velocity map ``u_n' = -e u_n``, ``u_t' = -beta u_t``; the exact energy change; angular momentum about the

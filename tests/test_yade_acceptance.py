@@ -27,7 +27,7 @@ MU = 0.3
 
 
 def walton(v, w, n, a, e, mu, beta0):
-    """Walton's hard-sphere law (MODEL.md §4): post-impact velocity and spin."""
+    """Walton's hard-sphere law (docs/model.md §4): post-impact velocity and spin."""
     v, w, n = np.asarray(v, float), np.asarray(w, float), np.asarray(n, float)
     u = v - a * np.cross(w, n)
     un = np.dot(u, n) * n
@@ -198,7 +198,7 @@ def test_added_mass_impulse_matches_walton_with_contact_inertia_M(batch, angle):
     c = measured(spec, res)
     yade_angle, walton_angle = rebound_angles(spec, c, 0.3)
     assert abs(yade_angle - walton_angle) < 2.0, (yade_angle, walton_angle)
-    if angle < 60:  # sticking; sliding with et = 0.24 spins ~15 % too fast (ViscEl's shear spring, YADE.md)
+    if angle < 60:  # sticking; sliding with et = 0.24 spins ~15 % too fast (ViscEl's shear spring, docs/yade.md)
         _, w2 = walton(c["v_before"], c["w_before"], c["normal"], D / 2, 0.65, MU, 0.3)
         assert c["w_after"][2] == pytest.approx(w2[2], rel=0.02)
 

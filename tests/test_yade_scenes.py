@@ -46,7 +46,7 @@ def test_clipped_restitution_formula_matches_integration(en):
 
 
 def test_clipped_restitution_known_value():
-    assert calibrate.restitution_from_en(0.5) == pytest.approx(0.5503, abs=1e-4)  # YADE.md, measured 0.5503
+    assert calibrate.restitution_from_en(0.5) == pytest.approx(0.5503, abs=1e-4)  # docs/yade.md, measured 0.5503
 
 
 @pytest.mark.parametrize("e", [0.1354, 0.2, 0.3, 0.65, 0.9, 0.999, 1.0])

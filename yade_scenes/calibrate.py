@@ -12,7 +12,7 @@ sphere separates at the instant ``t*`` where ``kn δ + cn δ' = 0``, before δ r
     e(en) = en ** ((π − 2φ)/π),   φ = atan(−ln(en)/π)            (en = 0.5 → e = 0.5503)
 
 :func:`restitution_from_en` evaluates it and :func:`en_for_restitution` inverts it by bisection (e(en) is increasing).
-Hertz–Mindlin's ``en`` already is the restitution (YADE.md: within 0.3 %), so no inversion is needed there.
+Hertz–Mindlin's ``en`` already is the restitution (docs/yade.md: within 0.3 %), so no inversion is needed there.
 
 Tangential coefficient (ViscElMat ``et``)
 -----------------------------------------

@@ -4,7 +4,7 @@ A :class:`SceneSpec` is everything the scene script needs and nothing it has to 
 hydrodynamic force: fixed bed spheres (with salt_core's sector index, margin spheres flagged), one free sphere, its
 initial state, the force model vector, the contact law and the numerics. Units are SI throughout (m, s, kg, rad).
 
-Mass and forces in the DEM (MODEL.md §3): the analytic model integrates
+Mass and forces in the DEM (docs/model.md §3): the analytic model integrates
 ``(m + C_m m_f) dv/dt = (m − m_f) g + F`` and ``I dω/dt = T`` with ``I = m d²/10``. In YADE the free sphere gets
 ``state.mass = M = m + C_m m_f`` and ``state.inertia = (I, I, I)``; NewtonIntegrator applies ``M g``, and the scene
 imposes ``F + (m − m_f) g − M g`` and T each step (``salt_core.dynamics.dem_force_torque``, the same source as the
@@ -60,7 +60,7 @@ class ContactLaw:
     v_ref : reference impact speed [m/s] of the Hertz stiffness.
     poisson : Poisson ratio (Hertz).
     fixed_mass_factor : fixed spheres' state.mass is multiplied by this (ViscEl builds the contact from both masses;
-        without the factor a contact with a fixed sphere is too soft, YADE.md).
+        without the factor a contact with a fixed sphere is too soft, docs/yade.md).
     """
 
     kind: str = "viscel"
@@ -163,7 +163,7 @@ class SceneSpec:
     model : salt_core.dynamics model vector (force and torque evaluated in YADE each step by
         ``dem_force_torque``; its d, ρ_s and gravity must equal the scene's), or None for no fluid at all.
     contact : the contact law.
-    dt : time step [s], at most tc/20 (YADE.md: e scatters ±0.011 at tc/20, ±0.001 at tc/200).
+    dt : time step [s], at most tc/20 (docs/yade.md: e scatters ±0.011 at tc/20, ±0.001 at tc/200).
     t_max : simulated time limit [s] (status ``time_limit``).
     t0 : the salt_core time [s] of the start; reported times are t0 + YADE time.
     zone : (y_low, y_high) [m] bed zone: leaving it upwards ends the scene (``left_zone``); below ``y_low`` it is
