@@ -507,3 +507,168 @@ def test_a_physics_warning_is_one_line_once(tmp_path):
     lines = err.splitlines()
     assert lines == ["saltation simulate: warning: k_s+ = u* k_s / nu = 49.8 < 70: the flow is not fully rough, "
                      "the rough-wall log law is outside its validity range"]
+
+
+# -- the bugs of the issue, each as it was reproduced -----------------------------------------------------------
+
+def test_simulate_checks_its_output_before_computing(tmp_path, monkeypatch, capsys):
+    """An unwritable --out used to be found only after the run: the computed run was lost."""
+    import salt_core.saltation as core
+
+    def computed(*args, **kw):
+        raise AssertionError("simulate ran before --out was checked")
+    monkeypatch.setattr(core, "simulate", computed)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "taken").write_text("x")
+    code, out, err = saltation(["simulate", "--u-star", "0.1", "--out", "taken"], capsys)
+    assert code == 2 and "exists as a file" in err, err
+
+
+def test_yade_export_checks_its_output_before_computing(tmp_path, monkeypatch, capsys):
+    import salt_core.saltation as core
+
+    def computed(*args, **kw):
+        raise AssertionError("bed entries computed before --out was checked")
+    monkeypatch.setattr(core, "bed_entries", computed)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "f").write_text("x")
+    code, out, err = saltation(["yade-export", "--out", "f"], capsys)
+    assert code == 2 and "which is a file" in err, err
+
+
+def test_a_run_directory_is_replaced_whole_or_not_at_all(tmp_path, monkeypatch):
+    """A write that fails half-way (here: the figure) leaves the earlier run's files, all of them, as they were,
+    and no temporary directory."""
+    from test_cli import _trajectory
+
+    run = _trajectory(2)
+    io.write_run(tmp_path / "r", run, seed_entropy=1, wall_time=0.0, params_toml="")
+    before = _snapshot(tmp_path / "r")
+
+    def broken(path, run):
+        raise io.OutputError("disk full (injected)")
+    monkeypatch.setattr(io, "_plot_trajectory", broken)
+    longer = _trajectory(3)
+    with pytest.raises(io.OutputError, match=r"disk full \(injected\)"):
+        io.write_run(tmp_path / "r", longer, seed_entropy=2, wall_time=0.0, params_toml="")
+    assert _snapshot(tmp_path / "r") == before
+    assert [p.name for p in tmp_path.iterdir()] == ["r"]
+    monkeypatch.undo()
+    io.write_run(tmp_path / "r", longer, seed_entropy=2, wall_time=0.0, params_toml="")
+    assert json.loads((tmp_path / "r" / "summary.json").read_text())["seed_entropy"] == "2"
+    assert [p.name for p in tmp_path.iterdir()] == ["r"]
+
+
+def test_a_directory_with_other_files_is_never_replaced(tmp_path):
+    from test_cli import _trajectory
+
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "thesis.tex").write_text("years of work")
+    with pytest.raises(io.OutputError, match=re.escape("holds files that are not a run's (e.g. 'thesis.tex')")):
+        io.write_run(tmp_path / "mine", _trajectory(1), seed_entropy=1, wall_time=0.0, params_toml="")
+    assert (tmp_path / "mine" / "thesis.tex").read_text() == "years of work"
+
+
+def test_the_bed_figure_shows_sector_0_as_in_the_csv_whatever_the_count(tmp_path, monkeypatch, capsys):
+    """`bed --plot` drew sector 0's extension after all --count sectors were drawn, so the figure changed with
+    --count while the CSV rows of sector 0 did not, and the extension shown was in no CSV."""
+    from salt_core import bed
+    drawn = []
+    monkeypatch.setattr(io, "plot_sector", lambda path, sector, p, n_base: drawn.append((sector, n_base)))
+    monkeypatch.chdir(tmp_path)
+    rows = {}
+    for count in (1, 3):
+        code, out, err = saltation(["bed", "--seed", "5", "--count", str(count), "--extensions", "1",
+                                    "--out", f"b{count}.csv", "--plot", f"b{count}.png"], capsys)
+        assert code == 0, err
+        lines = (tmp_path / f"b{count}.csv").read_text().splitlines()
+        rows[count] = [line for line in lines[1:] if line.startswith("0,")]
+    assert rows[1] == rows[3] and len(rows[1]) == 19 + 10
+    (sec1, n1), (sec3, n3) = drawn
+    assert n1 == n3 == 19
+    np.testing.assert_array_equal(sec1.centres, sec3.centres)
+    csv_centres = np.array([[float(v) for v in r.split(",")[5:8]] for r in rows[1]])
+    np.testing.assert_array_equal(sec1.centres, csv_centres)
+    assert isinstance(sec1, bed.Sector) and sec1.extensions == 1
+
+
+def test_progress_is_shown_on_a_terminal_only():
+    from salt_core.cli import Progress
+
+    class Tty(list):
+        def __init__(self, tty):
+            super().__init__()
+            self.tty = tty
+
+        def isatty(self):
+            return self.tty
+
+        def write(self, text):
+            self.append(text)
+
+        def flush(self):
+            pass
+    tty, pipe = Tty(True), Tty(False)
+    for stream in (tty, pipe):
+        bar = Progress("saltation bed", 10, stream=stream)
+        for k in range(1, 11):
+            bar.update(k, "sectors")
+        bar.close()
+    assert pipe == []
+    assert tty[0] == "\rsaltation bed: 1 of 10 sectors\033[K" and "\rsaltation bed: 10 of 10 sectors\033[K" in tty
+    assert tty[-1] == "\r\033[K"
+
+
+def _yade_processes_under(path: Path) -> list:
+    pids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                cmd = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            if str(path) in cmd and "comparisons.cli" not in cmd:
+                pids.append(int(entry))
+    return pids
+
+
+@pytest.mark.yade
+@pytest.mark.slow
+def test_ctrl_c_in_yade_run_stops_yade_and_keeps_the_old_results(tmp_path):
+    repo = Path(__file__).resolve().parents[1]
+    export = _process("yade-export", "--config", repo / "examples" / "yade.toml", "--seed", 1, "--entries", 6,
+                      "--out", tmp_path / "e", cwd=tmp_path)
+    export.communicate(timeout=600)
+    assert export.returncode == 0
+    (tmp_path / "e" / "results.json").write_text('{"earlier": true}\n')
+    proc = _process("yade-run", tmp_path / "e", "--processes", 1, cwd=tmp_path)
+    time.sleep(5.0)
+    assert proc.poll() is None
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert re.fullmatch(r"saltation yade-run: interrupted \(Ctrl-C\); YADE stopped; .*results\.json is unchanged; "
+                        r"\d of 6 scenes had finished \(their records are in .*progress-\*\.jsonl\)", last), last
+    assert (tmp_path / "e" / "results.json").read_text() == '{"earlier": true}\n'
+    time.sleep(0.5)
+    assert _yade_processes_under(tmp_path / "e") == []
+
+
+def test_yade_run_with_a_failed_scene_exits_1_and_names_it(tmp_path, monkeypatch, capsys):
+    from yade_scenes import runner
+    from yade_scenes.runner import SceneResult
+
+    def fake_run(specs, workdir, processes, timeout):
+        return [SceneResult(name=s.name, index=k, status="failed", message="YADE process died (exit code -11)")
+                for k, s in enumerate(specs)]
+    monkeypatch.setattr(runner, "run_scenes", fake_run)
+    monkeypatch.setattr(runner, "find_yade", lambda executable=None: "yade")
+    monkeypatch.chdir(tmp_path)
+    _make(tmp_path, {"e": DIR, "e/scenes.json": _scenes(lambda d: None)})
+    code, out, err = saltation(["yade-run", "e"], capsys)
+    assert code == 1
+    assert out == "ran 1 scenes (1 failed); results in e/results.json\n"
+    assert err == "saltation yade-run: 1 of 1 scenes failed (first, s: YADE process died (exit code -11))\n"
+    assert json.loads((tmp_path / "e" / "results.json").read_text())["scenes"][0]["status"] == "failed"
