@@ -347,6 +347,36 @@ def _simulate(**kw):
     return lambda: simulate(P, 0, **kw)
 
 
+def _sector(rng=None, kind="hexagonal", d_b=D, sigma=D / 3, x_c=0.0, **kw):
+    from salt_core.bed import build_sector
+    return build_sector(np.random.default_rng(0) if rng is None else rng, kind, d_b, sigma, x_c, 0.0, **kw)
+
+
+def _extend(sector, vx, vz):
+    from salt_core.bed import extend_sector
+    return extend_sector(sector, np.random.default_rng(0), vx, vz)
+
+
+def _zone(d_s, d_b):
+    from salt_core.bed import bed_zone
+    return bed_zone(d_s, d_b)
+
+
+def _ensembles(**kw):
+    from salt_core.ensemble import run_ensembles
+    return run_ensembles([P], [1], **kw)
+
+
+def _replay(run):
+    from salt_core.reference import replay
+    return replay(run)
+
+
+def _mean_ci(values, **kw):
+    from salt_core.analysis import mean_ci
+    return mean_ci(values, **kw)
+
+
 PY_CASES = [
     ("replace-int-section", lambda: P.replace(flow=5), TypeError,
      "`flow` must be a dict of [flow] fields or a salt_core.params.Flow (got int 5)"),
@@ -402,6 +432,23 @@ PY_CASES = [
     ("simulate-bed-high", _simulate(state0=TOP, bed=[[0, 0.02, 0]]), ValueError,
      "`bed` sphere 0 at y = 0.02 m is outside the bed zone"),
     ("bed-entries-zero", lambda: bed_entries(P, 0, 0), ValueError, "`entries` must be an integer >= 1 (got 0)"),
+    ("build-sector-kind", lambda: _sector(kind="square"), ValueError,
+     "`kind` must be one of 'hexagonal', 'cubic' (or the codes HEXAGONAL=0, CUBIC=1) (got 'square')"),
+    ("build-sector-diameter", lambda: _sector(d_b=-0.005), ValueError, "`d_b` must be > 0 m (got -0.005 m)"),
+    ("build-sector-sigma", lambda: _sector(sigma=-1.0), ValueError, "`sigma` must be >= 0 m (got -1 m)"),
+    ("build-sector-centre", lambda: _sector(x_c=float("nan")), ValueError, "`x_c` must be finite (got nan m)"),
+    ("build-sector-rings", lambda: _sector(rings=0), ValueError, "`rings` must be an integer >= 1 (got 0)"),
+    ("build-sector-rng", lambda: _sector(rng="seed"), TypeError,
+     "`rng` must be a numpy.random.Generator (got str); make one with numpy.random.default_rng(seed)"),
+    ("extend-sector-still", lambda: _extend(_sector(), 0.0, 0.0), ValueError,
+     "`vx`, `vz` must not both be 0 m/s: the extension follows the direction of the horizontal velocity"),
+    ("extend-not-a-sector", lambda: _extend("x", 1.0, 0.0), TypeError, "`sector` must be a Sector (got str)"),
+    ("bed-zone-diameter", lambda: _zone(-1.0, 0.005), ValueError, "`d_s` must be > 0 m (got -1 m)"),
+    ("ensembles-processes", lambda: _ensembles(processes=0), ValueError,
+     "`processes` must be an integer >= 1 (got 0)"),
+    ("replay-not-a-run", lambda: _replay("x"), TypeError, "`run` must be a Trajectory returned by simulate (got str)"),
+    ("mean-ci-confidence", lambda: _mean_ci([1.0, 2.0], confidence=1.5), ValueError,
+     "`confidence` must be in (0, 1) (got 1.5)"),
     ("io-check-run-dir-empty", lambda: io.check_run_dir(""), io.OutputError,
      "the output directory must be named (got '')"),
     ("io-check-output-file-empty", lambda: io.check_output_file(""), io.OutputError,
