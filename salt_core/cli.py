@@ -381,6 +381,9 @@ def run(argv, parser):
     except KeyboardInterrupt:
         print(f"\n{name}: interrupted (Ctrl-C); {args.kept}", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:   # the reader of stdout went away (`saltation params | head`): not an error of ours
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     except (UsageError, ValueError, TypeError, OSError) as exc:
         print(f"{name}: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
