@@ -284,7 +284,7 @@ FAIL_NAMES = ("none", "collision_cap", "extension_cap", "buffer", "step_underflo
 (FAIL_NONE, FAIL_COLLISION_CAP, FAIL_EXTENSION_CAP, FAIL_BUFFER, FAIL_STEP_UNDERFLOW, FAIL_NONFINITE,
  FAIL_STEP_BUDGET) = range(len(FAIL_NAMES))
 #: Motion modes (the ``mode`` of a collision record: the motion before it).
-MODE_NAMES = ("free", "roll", "slide", "groove")
+MODE_NAMES = ("free", "rolling", "sliding", "groove")
 MODE_FREE, MODE_ROLL, MODE_SLIDE, MODE_GROOVE = range(len(MODE_NAMES))
 #: How a bed entry ended.
 ENTRY_NAMES = ("open", "left_zone", "stuck", "passed_through", "run_ended")

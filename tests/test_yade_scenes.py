@@ -46,7 +46,7 @@ def test_clipped_restitution_formula_matches_integration(en):
 
 
 def test_clipped_restitution_known_value():
-    assert calibrate.restitution_from_en(0.5) == pytest.approx(0.5503, abs=1e-4)  # YADE.md, measured 0.5503
+    assert calibrate.restitution_from_en(0.5) == pytest.approx(0.5503, abs=1e-4)  # docs/yade.md, measured 0.5503
 
 
 @pytest.mark.parametrize("e", [0.1354, 0.2, 0.3, 0.65, 0.9, 0.999, 1.0])
@@ -287,9 +287,10 @@ def test_export_command_writes_scenes(monkeypatch, tmp_path):
     assert json.dumps(scenes[0]) == json.dumps(scenes[1])   # deterministic, to the last digit
 
 
-def test_export_command_refuses_a_large_dt(monkeypatch, tmp_path):
-    with pytest.raises(ValueError, match=r"`--dt-fraction` must be >= 20"):
+def test_export_command_refuses_a_large_dt(monkeypatch, tmp_path, capsys):
+    with pytest.raises(SystemExit):
         export_with_fake_entries(monkeypatch, tmp_path, extra=("--dt-fraction", "10"))
+    assert "`--dt-fraction` must be a number >= 20 (got 10)" in capsys.readouterr().err
 
 
 def test_a_broken_yade_fails_every_scene_once_with_its_exit_code(tmp_path):

@@ -1,0 +1,139 @@
+"""Random parameter sets over the whole declared parameter space, and a harness that runs them.
+
+:func:`random_params` draws one :class:`salt_core.params.SaltationParams` from a seeded generator: grain size and
+size ratio, density, transport stage, restitution, friction, beta0, bed packing, both beds, every force switch both
+ways, all drag laws, wet restitution, the Basset force, slope, tolerance and start condition (the ranges of
+:data:`RANGES`, each inside the field's declared bounds). :func:`fuzz` runs many of them, each within a wall-time
+bound, and gathers every status and failure reason with the parameters that gave it, so that a regime the loop
+does not yet handle shows up with a reproducible case. ``benchmarks/fuzz.py`` runs a large sample; the test suite a
+small one.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+
+from salt_core.forces import DRAG_LAWS
+from salt_core.params import PhysicsWarning, SaltationParams
+
+#: name -> (low, high, scale): uniform in the value ("lin") or in its logarithm ("log")
+RANGES = {
+    "diameter": (0.3e-3, 20e-3, "log"),          # d_s [m]
+    "size_ratio": (0.25, 4.0, "log"),            # d_s / d_b
+    "density": (1050.0, 7800.0, "log"),          # rho_s [kg/m^3]
+    "transport_stage": (0.3, 6.0, "log"),        # u* / u*c
+    "restitution": (0.2, 1.0, "lin"),
+    "friction": (0.0, 1.0, "lin"),
+    "beta0": (-1.0, 0.5, "lin"),
+    "sigma_rel": (0.0, 0.5, "lin"),
+    "slope": (0.0, 0.05, "lin"),                 # rad
+    "rtol": (1e-9, 1e-5, "log"),
+    "height_rel": (0.0, 5.0, "lin"),
+    "velocity_rel": (0.0, 1.5, "lin"),
+}
+#: probabilities of the switches that are off by default (the others are on with probability ON_SHARE)
+WET_SHARE, BASSET_SHARE, FLUID_ACCEL_SHARE, CUBIC_SHARE, ON_SHARE = 0.3, 0.15, 0.2, 0.5, 0.9
+
+
+def _draw(rng, name):
+    lo, hi, scale = RANGES[name]
+    if scale == "log":
+        return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
+    return float(rng.uniform(lo, hi))
+
+
+def random_params(rng, *, max_jumps=200, t_max=30.0) -> SaltationParams:
+    """One random parameter set; the same generator state gives the same set. Sets outside a model assumption's
+    validity (a flow not fully rough, say) are drawn on purpose, without their PhysicsWarning."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicsWarning)
+        return _random_params(rng, max_jumps, t_max)
+
+
+def _random_params(rng, max_jumps, t_max):
+    d_s = _draw(rng, "diameter")
+    d_b = d_s / _draw(rng, "size_ratio")
+    forces = {"drag": bool(rng.random() < ON_SHARE), "shear_lift": bool(rng.random() < ON_SHARE),
+              "magnus": bool(rng.random() < ON_SHARE), "added_mass": bool(rng.random() < ON_SHARE),
+              "spin_torque": bool(rng.random() < ON_SHARE), "fluid_accel": bool(rng.random() < FLUID_ACCEL_SHARE),
+              "basset": bool(rng.random() < BASSET_SHARE), "drag_law": str(rng.choice(sorted(DRAG_LAWS)))}
+    p = SaltationParams().replace(
+        particle={"diameter": d_s, "density": _draw(rng, "density")},
+        bed={"diameter": d_b, "kind": "cubic" if rng.random() < CUBIC_SHARE else "hexagonal",
+             "sigma_rel": _draw(rng, "sigma_rel")},
+        contact={"restitution": _draw(rng, "restitution"), "friction": _draw(rng, "friction"),
+                 "beta0": _draw(rng, "beta0"), "wet": bool(rng.random() < WET_SHARE)},
+        forces=forces, flow={"slope": _draw(rng, "slope")},
+        numerics={"rtol": _draw(rng, "rtol"), "max_jumps": max_jumps, "t_max": t_max},
+        start={"height_rel": _draw(rng, "height_rel"), "velocity_rel": _draw(rng, "velocity_rel")})
+    u_star_c = p.critical_shear_velocity
+    return p.replace(flow={"u_star": min(2.0, _draw(rng, "transport_stage") * u_star_c)})
+
+
+@dataclass(frozen=True)
+class FuzzCase:
+    """One run of the harness: its index, parameters (as a dict), outcome and cost."""
+    index: int
+    params: dict
+    status: str
+    reason: str
+    jumps: int
+    steps: int
+    wall: float          # [s]
+    error: str = ""      # an exception's text (a bug: a run never raises)
+
+
+def _one(args):
+    index, entropy, max_jumps, t_max = args
+    from salt_core.saltation import simulate
+    rng = np.random.default_rng(np.random.SeedSequence(entropy).spawn(index + 1)[index])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = random_params(rng, max_jumps=max_jumps, t_max=t_max)
+        t0 = time.perf_counter()
+        try:
+            run = simulate(p, rng, record_path=False)
+        except Exception as exc:   # reported, never swallowed: the harness exists to find these
+            return FuzzCase(index, p.to_dict(), "exception", "", 0, 0, time.perf_counter() - t0,
+                            f"{type(exc).__name__}: {exc}")
+    return FuzzCase(index, p.to_dict(), run.status, run.reason, len(run.jumps), run.counters["steps"],
+                    time.perf_counter() - t0)
+
+
+def fuzz(n, seed=0, *, max_jumps=200, t_max=30.0, processes=1, progress=None) -> list[FuzzCase]:
+    """Run ``n`` random parameter sets (case i from child i of ``SeedSequence(seed)``, so a case does not depend
+    on ``n``, the order or the number of processes)."""
+    tasks = [(i, seed, max_jumps, t_max) for i in range(n)]
+    if processes <= 1:
+        cases = []
+        for task in tasks:
+            cases.append(_one(task))
+            if progress:
+                progress(cases[-1])
+        return cases
+    with ProcessPoolExecutor(processes) as pool:
+        cases = []
+        for case in pool.map(_one, tasks, chunksize=4):
+            cases.append(case)
+            if progress:
+                progress(case)
+        return cases
+
+
+def summarize_cases(cases) -> dict:
+    """Counts by status and by failure reason, jumps in all, and the slowest cases."""
+    by_status, by_reason = {}, {}
+    for c in cases:
+        by_status[c.status] = by_status.get(c.status, 0) + 1
+        if c.status in ("failed", "exception"):
+            key = c.reason or c.error
+            by_reason[key] = by_reason.get(key, 0) + 1
+    slowest = sorted(cases, key=lambda c: -c.wall)[:5]
+    return {"runs": len(cases), "jumps": sum(c.jumps for c in cases), "by_status": by_status,
+            "by_reason": by_reason, "slowest": [(c.index, round(c.wall, 2), c.status) for c in slowest]}
