@@ -13,9 +13,9 @@ salt_core's time also holds its enduring-contact phases.
 
 Then, in the same run, where salt_core's time goes: the integrator steps per jump (rejected ones included), the
 cost of one Dormand–Prince step (six right-hand sides) and of one right-hand side, averaged over the take-off and
-zone-entry states of these runs (one state alone misleads: a right-hand side cost about 44 ns where Re > 1000 and
-the drag is Newton's, about 64 ns below, where it takes a power, in session 8), and the rate the steps alone would
-allow (the rest of a jump's time is event location, contact and site searches, and the loop).
+zone-entry states of these runs (one state alone misleads: where Re > 1000 the drag is Newton's and cheaper than
+below, where it takes a power), and the rate the steps alone would allow (the rest of a jump's time is event
+location, contact and site searches, and the loop).
 
 Run: .venv/bin/python benchmarks/jumps_per_second.py [u_star [jumps [runs]]]   (defaults 0.1 m/s, 100, 5)
 """

@@ -48,6 +48,8 @@ except OSError:      # an unreadable home: run with numba's default cache locati
     import numba as _numba
 
 HAVE_NUMBA = _numba is not None
+#: whether kernels run compiled (numba installed and NUMBA_DISABLE_JIT unset)
+COMPILED = HAVE_NUMBA and not _numba.config.DISABLE_JIT
 
 
 def kernel(func=None, *, allocates=False, inline=False):

@@ -48,6 +48,8 @@ class Layout:
         if len(set(self.names)) != len(self.names):
             raise ValueError(f"layout {name!r} declares a field twice")
         self._index = {n: i for i, n in enumerate(self.names)}
+        #: a structured dtype with one field per entry (the state record's), each field aligned
+        self.dtype = np.dtype([(n, t) for n, t in zip(self.names, self.dtypes)], align=True)
 
     def __len__(self):
         return len(self.names)
@@ -68,11 +70,6 @@ class Layout:
         out = {self.constant(n): i for i, n in enumerate(self.names)}
         out[self.count] = len(self.names)
         return out
-
-    @property
-    def dtype(self) -> np.dtype:
-        """A structured dtype with one field per entry (for the state record), each field aligned."""
-        return np.dtype([(n, t) for n, t in zip(self.names, self.dtypes)], align=True)
 
 
 _STATE = (("x", "m", "centre, streamwise"), ("y", "m", "centre, vertical"), ("z", "m", "centre, lateral"),
@@ -292,6 +289,11 @@ ENTRY_OPEN, ENTRY_LEFT, ENTRY_STUCK, ENTRY_PASSED, ENTRY_ENDED = range(len(ENTRY
 CODES = {"status": STATUS_NAMES, "reason": FAIL_NAMES, "mode": MODE_NAMES, "outcome": ENTRY_NAMES}
 
 
-def new_run_state():
-    """A zeroed loop-state record (:data:`RUN`), as the kernel takes it."""
+def new_run_state(attributes=False):
+    """A zeroed loop-state record (:data:`RUN`), as the kernels take it: a ``numpy.void`` for compiled kernels (the
+    cheaper to make), a ``numpy.record`` (its fields read and set as attributes) for kernels run as plain Python,
+    or with ``attributes``."""
+    from salt_core._jit import COMPILED
+    if COMPILED and not attributes:
+        return np.zeros(1, dtype=RUN.dtype)[0]
     return np.zeros(1, dtype=RUN.dtype).view(np.recarray)[0]

@@ -397,7 +397,7 @@ class _Replay:
         t = 0.0
         entry_t, entry_y = [], []
         # the bookkeeping of salt_core's loop, in its own state record and record buffers
-        st = _lay.new_run_state()
+        st = _lay.new_run_state(attributes=True)
         st.sector = -1
         st.max_y = y[1]
         st.last_coll_t = -1e300

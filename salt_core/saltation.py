@@ -244,11 +244,12 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
         raise ValueError(f"`state0` must be 9 finite numbers (x, y, z [m], v [m/s], omega [rad/s]) (got {y0!r})")
     if not (isinstance(h_max, (int, float, np.integer, np.floating)) and h_max > 0):
         raise ValueError(f"`h_max` must be a step size > 0 s, or math.inf for no limit (got {h_max!r})")
-    y_low = bed_zone(params)[0]
+    cfg = config_vector(params, record_path=record_path, h_max=h_max)
+    y_low = cfg[_lay.P_Y_LOW]
     if y0[1] < y_low:
         raise ValueError(f"`state0` y = {y0[1]:.6g} m is below the bed: the particle centre must lie above the "
                          f"bed zone's bottom y = {y_low:.6g} m (y = 0 is the mean level of bed-sphere centres)")
-    speed = float(np.linalg.norm(y0[3:6]))
+    speed = math.sqrt(y0[3] ** 2 + y0[4] ** 2 + y0[5] ** 2)
     if speed > MAX_SPEED:
         raise ValueError(f"`state0` speed must be at most {MAX_SPEED:g} m/s (got {speed:.6g} m/s): the velocity "
                          f"is state0[3:6] in m/s")
@@ -261,8 +262,7 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     jumps = np.empty((num.max_jumps + 1, _lay.N_JUMP))
     path = np.empty((400 * num.max_jumps + 2000 if record_path else 0, _lay.N_PATH))
     final = np.empty(1 + _lay.N_STATE)
-    model, cfg, atol = model_vector(params), config_vector(params, record_path=record_path, h_max=h_max), \
-        absolute_tolerances(params)
+    model, atol = model_vector(params), absolute_tolerances(params)
     start = rng.bit_generator.state
     # a full record buffer is no physics: run again from the same random state with larger buffers
     for grow in (1, 8, 64):
@@ -271,15 +271,16 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
         sph = np.empty((grow * cap_sph, _lay.N_SPH))
         st = _lay.new_run_state()
         _tr.run_trajectory(y0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, st, final)
-        if st.reason != _lay.FAIL_BUFFER:
+        out = dict(zip(_lay.RUN.names, st.item()))   # one read of the record (its attributes are slow in Python)
+        if out["reason"] != _lay.FAIL_BUFFER:
             break
         rng.bit_generator.state = start
-    counters = {name: int(st[field]) for name, field in RUN_COUNTERS.items()}
-    return Trajectory(status=STATUS_NAMES[int(st.status)], reason=FAIL_MESSAGES[int(st.reason)],
+    counters = {name: int(out[field]) for name, field in RUN_COUNTERS.items()}
+    return Trajectory(status=STATUS_NAMES[int(out["status"])], reason=FAIL_MESSAGES[int(out["reason"])],
                       t_end=float(final[0]), final_state=final[1:].copy(),
-                      jumps=jumps[:st.n_jumps], collisions=coll[:st.n_coll],
-                      sectors=sects[:st.n_sect], spheres=sph[:st.n_sph],
-                      path=path[:st.n_path], counters=counters, params=params, state0=y0,
+                      jumps=jumps[:out["n_jumps"]], collisions=coll[:out["n_coll"]],
+                      sectors=sects[:out["n_sect"]], spheres=sph[:out["n_sph"]],
+                      path=path[:out["n_path"]], counters=counters, params=params, state0=y0,
                       fixed_bed=bed is not None)
 
 
