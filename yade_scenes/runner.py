@@ -1,6 +1,7 @@
 """Launch YADE on batches of scenes and read the results back.
 
-YADE runs as a subprocess of Debian's python3 (the project's Python cannot ``import yade``), in a clean environment
+YADE runs as a subprocess of Debian's python3 (the project's Python cannot ``import yade``), without YADE's TCP and
+XML-RPC servers (:func:`launch_command`), in a clean environment
 (no PYTHONPATH, PYTHONHOME, VIRTUAL_ENV; PYTHONNOUSERSITE=1; OMP_NUM_THREADS=1). Each process runs a contiguous
 chunk of the scenes (start-up costs 1–2 s, a scene under a millisecond to build). The scene script appends a
 ``start`` line before and a ``result`` line after each scene, so when a process dies (abort, segfault) or a scene
@@ -22,7 +23,7 @@ from pathlib import Path
 
 from .spec import FORMAT, UNITS
 
-__all__ = ["SceneResult", "YadeNotFoundError", "find_yade", "clean_environment", "run_scenes", "write_results",
+__all__ = ["SceneResult", "YadeNotFoundError", "find_yade", "launch_command", "clean_environment", "run_scenes", "write_results",
            "read_results", "SCRIPT"]
 
 SCRIPT = Path(__file__).with_name("scene_script.py")
@@ -40,6 +41,8 @@ class SceneResult:
     """Outcome of one scene. ``status``: left_zone, stuck, time_limit, passed_through, left_bed, collisions (the requested
     number of contacts happened) or failed (``message`` says why; ``stderr`` holds the tail of YADE's stderr).
     Times are salt_core times (the scene's t0 + YADE time) [s]; ``final_state`` is (x, y, z, vx, vy, vz, wx, wy, wz).
+    ``counters``: steps at dt_free (``steps_free``) and at the contact's dt (``steps_near``), checks of the state and
+    evaluations of the fluid force.
     Each collision: t_start, t_end, t_force_end [s], bed_index (salt_core numbering), margin, normal, max_penetration
     [m], position/v/w before and after."""
 
@@ -50,6 +53,7 @@ class SceneResult:
     t_final: float | None = None
     final_state: list | None = None
     n_steps: int = 0
+    counters: dict = field(default_factory=dict)
     collisions: list = field(default_factory=list)
     open_contacts: list = field(default_factory=list)
     bed_bed_interactions: dict = field(default_factory=dict)
@@ -73,6 +77,21 @@ def find_yade(executable: str | None = None) -> str:
             f"YADE executable {name!r} not found on PATH; install it with `apt-get install -y yade` "
             f"(Debian/Ubuntu) or give the path of a YADE executable")
     return path
+
+
+def launch_command(yade: str, script, *args) -> list:
+    """The command that runs ``script`` with YADE loaded but none of its servers: the interpreter named on the
+    first line of the ``yade`` launcher script, then ``script --launcher YADE args...`` (see scene_script.main).
+    A launcher that is not a Python script (a wrapper, a binary) is run as ``yade -n -x script args...``."""
+    try:
+        with open(yade, "rb") as f:
+            first = f.readline(200).decode("utf-8", "replace").strip()
+    except OSError:
+        first = ""
+    parts = first[2:].split() if first.startswith("#!") else []
+    if parts and "python" in Path(parts[-1]).name:
+        return [*parts, str(script), "--launcher", yade, *map(str, args)]
+    return [yade, "-n", "-x", str(script), *map(str, args)]
 
 
 def clean_environment() -> dict:
@@ -126,7 +145,8 @@ def _kill(proc):
     proc.wait()
 
 
-def _run_chunk(yade, batch_path: Path, n: int, workdir: Path, tag: str, timeout: float, poll: float = 0.05):
+def _run_chunk(yade, batch_path: Path, n: int, workdir: Path, tag: str, timeout: float, poll: float = 0.05,
+               script=SCRIPT, legacy: bool = False):
     """Run all ``n`` scenes of one batch file, re-launching after crashes and time-outs; {index: record}."""
     progress_path = workdir / f"progress-{tag}.jsonl"
     progress_path.unlink(missing_ok=True)
@@ -139,7 +159,10 @@ def _run_chunk(yade, batch_path: Path, n: int, workdir: Path, tag: str, timeout:
         launch += 1
         n_started = len(progress.started)
         with open(err_path, "wb") as err:
-            proc = subprocess.Popen([yade, "-n", "-x", str(SCRIPT), str(batch_path), str(progress_path), str(first)],
+            args = (batch_path, progress_path, first)
+            command = ([yade, "-n", "-x", str(script), *map(str, args)] if legacy
+                       else launch_command(yade, script, *args))
+            proc = subprocess.Popen(command,
                                     stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL,
                                     env=clean_environment(), cwd=str(workdir), start_new_session=True)
             last_change, limit = time.monotonic(), timeout + STARTUP_ALLOWANCE
@@ -182,11 +205,14 @@ def _run_chunk(yade, batch_path: Path, n: int, workdir: Path, tag: str, timeout:
     return done
 
 
-def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, yade: str | None = None):
+def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, yade: str | None = None,
+               script=SCRIPT, legacy_launch: bool = False):
     """Run ``specs`` (SceneSpec) in up to ``processes`` YADE processes; returns a SceneResult per spec, in order.
 
     ``timeout`` is the wall-time limit of one scene [s]. ``workdir`` receives the batch files, progress logs and
     stderr of every process. Raises YadeNotFoundError when YADE is missing; a scene that fails does not raise.
+    ``script`` and ``legacy_launch`` (``yade -n -x script``, with YADE's servers) are for benchmarks of other
+    scene scripts.
     """
     specs = list(specs)
     names = [s.name for s in specs]
@@ -211,7 +237,8 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
         batch.write_text(json.dumps({"format": FORMAT, "units": UNITS, "repo_root": str(REPO_ROOT),
                                      "scenes": [s.to_json() for s in specs[lo:hi]]}))
         try:
-            for i, rec in _run_chunk(exe, batch, hi - lo, workdir, str(c), timeout).items():
+            for i, rec in _run_chunk(exe, batch, hi - lo, workdir, str(c), timeout, script=script,
+                                     legacy=legacy_launch).items():
                 records[lo + i] = rec
         except BaseException as exc:  # pragma: no cover - reported below
             errors.append(exc)

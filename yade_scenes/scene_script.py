@@ -1,4 +1,8 @@
-"""The script YADE executes: ``yade -n -x scene_script.py BATCH.json PROGRESS.jsonl [FIRST]``.
+"""The script YADE executes: ``PYTHON scene_script.py --launcher YADE BATCH.json PROGRESS.jsonl [FIRST]``.
+
+PYTHON is the interpreter named on the first line of the ``yade`` launcher script YADE (Debian's python3), which
+this script loads as a module, not as ``__main__``: YADE's TCP Python prompt and XML-RPC server start only when the
+launcher runs as ``__main__`` (``yade -n -x scene_script.py ...``, which also works, opens both on all interfaces).
 
 It runs scenes FIRST, FIRST+1, ... of the batch written by :mod:`yade_scenes.runner` (``O.reset()`` between them) and
 appends JSON lines to PROGRESS.jsonl, flushed at once so that a crash loses nothing already computed:
@@ -30,9 +34,29 @@ import time
 import traceback
 
 
+def load_yade(launcher):
+    """Run the ``yade`` launcher script as the module ``yade_launcher`` (so without its servers) with the options
+    ``-n -x``: it sets up YADE's paths, plugins and logging as ``yade`` does."""
+    import importlib.machinery
+    import importlib.util
+
+    argv = sys.argv
+    sys.argv = [launcher, "-n", "-x"]
+    try:
+        loader = importlib.machinery.SourceFileLoader("yade_launcher", launcher)
+        module = importlib.util.module_from_spec(importlib.util.spec_from_loader("yade_launcher", loader))
+        loader.exec_module(module)
+    finally:
+        sys.argv = argv
+
+
 def main():
-    batch_path, out_path = sys.argv[1], sys.argv[2]
-    first = int(sys.argv[3]) if len(sys.argv) > 3 else 0
+    args = sys.argv[1:]
+    if args[:1] == ["--launcher"]:
+        load_yade(args[1])
+        args = args[2:]
+    batch_path, out_path = args[0], args[1]
+    first = int(args[2]) if len(args) > 2 else 0
     with open(batch_path) as f:
         batch = json.load(f)
     root = batch.get("repo_root")
@@ -63,8 +87,9 @@ def to_yade(v, native):
 
 
 def from_yade(v, native):
-    """Inverse of :func:`to_yade`."""
-    return (v[0], v[2], -v[1]) if native else tuple(v)
+    """Inverse of :func:`to_yade`, for a tuple or a YADE Vector3 (indexing: tuple(Vector3) is 10x slower)."""
+    a, b, c = v[0], v[1], v[2]
+    return (a, c, -b) if native else (a, b, c)
 
 
 def fell_below(x, scene):
@@ -143,8 +168,88 @@ def build_scene(scene):
     return pid, bed_of
 
 
+class Contacts:
+    """The open contacts of the particle and the closed ones, with their log records (see the module docstring)."""
+
+    def __init__(self, pid, bed_of, t0):
+        self.pid, self.bed_of, self.t0 = pid, bed_of, t0
+        self.active = {}      # bed body id -> open collision record
+        self.closed = []
+
+    def touching(self):
+        """{bed body id: interaction} of the contacts whose geometry shows an overlap after the last step."""
+        from yade import O
+
+        now = {}
+        for inter in O.interactions.withBody(self.pid):
+            if inter.isReal and inter.geom.penetrationDepth > 0.0:
+                now[inter.id1 if inter.id2 == self.pid else inter.id2] = inter
+        return now
+
+    def update(self, now, t, state):
+        """Open and close records for the overlaps ``now`` seen at time t (``state()`` gives x, v, w there);
+        True when a contact began or ended."""
+        changed = False
+        x = v = w = None
+        for other, inter in now.items():
+            rec = self.active.get(other)
+            if rec is None:
+                if x is None:
+                    x, v, w = state()
+                bed = self.bed_of[other]
+                c = bed["centre"]
+                dist = math.sqrt(sum((x[k] - c[k]) ** 2 for k in range(3)))
+                rec = {"t_start": self.t0 + t, "bed_index": bed["index"], "margin": bed["margin"],
+                       "normal": [(x[k] - c[k]) / dist for k in range(3)],
+                       "position_before": list(x), "v_before": list(v), "w_before": list(w),
+                       "max_penetration": 0.0, "t_force_end": self.t0 + t}
+                self.active[other] = rec
+                changed = True
+            rec["max_penetration"] = max(rec["max_penetration"], inter.geom.penetrationDepth)
+            if inter.phys.normalForce.norm() > 0.0:
+                rec["t_force_end"] = self.t0 + t
+        for other in [o for o in self.active if o not in now]:
+            if x is None:
+                x, v, w = state()
+            rec = self.active.pop(other)
+            rec.update(t_end=self.t0 + t, position_after=list(x), v_after=list(v), w_after=list(w))
+            self.closed.append(rec)
+            changed = True
+        return changed
+
+
+def bed_gap(x, centres, reach):
+    """Smallest surface gap [m] between the particle at ``x`` and the bed spheres (inf without a bed)."""
+    if centres is None:
+        return math.inf
+    import numpy
+
+    d = centres - numpy.array(x)
+    return float((numpy.sqrt((d * d).sum(axis=1)) - reach).min())
+
+
+def safe_time(distance, speed, acc):
+    """Longest time [s] in which a particle at ``speed`` [m/s] with acceleration at most ``acc`` [m/s²] travels
+    less than ``distance`` [m] (inf for an infinite distance)."""
+    if distance == math.inf:
+        return math.inf
+    if distance <= 0.0:
+        return 0.0
+    if acc <= 0.0:
+        return distance / speed if speed > 0.0 else math.inf
+    return 2.0 * distance / (speed + math.sqrt(speed * speed + 2.0 * acc * distance))
+
+
 def run_scene(scene):
-    """Build and step one scene; returns its result record (status, collisions, final state, ...)."""
+    """Build and step one scene; returns its result record (status, collisions, final state, ...).
+
+    The loop alternates *checks* and runs of plain ``O.step()``. A check reads the state, tests the endings,
+    chooses the time step (``dt_free`` far from the bed, ``dt`` near it or in contact), evaluates the fluid force
+    when it is due, and says how many steps may follow before the next check: as many as the particle needs to
+    come halfway to the near-bed distance or to a zone boundary at its speed and at most |a| + g of acceleration,
+    capped by the next force evaluation and trajectory sample. Steps near the bed look for contacts after each
+    step (a contact that begins or ends calls a check at once); steps far from it do nothing else.
+    """
     from yade import O
 
     if scene.get("crash") == "raise":
@@ -156,20 +261,33 @@ def run_scene(scene):
     pid, bed_of = build_scene(scene)
     native = scene.get("flow_engine") == "native"
     st = O.bodies[pid].state
-    dt = scene["dt"]
+    dt_contact = scene["dt"]
+    dt_free = scene.get("dt_free") or dt_contact
+    interval = scene.get("force_interval") or 0.0
+    near_gap = scene["derived"]["near_gap"] if "near_gap" in scene["derived"] else 0.02 * scene["d_s"]
     t0 = scene["t0"]
     g = scene["gravity"]
+    g_norm = math.sqrt(sum(c * c for c in g))
     mass = scene["derived"]["yade_mass"]
     inertia = scene["derived"]["inertia"]
     inertia_contact = scene["derived"].get("inertia_contact", inertia)
     a_rad = 0.5 * scene["d_s"]
+    zone = scene["zone"]
+    stop = scene["stop"]
+    n_stop = scene["stop_after_collisions"]
+    sample_dt = scene["sample_dt"]
+    centres = reach = None
+    if scene["bed"]:
+        import numpy
+
+        centres = numpy.array([b["centre"] for b in scene["bed"]], dtype=float)
+        reach = numpy.array([0.5 * (b["d"] + scene["d_s"]) for b in scene["bed"]], dtype=float)
 
     fluid = None
     if scene["model"] is not None:
-        import numpy
         import salt_core.dynamics as dynamics
 
-        model = numpy.array(scene["model"], dtype=float)
+        model = [float(m) for m in scene["model"]]  # plain floats: the pure-Python kernel runs 3x faster on a list
         fluid = dynamics.dem_force_torque  # F + (m - m_f) g - M g, and T (same source as the analytic run)
     impose = fluid is not None and not native  # native: HydroForceEngine applies the fluid force
 
@@ -179,36 +297,50 @@ def run_scene(scene):
         f = fluid(x[0], x[1], x[2], v[0], v[1], v[2], w[0], w[1], w[2], model)
         return (float(f[0]), float(f[1]), float(f[2])), (float(f[3]), float(f[4]), float(f[5]))
 
-    # leap-frog start: the stored velocity is the one half a step before t = 0
-    s0 = scene["state0"]
-    v = tuple(s0[3:6])
-    w = tuple(s0[6:9])
-    f, tq = force_torque(tuple(s0[0:3]), v, w)
+    contacts = Contacts(pid, bed_of, t0)
+    x = tuple(scene["state0"][0:3])
+    v = tuple(scene["state0"][3:6])
+    w = tuple(scene["state0"][6:9])
+    f, tq = force_torque(x, v, w)
+    far = dt_free > dt_contact and bed_gap(x, centres, reach) > 2.0 * (near_gap + 2.0 * math.sqrt(
+        sum(c * c for c in v)) * dt_free)
+    dt = dt_free if far else dt_contact
+    inertia_now = inertia
     acc = tuple(f[k] / mass + g[k] for k in range(3))
-    alpha = tuple(tq[k] / inertia for k in range(3))
+    alpha = tuple(tq[k] / inertia_now for k in range(3))
+    # leap-frog start: the stored velocity is the one half a step before t = 0
+    O.dt = dt
     st.vel = to_yade([v[k] - 0.5 * dt * acc[k] for k in range(3)], native)
     st.angVel = to_yade([w[k] - 0.5 * dt * alpha[k] for k in range(3)], native)
-
-    zone = scene["zone"]
-    stop = scene["stop"]
-    n_stop = scene["stop_after_collisions"]
-    sample_dt = scene["sample_dt"]
+    if impose:
+        O.forces.setPermF(pid, to_yade(f, native))
+        O.forces.setPermT(pid, to_yade(tq, native))
+    counters = {"steps_free": 0, "steps_near": 0, "checks": 0, "force_evaluations": 1}
+    t_force = 0.0
     samples = []
     next_sample = 0.0
-    active = {}        # bed body id -> open collision record
-    collisions = []
-    slow_since = None  # time since which the particle is in contact and slow
+    slow_since = None
     status, message = None, ""
     step = 0
     t = 0.0
+    measured_from = None   # (step, vh, wh) of the last check, for a measured acceleration one step later
+    changed = False        # a contact began or ended since the last check
     while True:
-        t = step * dt
+        counters["checks"] += 1
         x = from_yade(st.pos, native)
         vh = from_yade(st.vel, native)
         wh = from_yade(st.angVel, native)
+        if measured_from is not None and measured_from[0] == step - 1:
+            # one step since the last check: the acceleration of that step, as measured (contact included)
+            acc = tuple((vh[k] - measured_from[1][k]) / dt for k in range(3))
+            alpha = tuple((wh[k] - measured_from[2][k]) / dt for k in range(3))
+        else:
+            acc = tuple(f[k] / mass + g[k] for k in range(3))
+            alpha = tuple(tq[k] / inertia_now for k in range(3))
         v = tuple(vh[k] + 0.5 * dt * acc[k] for k in range(3))
         w = tuple(wh[k] + 0.5 * dt * alpha[k] for k in range(3))
-        if sample_dt and t >= next_sample:
+        active = contacts.active
+        if sample_dt and t >= next_sample - 1e-12 * sample_dt:
             samples.append([t0 + t, *x, *v, *w])
             next_sample += sample_dt
         if not all(math.isfinite(c) for c in x + v + w):
@@ -232,50 +364,90 @@ def run_scene(scene):
             if x[1] < zone[0]:
                 status, message = fell_below(x, scene)
                 break
-        if n_stop and not active and len(collisions) >= n_stop:
+        if n_stop and not active and len(contacts.closed) >= n_stop:
             status = "collisions"
             break
         if t >= scene["t_max"] - 0.5 * dt:
             status = "time_limit"
             break
-        if impose:
+        # the time step: the contact's near the bed, the free-flight one elsewhere
+        gap = bed_gap(x, centres, reach)
+        vel = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+        near = near_gap + 2.0 * vel * dt_free
+        if far and gap < 0.0:
+            status, message = "failed", "the particle reached a bed sphere during a free-flight step"
+            break
+        want_far = dt_free > dt_contact and not active and gap > (near if far else 2.0 * near)
+        new_dt = dt_free if want_far else dt_contact
+        switched = new_dt != dt
+        if switched:
+            # re-start the leap-frog at the new step from the synchronised state
+            st.vel = to_yade([v[k] - 0.5 * new_dt * acc[k] for k in range(3)], native)
+            st.angVel = to_yade([w[k] - 0.5 * new_dt * alpha[k] for k in range(3)], native)
+            O.dt = dt = new_dt
+            far = want_far
+            changed = True
+        new_inertia = inertia_contact if active else inertia
+        if new_inertia != inertia_now:
+            st.inertia = (new_inertia,) * 3
+            inertia_now = new_inertia
+        if impose and (changed or interval == 0.0 or t - t_force >= interval * (1.0 - 1e-9)):
             f, tq = force_torque(x, v, w)
             O.forces.setPermF(pid, to_yade(f, native))
             O.forces.setPermT(pid, to_yade(tq, native))
-        O.step()
-        step += 1
-        # contacts whose geometry (evaluated at x(t)) shows an overlap
-        now = {}
-        for inter in O.interactions.withBody(pid):
-            if inter.isReal and inter.geom.penetrationDepth > 0.0:
-                now[inter.id1 if inter.id2 == pid else inter.id2] = inter
-        for other, inter in now.items():
-            rec = active.get(other)
-            if rec is None:
-                bed = bed_of[other]
-                c = bed["centre"]
-                dist = math.sqrt(sum((x[k] - c[k]) ** 2 for k in range(3)))
-                rec = {"t_start": t0 + t, "bed_index": bed["index"], "margin": bed["margin"],
-                       "normal": [(x[k] - c[k]) / dist for k in range(3)],
-                       "position_before": list(x), "v_before": list(v), "w_before": list(w),
-                       "max_penetration": 0.0, "t_force_end": t0 + t}
-                active[other] = rec
-            rec["max_penetration"] = max(rec["max_penetration"], inter.geom.penetrationDepth)
-            if inter.phys.normalForce.norm() > 0.0:
-                rec["t_force_end"] = t0 + t
-        for other in [o for o in active if o not in now]:
-            rec = active.pop(other)
-            rec.update(t_end=t0 + t, position_after=list(x), v_after=list(v), w_after=list(w))
-            collisions.append(rec)
-        vn = from_yade(st.vel, native)
-        wn = from_yade(st.angVel, native)
-        acc = tuple((vn[k] - vh[k]) / dt for k in range(3))
-        alpha = tuple((wn[k] - wh[k]) / dt for k in range(3))
-        if inertia_contact != inertia:
-            st.inertia = (inertia_contact if active else inertia,) * 3
+            t_force = t
+            counters["force_evaluations"] += 1
+        changed = False
+        # the acceleration without contact force: the contact log's states are taken at steps next to a contact's
+        # start and end, where the contact force is zero or clipped to zero
+        # (native: HydroForceEngine's force is known only as measured, at every step)
+        acc_free = acc if native else tuple(f[k] / mass + g[k] for k in range(3))
+        alpha_free = alpha if native else tuple(tq[k] / inertia_now for k in range(3))
+        # steps until the next check
+        span = scene["t_max"] - t
+        if impose or native:
+            span = min(span, t_force + interval - t if impose else 0.0)
+        if sample_dt:
+            span = min(span, next_sample - t)
+        if active:
+            span = min(span, 0.05 * stop["stuck_time"])
+        else:
+            a_max = math.sqrt(sum(c * c for c in acc_free)) + g_norm
+            if zone is not None:
+                span = min(span, safe_time(0.5 * min(abs(x[1] - zone[0]), abs(zone[1] - x[1])), vel, a_max))
+            if far:
+                span = min(span, safe_time(0.5 * (gap - near), vel, a_max))
+            else:
+                span = min(span, 0.5 * dt_free)
+        n = max(1, int(span / dt + 1e-9))
+        measured_from = (step, vh, wh) if n == 1 and not switched else None
+        if far:
+            for _ in range(n):
+                O.step()
+            step += n
+            t += n * dt
+            counters["steps_free"] += n
+            continue
+        for _ in range(n):
+            xb, vb, wb = st.pos, st.vel * 1.0, st.angVel * 1.0  # vel and angVel are references: copy
+
+            def state_before():
+                vs, ws = from_yade(vb, native), from_yade(wb, native)
+                return (from_yade(xb, native), tuple(vs[k] + 0.5 * dt * acc_free[k] for k in range(3)),
+                        tuple(ws[k] + 0.5 * dt * alpha_free[k] for k in range(3)))
+
+            O.step()
+            step += 1
+            counters["steps_near"] += 1
+            now = contacts.touching()
+            if (now or contacts.active) and contacts.update(now, t, state_before):
+                changed = True
+                t += dt
+                break
+            t += dt
 
     open_contacts = []
-    for rec in active.values():
+    for rec in contacts.active.values():
         rec.update(t_end=None, position_after=None, v_after=None, w_after=None)
         open_contacts.append(rec)
     bed_ids = set(bed_of)
@@ -297,7 +469,8 @@ def run_scene(scene):
         "t_final": t0 + t,
         "final_state": list(x) + list(v) + list(w),
         "n_steps": step,
-        "collisions": collisions,
+        "counters": counters,
+        "collisions": contacts.closed,
         "open_contacts": open_contacts,
         "bed_bed_interactions": {"potential": potential, "real": real},
         "samples": samples,

@@ -24,6 +24,7 @@ UNITS = "SI: lengths m, times s, masses kg, densities kg/m^3, velocities m/s, sp
 CONTACT_KINDS = ("viscel", "hertz")
 DT_FRACTION = 20  # dt must be <= tc / DT_FRACTION
 CRASH_MODES = (None, "raise", "abort", "hang")
+NEAR_GAP_FRACTION = 0.02  # default near_gap / d_s
 
 
 def _positive(name, value, unit=""):
@@ -184,6 +185,12 @@ class SceneSpec:
         (piecewise constant; a particle outside the range gets no fluid force at all, buoyancy included). It has
         no Magnus force, spin torque or added mass: the model must have them off.
     diagnostics : also report the bed bodies' centres and masses as YADE holds them (``bed_bodies``).
+    dt_free : time step [s] while no bed sphere is near (None: ``dt`` everywhere). The scene steps at ``dt`` while
+        the surface gap to the nearest bed sphere is below ``near_gap`` + 2 |v| dt_free (two free-flight steps of
+        travel at the current speed) or a contact is open, and at ``dt_free`` otherwise.
+    force_interval : the imposed fluid force and torque are evaluated again after this much simulated time [s]
+        (0: every step), and always where the time step changes and where a contact begins or ends.
+    near_gap : see ``dt_free`` [m]; None: ``NEAR_GAP_FRACTION`` d_s.
     """
 
     name: str
@@ -207,6 +214,9 @@ class SceneSpec:
     flow_engine: str = "python"
     native_range: tuple | None = None
     native_cells: int = 2000
+    dt_free: float | None = None
+    force_interval: float = 0.0
+    near_gap: float | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -242,11 +252,26 @@ class SceneSpec:
             raise ValueError(f"`flow_engine` must be 'python' or 'native' (got {self.flow_engine!r})")
         if self.flow_engine == "native":
             self._check_native()
+        self._check_schedule()
         if self.stop_after_collisions < 0 or self.sample_dt < 0:
             raise ValueError("`stop_after_collisions` and `sample_dt` must be >= 0")
         idx = [b.index for b in self.bed]
         if len(set(idx)) != len(idx):
             raise ValueError("bed sphere indices must be unique")
+
+    def _check_schedule(self):
+        if self.dt_free is not None:
+            _positive("dt_free", self.dt_free, "s")
+            if self.dt_free < self.dt:
+                raise ValueError(f"`dt_free` must be >= dt = {self.dt:.3g} s (got {self.dt_free:.3g} s)")
+        if not (isinstance(self.force_interval, (int, float)) and math.isfinite(self.force_interval)
+                and self.force_interval >= 0):
+            raise ValueError(f"`force_interval` must be >= 0 s (got {self.force_interval!r})")
+        if self.near_gap is not None:
+            _positive("near_gap", self.near_gap, "m")
+        if self.flow_engine == "native" and (self.dt_free is not None or self.force_interval > 0):
+            raise ValueError("`flow_engine` = 'native' steps at `dt` with its own force every step: give neither "
+                             f"`dt_free` (got {self.dt_free!r}) nor `force_interval` (got {self.force_interval!r})")
 
     def _check_native(self):
         from salt_core import dynamics as dy
@@ -365,12 +390,16 @@ class SceneSpec:
             "flow_engine": self.flow_engine,
             "native_range": None if self.native_range is None else list(self.native_range),
             "native_cells": self.native_cells,
+            "dt_free": self.dt_free,
+            "force_interval": self.force_interval,
+            "near_gap": self.near_gap,
             "derived": {"mass": self.mass, "yade_mass": self.yade_mass, "inertia": self.inertia,
                         "inertia_contact": self.inertia if self.contact_inertia == "m" else
                         self.yade_mass * self.d_s**2 / 10.0,
                         "native": self._native_profile(),
                         "rho_f": self.rho_f, "c_m": self.c_m,
-                        "friction_angle": self.contact.friction_angle},
+                        "friction_angle": self.contact.friction_angle,
+                        "near_gap": NEAR_GAP_FRACTION * self.d_s if self.near_gap is None else self.near_gap},
         }
 
     @classmethod
