@@ -263,8 +263,9 @@ def run_scene(scene):
     st = O.bodies[pid].state
     dt_contact = scene["dt"]
     dt_free = scene.get("dt_free") or dt_contact
-    interval = scene.get("force_interval") or 0.0
-    near_gap = scene["derived"]["near_gap"] if "near_gap" in scene["derived"] else 0.02 * scene["d_s"]
+    interval_free = scene.get("force_interval") or 0.0
+    interval_near = (scene.get("near_force_steps") or 1) * dt_contact if interval_free else 0.0
+    near_gap = scene["derived"]["near_gap"]
     t0 = scene["t0"]
     g = scene["gravity"]
     g_norm = math.sqrt(sum(c * c for c in g))
@@ -302,7 +303,7 @@ def run_scene(scene):
     v = tuple(scene["state0"][3:6])
     w = tuple(scene["state0"][6:9])
     f, tq = force_torque(x, v, w)
-    far = dt_free > dt_contact and bed_gap(x, centres, reach) > 2.0 * (near_gap + 2.0 * math.sqrt(
+    far = dt_free > dt_contact and bed_gap(x, centres, reach) > (near_gap + 2.0 * math.sqrt(
         sum(c * c for c in v)) * dt_free)
     dt = dt_free if far else dt_contact
     inertia_now = inertia
@@ -377,7 +378,7 @@ def run_scene(scene):
         if far and gap < 0.0:
             status, message = "failed", "the particle reached a bed sphere during a free-flight step"
             break
-        want_far = dt_free > dt_contact and not active and gap > (near if far else 2.0 * near)
+        want_far = dt_free > dt_contact and not active and gap > (near if far else 1.5 * near)
         new_dt = dt_free if want_far else dt_contact
         switched = new_dt != dt
         if switched:
@@ -391,6 +392,7 @@ def run_scene(scene):
         if new_inertia != inertia_now:
             st.inertia = (new_inertia,) * 3
             inertia_now = new_inertia
+        interval = interval_free if far else interval_near
         if impose and (changed or interval == 0.0 or t - t_force >= interval * (1.0 - 1e-9)):
             f, tq = force_torque(x, v, w)
             O.forces.setPermF(pid, to_yade(f, native))

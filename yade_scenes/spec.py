@@ -24,7 +24,7 @@ UNITS = "SI: lengths m, times s, masses kg, densities kg/m^3, velocities m/s, sp
 CONTACT_KINDS = ("viscel", "hertz")
 DT_FRACTION = 20  # dt must be <= tc / DT_FRACTION
 CRASH_MODES = (None, "raise", "abort", "hang")
-NEAR_GAP_FRACTION = 0.02  # default near_gap / d_s
+NEAR_GAP_FRACTION = 0.001  # default near_gap / d_s
 
 
 def _positive(name, value, unit=""):
@@ -188,8 +188,10 @@ class SceneSpec:
     dt_free : time step [s] while no bed sphere is near (None: ``dt`` everywhere). The scene steps at ``dt`` while
         the surface gap to the nearest bed sphere is below ``near_gap`` + 2 |v| dt_free (two free-flight steps of
         travel at the current speed) or a contact is open, and at ``dt_free`` otherwise.
-    force_interval : the imposed fluid force and torque are evaluated again after this much simulated time [s]
-        (0: every step), and always where the time step changes and where a contact begins or ends.
+    force_interval : while at ``dt_free``, the imposed fluid force and torque are evaluated again after this much
+        simulated time [s] (0: every step, near the bed too), and always where the time step changes and where a
+        contact begins or ends. near_force_steps : near the bed and in contact (at ``dt``), every this many steps
+        (with ``force_interval`` > 0).
     near_gap : see ``dt_free`` [m]; None: ``NEAR_GAP_FRACTION`` d_s.
     """
 
@@ -216,6 +218,7 @@ class SceneSpec:
     native_cells: int = 2000
     dt_free: float | None = None
     force_interval: float = 0.0
+    near_force_steps: int = 1
     near_gap: float | None = None
 
     def __post_init__(self):
@@ -267,6 +270,8 @@ class SceneSpec:
         if not (isinstance(self.force_interval, (int, float)) and math.isfinite(self.force_interval)
                 and self.force_interval >= 0):
             raise ValueError(f"`force_interval` must be >= 0 s (got {self.force_interval!r})")
+        if not (isinstance(self.near_force_steps, int) and self.near_force_steps >= 1):
+            raise ValueError(f"`near_force_steps` must be an integer >= 1 (got {self.near_force_steps!r})")
         if self.near_gap is not None:
             _positive("near_gap", self.near_gap, "m")
         if self.flow_engine == "native" and (self.dt_free is not None or self.force_interval > 0):
@@ -392,6 +397,7 @@ class SceneSpec:
             "native_cells": self.native_cells,
             "dt_free": self.dt_free,
             "force_interval": self.force_interval,
+            "near_force_steps": self.near_force_steps,
             "near_gap": self.near_gap,
             "derived": {"mass": self.mass, "yade_mass": self.yade_mass, "inertia": self.inertia,
                         "inertia_contact": self.inertia if self.contact_inertia == "m" else
