@@ -15,7 +15,8 @@ Error: the first-collision rebound angle (x–y plane) and the exit velocity of 
 (the every-step result), and the rebound-angle agreement with salt_core (median and p95 of |Δ| over the entries
 whose first contact is the same single sphere), for each scheme.
 
-Run: .venv/bin/python benchmarks/dem_entry_cost.py [entries [rounds [tc]]]   (defaults 30, 2, 3e-5 s)
+Run: .venv/bin/python benchmarks/dem_entry_cost.py [entries [rounds [tc]]] [--reference]   (defaults 30, 2, 3e-5 s;
+--reference adds the new loop with the old numerics, which reproduces the old script's results to the bit)
 """
 
 import math
@@ -34,11 +35,12 @@ from yade_scenes.runner import REPO_ROOT, SCRIPT, run_scenes
 from yade_scenes.spec import SceneSpec
 
 OLD_COMMIT = "8dc3d22"   # main before the cheaper scene loop
-SCHEMES = {             # name: (dt_free [s] or None, force_interval [s])
-    "new reference": (None, 0.0),
-    "new dt_free 1e-5, force 1e-5": (1e-5, 1e-5),
-    "new dt_free 2e-5, force 2e-5": (2e-5, 2e-5),
-    "new dt_free 5e-5, force 5e-5": (5e-5, 5e-5),
+SCHEMES = {             # name: (dt_free [s] or None, force_interval [s], near_force_steps)
+    "new reference": (None, 0.0, 1),
+    "new dt_free 1e-5, k 1": (1e-5, 1e-5, 1),
+    "new dt_free 2e-5, k 4": (2e-5, 2e-5, 4),
+    "new dt_free 5e-5, k 4": (5e-5, 5e-5, 4),
+    "new dt_free 5e-5, k 16": (5e-5, 5e-5, 16),
 }
 
 
@@ -55,9 +57,10 @@ def exit_velocity(res):
 
 
 def main():
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 30
-    rounds = int(sys.argv[2]) if len(sys.argv) > 2 else 2
-    tc = float(sys.argv[3]) if len(sys.argv) > 3 else 3e-5
+    argv = [a for a in sys.argv[1:] if not a.startswith("--")]
+    n = int(argv[0]) if len(argv) > 0 else 30
+    rounds = int(argv[1]) if len(argv) > 1 else 2
+    tc = float(argv[2]) if len(argv) > 2 else 3e-5
     params = dem_runs.dem_params()
     ss = np.random.SeedSequence(20261218)
     children = ss.spawn(n + 1)
@@ -67,9 +70,11 @@ def main():
     records = [dem_runs.EntryRecord.from_entry(e, s) for e, s in zip(entries, base)]
     contact = (params.contact.restitution, params.contact.friction, params.contact.beta0)
     specs = {"old": base}
-    for name, (dt_free, interval) in SCHEMES.items():
-        specs[name] = [SceneSpec.from_json({**s.to_json(), "dt_free": dt_free, "force_interval": interval})
-                       for s in base]
+    for name, (dt_free, interval, k) in SCHEMES.items():
+        if name == "new reference" and "--reference" not in sys.argv:
+            continue
+        specs[name] = [SceneSpec.from_json({**s.to_json(), "dt_free": dt_free, "force_interval": interval,
+                                            "near_force_steps": k}) for s in base]
     wall = {k: 0.0 for k in specs}
     steps = {k: 0 for k in specs}
     results = {}

@@ -44,9 +44,11 @@ U_STAR = 0.07
 DT_FRACTION = 50.0
 #: Travel before the analytic first contact at which a sweep scene starts, in particle diameters.
 SWEEP_LEAD = 0.02
+#: How often an entry's exported bed is widened along the path of a grain that went over its edge, per model.
+MARGIN_TRIES = 3
 #: Seed-sequence key shared by both DEM parts (one set of entries).
 SEED_KEY = "dem_runs"
-CACHE_FORMAT = "saltation-dem-pairs/1"
+CACHE_FORMAT = "saltation-dem-pairs/2"
 
 
 @dataclass(frozen=True)
@@ -62,7 +64,11 @@ class DemSetup:
     sweep_tcs : contact times of the sweep [s]; n_sweep : entries (the first ones) whose first collision is swept;
     sweep_dt_fraction : dt = tc / sweep_dt_fraction in the sweep (finer than the entry run: the sweep scenes are
     short, and a fine step keeps the restitution's step-phase scatter, ±0.001 at tc/200, out of the tc effect).
-    margin_rings : lattice rings exported around each sector; contact_inertia : "M" or "m" (SceneSpec).
+    margin_rings : lattice rings exported around each sector; an entry whose grain goes over the edge of its
+    exported bed in either model is exported again with the lattice sites within 2 d_b of that path added (up to
+    ``MARGIN_TRIES`` times, :func:`identical_bed_pair`). contact_inertia : "M" or "m" (SceneSpec).
+    dt_free, force_interval, near_force_steps : the scene's free-flight step [s] and fluid-force refresh
+    (SceneSpec; the benchmark benchmarks/dem_entry_cost.py measures their cost and error).
     sample_dt : the DEM path is sampled every ``sample_dt`` [s] (how close it passed a sphere it did not touch).
     timeout : wall-time limit of one scene [s].
     """
@@ -79,6 +85,9 @@ class DemSetup:
     sweep_dt_fraction: float = 200.0
     margin_rings: int = 1
     contact_inertia: str = "M"
+    dt_free: float = 2e-5
+    force_interval: float = 2e-5
+    near_force_steps: int = 4
     sample_dt: float = 1e-4
     timeout: float = 300.0
 
@@ -154,6 +163,12 @@ class EntryRecord:
     d_s: float
     d_b: float
     exit_state: list | None = None   # salt_core's state (9) where the entry left the zone, None if it did not
+    n_margin: int = 0                # margin spheres of the exported bed (after the sector's)
+    margin_rings: int = 0
+    dropped: list = field(default_factory=list)   # sector/margin indices left out of both models (see fixed_bed_run)
+    random_outcome: str = ""         # the random-bed run's outcome and sphere sequence of this entry
+    random_spheres: list = field(default_factory=list)
+    margin_path: list = field(default_factory=list)   # (x, z) [m] along which the margin was widened
 
     @classmethod
     def from_entry(cls, entry, spec) -> "EntryRecord":
@@ -167,7 +182,8 @@ class EntryRecord:
                    outcome=str(entry.outcome), collisions=rows, n_sector=int(entry.sector.n_spheres),
                    bed=[list(b.centre) for b in spec.bed], zone=list(spec.zone), d_s=float(spec.d_s),
                    d_b=float(spec.bed[0].d),
-                   exit_state=None if np.isnan(entry.exit_state).any() else [float(s) for s in entry.exit_state])
+                   exit_state=None if np.isnan(entry.exit_state).any() else [float(s) for s in entry.exit_state],
+                   n_margin=sum(bool(b.margin) for b in spec.bed))
 
     def vector(self, row: int, name: str) -> np.ndarray:
         """A 3-vector of collision ``row``: "n", "x", "v", "w", "v_after" or "w_after"."""
@@ -239,13 +255,94 @@ def _write_json(path: Path, doc: dict) -> None:
     os.replace(tmp, path)
 
 
-def _entry_specs(setup: DemSetup, params, entries, children):
+def _entry_spec(setup: DemSetup, params, entry, seed, rings, name, path):
     from yade_scenes.export import scene_from_bed_entry
 
-    return [scene_from_bed_entry(e, params, name=f"entry{k:04d}", margin_seed=children[k], tc=setup.tc,
-                                 dt=setup.dt, t_max=setup.t_max, margin_rings=setup.margin_rings,
-                                 contact_inertia=setup.contact_inertia, sample_dt=setup.sample_dt)
-            for k, e in enumerate(entries)]
+    return scene_from_bed_entry(entry, params, name=name, margin_seed=seed, tc=setup.tc, dt=setup.dt,
+                                t_max=setup.t_max, margin_rings=rings, contact_inertia=setup.contact_inertia,
+                                sample_dt=setup.sample_dt, dt_free=setup.dt_free,
+                                force_interval=setup.force_interval, near_force_steps=setup.near_force_steps,
+                                margin_path=path)
+
+
+def fixed_bed_run(entry, spec, params):
+    """salt_core on exactly the scene's bed: ``simulate(..., bed=...)`` from the entry's zone-entry state.
+
+    salt_core's fixed bed holds at most ``MAX_CANDIDATES`` spheres, each with its contact level inside the bed zone:
+    spheres outside that (the deepest of a random sector can be) are left out of the scene too, so that both models
+    see the same spheres; their indices are returned. Returns (spec on the kept spheres, BedEntry of the fixed-bed
+    run with salt_core's times and the scene's sphere indices, dropped indices), or None when the bed is too big.
+    """
+    from dataclasses import replace
+
+    from salt_core import trajectory as tr
+    from salt_core.saltation import COLLISION_COLUMNS, BedEntry, bed_zone, entry_outcomes, simulate
+
+    lo, hi = bed_zone(params)
+    rc = 0.5 * (params.particle.diameter + params.bed.diameter)
+    kept = [b for b in spec.bed if b.centre[1] - rc >= lo and b.centre[1] + rc <= hi]
+    if len(kept) > tr.MAX_CANDIDATES:
+        return None
+    dropped = [b.index for b in spec.bed if b not in kept]
+    spec = replace(spec, bed=tuple(kept))
+    run = simulate(params, np.random.default_rng(0), state0=entry.state0, bed=[b.centre for b in kept])
+    outcomes, _ = entry_outcomes(run.sectors)
+    t_end = float(run.sectors[0, tr.SECT_T_EXIT]) if outcomes else math.nan
+    t_end = t_end if math.isfinite(t_end) else run.t_end
+    col = COLLISION_COLUMNS.index
+    coll = run.collisions[run.collisions[:, col("sector")] == 0].copy()
+    coll[:, col("t")] += entry.t0
+    coll[:, col("sphere")] = [kept[int(k)].index for k in coll[:, col("sphere")]]
+    fixed = BedEntry(index=entry.index, sector=entry.sector, t0=entry.t0, state0=entry.state0,
+                     outcome=outcomes[0] if outcomes else "run_ended", collisions=coll,
+                     t_exit=float(run.sectors[0, tr.SECT_T_EXIT]) + entry.t0 if outcomes else math.nan,
+                     exit_state=run.exit_state(0) if outcomes else np.full(9, math.nan))
+    path = run.path[run.path[:, 0] <= t_end][:, [1, 3]]
+    return spec, fixed, dropped, path
+
+
+def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=()):
+    """(scene, EntryRecord) of one entry on one exported bed for both models.
+
+    The bed: the entry's sector, ``setup.margin_rings`` lattice rings and the sites within 2 d_b of ``path``. While
+    salt_core's run on it passes through where its random-bed run did not (it went over the edge), the sites along
+    its own path are added and it runs again, up to ``MARGIN_TRIES`` times; the ring shrinks when the bed would be
+    bigger than salt_core's fixed bed may be (``MAX_CANDIDATES``).
+    """
+    from salt_core.saltation import COLLISION_COLUMNS
+
+    path = [list(map(float, p)) for p in path]
+    best = None
+    for _ in range(MARGIN_TRIES + 1):
+        for r in range(setup.margin_rings, -1, -1):
+            spec = _entry_spec(setup, params, entry, seed, r, name, path)
+            got = fixed_bed_run(entry, spec, params)
+            if got is not None:
+                break
+        if got is None:
+            break
+        best = (got, r, list(path))
+        spec, fixed, _, walked = got
+        if not (fixed.outcome == "passed_through" and entry.outcome != "passed_through"):
+            break
+        path += walked.tolist()
+    if best is None:
+        raise ValueError(f"entry {entry.index}: its sector of {entry.sector.n_spheres} spheres is bigger than "
+                         "salt_core's fixed bed may be (salt_core.trajectory.MAX_CANDIDATES)")
+    (spec, fixed, dropped, _), rings, path = best
+    record = EntryRecord.from_entry(fixed, spec)
+    record.margin_rings, record.dropped, record.margin_path = rings, dropped, path
+    record.random_outcome = str(entry.outcome)
+    record.random_spheres = [int(k) for k in np.asarray(entry.collisions)[:, COLLISION_COLUMNS.index("sphere")]]
+    return spec, record
+
+
+def dem_path(result) -> list:
+    """(x, z) [m] of a scene's trajectory samples and final state."""
+    points = [[s[1], s[3]] for s in result.samples or ()]
+    if result.final_state:
+        points.append([result.final_state[0], result.final_state[2]])
+    return points
 
 
 def entry_run(preset, workdir, setup: DemSetup | None = None) -> DemRun:
@@ -275,12 +372,28 @@ def entry_run(preset, workdir, setup: DemSetup | None = None) -> DemRun:
     t = time.perf_counter()
     entries = bed_entries(params, np.random.default_rng(children[0]), setup.n_entries)
     timings["salt_core entries"] = time.perf_counter() - t
-    specs = _entry_specs(setup, params, entries, children[1:])
+    t = time.perf_counter()
+    made = [identical_bed_pair(setup, params, e, children[k + 1], f"entry{k:04d}") for k, e in enumerate(entries)]
+    timings["salt_core on the exported beds"] = time.perf_counter() - t
+    specs, records = [m[0] for m in made], [m[1] for m in made]
     t = time.perf_counter()
     results = run_scenes(specs, path.with_suffix(""), processes=preset.processes, timeout=setup.timeout)
+    for attempt in range(1, MARGIN_TRIES + 1):
+        again = [k for k in range(len(entries)) if results[k].status == "left_bed"]
+        if not again:
+            break
+        for k in again:
+            specs[k], records[k] = identical_bed_pair(setup, params, entries[k], children[k + 1],
+                                                      f"entry{k:04d}_m{attempt}",
+                                                      records[k].margin_path + dem_path(results[k]))
+        redo = run_scenes([specs[k] for k in again], path.with_suffix("") / f"margin{attempt}",
+                          processes=preset.processes, timeout=setup.timeout)
+        for k, r in zip(again, redo):
+            results[k] = r
     timings["YADE entry scenes"] = time.perf_counter() - t
     timings["YADE scene steps"] = float(sum(r.n_steps for r in results))
-    pairs = [DemPair(EntryRecord.from_entry(e, s), r) for e, s, r in zip(entries, specs, results)]
+    timings["YADE scene seconds"] = float(sum(r.wall_time for r in results))
+    pairs = [DemPair(rec, r) for rec, r in zip(records, results)]
     doc = {"format": CACHE_FORMAT, "key": key, "setup": setup.to_json(), "params": params.to_dict(),
            "seed_entropy": ss.entropy, "timings": timings,
            "pairs": [{"entry": asdict(p.entry), "scene": asdict(p.scene)} for p in pairs]}
@@ -290,7 +403,7 @@ def entry_run(preset, workdir, setup: DemSetup | None = None) -> DemRun:
 
 
 def sweep_scene(entry: EntryRecord, params, tc: float, *, dt_fraction: float = DT_FRACTION,
-                contact_inertia: str = "M"):
+                contact_inertia: str = "M", dt_free=None, force_interval: float = 0.0, near_force_steps: int = 1):
     """The entry's scene started ``SWEEP_LEAD`` d_s of travel before salt_core's first contact, with contact time
     ``tc`` [s] and dt = tc/``dt_fraction``; it ends after its first contact (status ``collisions``).
 
@@ -314,7 +427,8 @@ def sweep_scene(entry: EntryRecord, params, tc: float, *, dt_fraction: float = D
         gravity=params.gravity_vector, model=tuple(float(v) for v in model),
         contact=ContactLaw(kind="viscel", e=c.restitution, mu=c.friction, beta0=c.beta0, tc=tc),
         dt=tc / dt_fraction, t_max=lead + 50.0 * tc, t0=entry.collisions[0]["t"] - lead, zone=tuple(entry.zone),
-        stop_after_collisions=1, contact_inertia=contact_inertia)
+        stop_after_collisions=1, contact_inertia=contact_inertia, dt_free=dt_free, force_interval=force_interval,
+        near_force_steps=near_force_steps)
 
 
 def timed_entry_run(section, preset, workdir):
@@ -354,7 +468,8 @@ def tc_sweep(preset, workdir, run: DemRun) -> SweepRun:
     for tc in setup.sweep_tcs:
         for e in chosen:
             specs.append(sweep_scene(e, params, tc, dt_fraction=setup.sweep_dt_fraction,
-                                     contact_inertia=setup.contact_inertia))
+                                     contact_inertia=setup.contact_inertia, dt_free=setup.dt_free,
+                                     force_interval=setup.force_interval, near_force_steps=setup.near_force_steps))
             owners.append((tc, e.index))
     t = time.perf_counter()
     res = run_scenes(specs, path.with_suffix(""), processes=preset.processes, timeout=setup.timeout) if specs else []

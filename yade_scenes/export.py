@@ -19,7 +19,7 @@ import numpy as np
 
 from .spec import FORMAT, UNITS, BedSphere, ContactLaw, SceneSpec, StopRules
 
-__all__ = ["margin_sites", "bed_spheres", "scene_from_entry", "scene_from_bed_entry", "write_scenes",
+__all__ = ["margin_sites", "path_sites", "bed_spheres", "scene_from_entry", "scene_from_bed_entry", "write_scenes",
            "read_scenes", "DEFAULT_TC", "DEFAULT_DT_FRACTION"]
 
 #: Default contact time [s] and time step tc/DEFAULT_DT_FRACTION of exported saltation scenes.
@@ -49,8 +49,26 @@ def margin_sites(sector, rings: int = 1) -> np.ndarray:
     return np.array(sorted(found, key=lambda s: (s[1], s[0])), dtype=np.int64).reshape(-1, 2)
 
 
-def bed_spheres(sector, *, margin_rings: int = 1, margin_seed=0) -> tuple:
-    """The sector's spheres (exact centres, indices 0..n−1) followed by the margin ring (flagged)."""
+def path_sites(sector, points, width: float, exclude=()) -> np.ndarray:
+    """Lattice sites (int (k, 2)) within ``width`` [m] horizontally of any of ``points`` ((x, z) [m]) that are
+    neither sector sites nor in ``exclude``; sorted by (j, i)."""
+    from salt_core import bed as sb
+
+    have = {(int(i), int(j)) for i, j in sector.sites} | {(int(i), int(j)) for i, j in exclude}
+    found = set()
+    for x, z in points:
+        for i, j in sb.sites_near(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta,
+                                  float(x), float(z), width):
+            if (int(i), int(j)) not in have:
+                found.add((int(i), int(j)))
+    return np.array(sorted(found, key=lambda s: (s[1], s[0])), dtype=np.int64).reshape(-1, 2)
+
+
+def bed_spheres(sector, *, margin_rings: int = 1, margin_seed=0, path=(), path_width=None) -> tuple:
+    """The sector's spheres (exact centres, indices 0..n−1) followed by the margin (flagged): the ring, then the
+    sites within ``path_width`` [m] (default 2 d_b) of the horizontal ``path`` points ((x, z) [m]; a path a grain
+    took over the edge of a smaller export). A path site's level is drawn from its own generator, seeded by
+    ``margin_seed`` and the site, so that exporting along a longer path keeps the spheres already there."""
     from salt_core import bed as sb
 
     spheres = [BedSphere(index=k, centre=tuple(float(c) for c in sector.centres[k]), d=float(sector.d_b),
@@ -64,12 +82,24 @@ def bed_spheres(sector, *, margin_rings: int = 1, margin_seed=0) -> tuple:
         x, z = sb.site_xz(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta, int(i), int(j))
         spheres.append(BedSphere(index=n + k, centre=(float(x), float(levels[k]), float(z)), d=float(sector.d_b),
                                  site=(int(i), int(j)), margin=True))
+    if len(path):
+        width = 2.0 * sector.d_b if path_width is None else float(path_width)
+        base = int(np.random.default_rng(margin_seed).integers(2**62))
+        level = np.empty(1)
+        n = len(spheres)
+        for k, (i, j) in enumerate(path_sites(sector, path, width, exclude=extra)):
+            sb.draw_levels(np.random.default_rng([base, int(i) + 2**31, int(j) + 2**31]), float(sector.y0),
+                           float(sector.sigma), level)
+            x, z = sb.site_xz(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta, int(i), int(j))
+            spheres.append(BedSphere(index=n + k, centre=(float(x), float(level[0]), float(z)), d=float(sector.d_b),
+                                     site=(int(i), int(j)), margin=True))
     return tuple(spheres)
 
 
 def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, t0=0.0, tc=DEFAULT_TC,
                      dt=None, t_max=0.5, margin_rings=1, margin_seed=0, law="viscel", stop=None,
-                     sample_dt=0.0, contact_inertia="m") -> SceneSpec:
+                     sample_dt=0.0, contact_inertia="m", dt_free=None, force_interval=0.0,
+                     near_force_steps=1, margin_path=()) -> SceneSpec:
     """A SceneSpec from the fields of a bed entry.
 
     Parameters
@@ -84,6 +114,8 @@ def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, 
     margin_rings, margin_seed : margin ring width (lattice neighbour rings) and its level generator's seed.
     law : "viscel" or "hertz"; stop : StopRules; sample_dt : trajectory sampling interval [s] (0: none).
     contact_inertia : "m" or "M", see SceneSpec (matters only with added mass on).
+    dt_free, force_interval, near_force_steps : the free-flight step and the fluid force's refresh, see SceneSpec.
+    margin_path : (x, z) points [m] along which the margin is widened (:func:`bed_spheres`).
     """
     from salt_core import dynamics as dy
 
@@ -94,10 +126,12 @@ def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, 
     gravity = (model[dy.M_GX], model[dy.M_GY], model[dy.M_GZ])
     return SceneSpec(
         name=name, d_s=float(d_s), rho_s=float(rho_s), state0=tuple(float(s) for s in state0),
-        bed=bed_spheres(sector, margin_rings=margin_rings, margin_seed=margin_seed), gravity=gravity,
+        bed=bed_spheres(sector, margin_rings=margin_rings, margin_seed=margin_seed, path=margin_path),
+        gravity=gravity,
         model=model, contact=contact, dt=contact.tc / DEFAULT_DT_FRACTION if dt is None else float(dt),
         t_max=float(t_max), t0=float(t0), zone=tuple(float(z) for z in zone),
         stop=stop if stop is not None else StopRules(), sample_dt=sample_dt, contact_inertia=contact_inertia,
+        dt_free=dt_free, force_interval=force_interval, near_force_steps=near_force_steps,
     )
 
 

@@ -219,13 +219,17 @@ class Contacts:
 
 
 def bed_gap(x, centres, reach):
-    """Smallest surface gap [m] between the particle at ``x`` and the bed spheres (inf without a bed)."""
+    """Smallest surface gap [m] between the particle at ``x`` and the bed spheres, and whether the particle is off
+    the bed's edge: no sphere centre within contact reach horizontally, at a level where the lattice would hold it
+    (below the highest contact level). (inf, False) without a bed."""
     if centres is None:
-        return math.inf
+        return math.inf, False
     import numpy
 
     d = centres - numpy.array(x)
-    return float((numpy.sqrt((d * d).sum(axis=1)) - reach).min())
+    horizontal = d[:, 0] * d[:, 0] + d[:, 2] * d[:, 2]
+    off = bool((horizontal > reach * reach).all() and x[1] < float((centres[:, 1] + reach).max()))
+    return float((numpy.sqrt(horizontal + d[:, 1] * d[:, 1]) - reach).min()), off
 
 
 def safe_time(distance, speed, acc):
@@ -303,7 +307,7 @@ def run_scene(scene):
     v = tuple(scene["state0"][3:6])
     w = tuple(scene["state0"][6:9])
     f, tq = force_torque(x, v, w)
-    far = dt_free > dt_contact and bed_gap(x, centres, reach) > (near_gap + 2.0 * math.sqrt(
+    far = dt_free > dt_contact and bed_gap(x, centres, reach)[0] > (near_gap + 2.0 * math.sqrt(
         sum(c * c for c in v)) * dt_free)
     dt = dt_free if far else dt_contact
     inertia_now = inertia
@@ -372,7 +376,10 @@ def run_scene(scene):
             status = "time_limit"
             break
         # the time step: the contact's near the bed, the free-flight one elsewhere
-        gap = bed_gap(x, centres, reach)
+        gap, off_edge = bed_gap(x, centres, reach)
+        if off_edge and not active:
+            status, message = "left_bed", "went over the edge of the exported bed (margin too small for this path)"
+            break
         vel = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
         near = near_gap + 2.0 * vel * dt_free
         if far and gap < 0.0:
