@@ -34,9 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["U_STAR", "DT_FRACTION", "SWEEP_LEAD", "DemSetup", "EntryRecord", "DemPair", "DemRun", "SweepRun",
-           "dem_params", "setup_for", "cache_dir", "entry_run", "timed_entry_run", "record_timings", "tc_sweep",
-           "sweep_scene", "first_contact", "contact_sequence_records"]
+__all__ = ["U_STAR", "DT_FRACTION", "SWEEP_LEAD", "MARGIN_TRIES", "DemSetup", "EntryRecord", "DemPair", "DemRun",
+           "SweepRun", "fixed_bed_run", "identical_bed_pair", "widen_and_rerun", "dem_path", "dem_params",
+           "setup_for", "cache_dir", "entry_run", "timed_entry_run", "record_timings", "tc_sweep", "sweep_scene",
+           "first_contact", "contact_sequence_records"]
 
 #: Shear velocity of the cross-check runs [m/s] (transport stage ≈ 1.07 with the defaults).
 U_STAR = 0.07
@@ -337,6 +338,25 @@ def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=()):
     return spec, record
 
 
+def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeout) -> None:
+    """Export again, wider along the DEM path, each entry whose YADE grain went over the edge of its bed, and run
+    it again in both models (up to ``MARGIN_TRIES`` times); ``specs``, ``records`` and ``results`` are updated in
+    place. ``rebuild(k, name, path)`` returns entry k's (spec, EntryRecord) with the margin widened along path."""
+    from yade_scenes.runner import run_scenes
+
+    for attempt in range(1, MARGIN_TRIES + 1):
+        again = [k for k in range(len(specs)) if results[k].status == "left_bed"]
+        if not again:
+            return
+        for k in again:
+            specs[k], records[k] = rebuild(k, f"{specs[k].name.split('_m')[0]}_m{attempt}",
+                                           records[k].margin_path + dem_path(results[k]))
+        redo = run_scenes([specs[k] for k in again], Path(workdir) / f"margin{attempt}", processes=processes,
+                          timeout=timeout)
+        for k, r in zip(again, redo):
+            results[k] = r
+
+
 def dem_path(result) -> list:
     """(x, z) [m] of a scene's trajectory samples and final state."""
     points = [[s[1], s[3]] for s in result.samples or ()]
@@ -378,18 +398,10 @@ def entry_run(preset, workdir, setup: DemSetup | None = None) -> DemRun:
     specs, records = [m[0] for m in made], [m[1] for m in made]
     t = time.perf_counter()
     results = run_scenes(specs, path.with_suffix(""), processes=preset.processes, timeout=setup.timeout)
-    for attempt in range(1, MARGIN_TRIES + 1):
-        again = [k for k in range(len(entries)) if results[k].status == "left_bed"]
-        if not again:
-            break
-        for k in again:
-            specs[k], records[k] = identical_bed_pair(setup, params, entries[k], children[k + 1],
-                                                      f"entry{k:04d}_m{attempt}",
-                                                      records[k].margin_path + dem_path(results[k]))
-        redo = run_scenes([specs[k] for k in again], path.with_suffix("") / f"margin{attempt}",
-                          processes=preset.processes, timeout=setup.timeout)
-        for k, r in zip(again, redo):
-            results[k] = r
+    widen_and_rerun(specs, records, results,
+                    lambda k, name, margin: identical_bed_pair(setup, params, entries[k], children[k + 1], name,
+                                                               margin),
+                    path.with_suffix(""), preset.processes, setup.timeout)
     timings["YADE entry scenes"] = time.perf_counter() - t
     timings["YADE scene steps"] = float(sum(r.n_steps for r in results))
     timings["YADE scene seconds"] = float(sum(r.wall_time for r in results))

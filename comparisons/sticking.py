@@ -16,23 +16,22 @@ What is run
    are not independent. The fit is repeated at other bed packings sigma (salt_core only).
 3. **Jumps before sticking** at the Fig. 4 case: the per-run number of jumps of the runs that ended stuck.
 4. **YADE.** At a few u* (the Fig. 4 case and the grid points around the measured crossing of p = 1/2) the first
-   bed entries of salt_core runs (``bed_entries``) are exported with ``scene_from_bed_entry`` (ViscElMat, contact
-   inertia "M", dry contact) and run in YADE from zone entry. YADE's verdict (``stuck`` against ``left_zone`` or
+   bed entries of salt_core runs (``bed_entries``) are exported (ViscElMat, contact inertia "M", dry contact), run
+   again by salt_core on exactly the exported spheres and in YADE from zone entry
+   (:func:`comparisons.dem_runs.identical_bed_pair`; a bed that a grain leaves is exported again, wider along its
+   path). YADE's verdict (``stuck`` against ``left_zone`` or
    ``passed_through``; ``left_bed``, ``time_limit`` and ``failed`` are undecided) is set against salt_core's outcome
    of the same entry in a 2x2 table, and the two probabilities are compared with Newcombe's interval of their
    difference.
 
-Contact time. A stuck scene lasts 0.3-0.8 s of simulated time; at the exporter's default tc = 1e-4 s (dt = tc/50)
-that is some 200 000 Python-driven steps, 7-30 s of wall time per scene (measured here), beyond the part's budget.
-The tiny and quick presets therefore use tc = 1e-3 s with dt = tc/25 (YADE.md: the restitution then scatters by
-about ±0.01): a contact ten times longer than the default, still short against the 20-50 ms between the first
-bounces (gravity changes the velocity by g tc = 0.01 m/s during one contact, against impact speeds of 0.1-0.3 m/s;
-the YADE points may shift with tc, which the full preset's stiffer contact shows). The full
-preset uses tc = 2e-4 s, dt = tc/50.
+Contact time. A stuck scene lasts 0.3-0.8 s of simulated time, most of it rolling and resting in contact, where
+every step is at the contact's dt. The quick preset uses tc = 2e-4 s with dt = tc/25 (YADE.md: the restitution
+then scatters by about ±0.01), the full preset dt = tc/50, the tiny one (tests) tc = 1e-3 s.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -40,6 +39,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import dem_runs
 from .sections import Check, Figure, Section, Table, Timer, figure_png
 
 __all__ = ["KEY", "TITLE", "FIG4_U_STAR", "SIGMA_RELS", "StickingSetup", "setup_for", "EntryCounts", "SweepPoint",
@@ -86,7 +86,10 @@ class StickingSetup:
     n_boot : bootstrap replicates of each onset fit.
     yade_points : number of u* values compared with YADE; yade_entries : bed entries per such u*.
     tc : ViscElMat contact time [s]; dt_fraction : dt = tc / dt_fraction; t_max : simulated limit of a scene [s].
-    margin_rings : lattice rings exported around each sector (a DEM path that strays still finds a bed).
+    margin_rings : lattice rings exported around each sector; the export grows along a grain's path over its edge
+        (comparisons.dem_runs.identical_bed_pair), and salt_core's verdict is its run on exactly those spheres.
+    dt_free, force_interval, near_force_steps : the scenes' free-flight step and fluid-force refresh (SceneSpec);
+    sample_dt : DEM path sampling [s] (the path along which a bed is widened).
     """
 
     n_grid: int
@@ -96,10 +99,14 @@ class StickingSetup:
     n_boot: int
     yade_points: int
     yade_entries: int
-    tc: float = 1e-3
+    tc: float = 2e-4
     dt_fraction: float = 25.0
     t_max: float = 1.0
-    margin_rings: int = 2
+    margin_rings: int = 1
+    dt_free: float = 5e-5
+    force_interval: float = 5e-5
+    near_force_steps: int = 4
+    sample_dt: float = 2e-3
 
     @property
     def dt(self) -> float:
@@ -110,10 +117,12 @@ class StickingSetup:
 def setup_for(preset) -> StickingSetup:
     """The sizes of ``preset`` (tiny: tests, quick: the default report, full: a longer run)."""
     return preset.pick(
-        tiny=StickingSetup(n_grid=5, n_refine=2, runs=10, sigma_runs=6, n_boot=100, yade_points=2, yade_entries=6),
-        quick=StickingSetup(n_grid=9, n_refine=3, runs=50, sigma_runs=30, n_boot=400, yade_points=4, yade_entries=16),
-        full=StickingSetup(n_grid=13, n_refine=5, runs=150, sigma_runs=80, n_boot=2000, yade_points=5, yade_entries=60,
-                           tc=2e-4, dt_fraction=50.0))
+        tiny=StickingSetup(n_grid=5, n_refine=2, runs=10, sigma_runs=6, n_boot=100, yade_points=2, yade_entries=6,
+                           tc=1e-3),
+        quick=StickingSetup(n_grid=9, n_refine=3, runs=50, sigma_runs=30, n_boot=400, yade_points=5,
+                            yade_entries=100),
+        full=StickingSetup(n_grid=13, n_refine=5, runs=150, sigma_runs=80, n_boot=2000, yade_points=7,
+                           yade_entries=1000, dt_fraction=50.0))
 
 
 # -- salt_core: entries, sweeps ---------------------------------------------------------------------------------
@@ -511,32 +520,46 @@ def _yade_specs(params, u_stars, grid_index, setup: StickingSetup, seed_sequence
     several times more steps than the others.
     """
     from salt_core.saltation import bed_entries
-    from yade_scenes.export import scene_from_bed_entry
-    from yade_scenes.spec import StopRules
 
     children = seed_sequence.spawn(len(u_stars))   # one per grid point, so a point's entries do not depend on
-    per_u, entries = [], []                          # which other points are chosen
+    per_u, entries, builders = [], [], []            # which other points are chosen
     for gi in grid_index:
         p = params.replace(flow={"u_star": float(u_stars[gi])})
+        dem = dem_setup(setup, float(u_stars[gi]))
         entry_seed, margin_seed = children[gi].spawn(2)
         found = bed_entries(p, np.random.default_rng(entry_seed), setup.yade_entries)
         margins = margin_seed.spawn(len(found))
-        per_u.append([scene_from_bed_entry(e, p, name=_scene_name(gi, e), margin_seed=m, contact_inertia="M",
-                                           tc=setup.tc, dt=setup.dt, t_max=setup.t_max,
-                                           margin_rings=setup.margin_rings, stop=StopRules())
-                      for e, m in zip(found, margins)])
-        entries.append(found)
+
+        def build(e, m, name, path=(), p=p, dem=dem):
+            return dem_runs.identical_bed_pair(dem, p, e, m, name, path)
+
+        pairs = [build(e, m, _scene_name(gi, e)) for e, m in zip(found, margins)]
+        per_u.append([(sp, rec, functools.partial(build, e, m)) for (sp, rec), e, m in zip(pairs, found, margins)])
+        entries.append([rec for _, rec in pairs])
     longest = max((len(sp) for sp in per_u), default=0)
-    specs = [sp[j] for j in range(longest) for sp in per_u if j < len(sp)]
-    return specs, entries
+    order = [sp[j] for j in range(longest) for sp in per_u if j < len(sp)]
+    return [o[0] for o in order], [o[1] for o in order], [o[2] for o in order], entries
 
 
-def _run_yade(specs, workdir, processes, timing: dict):
-    """``run_scenes`` with its wall time stored in ``timing["wall"]`` [s]."""
+def dem_setup(setup: StickingSetup, u_star: float):
+    """The scene numerics of ``setup`` as a :class:`comparisons.dem_runs.DemSetup` (for identical_bed_pair)."""
+    return dem_runs.DemSetup(preset="sticking", seed=0, u_star=u_star, n_entries=1, tc=setup.tc, t_max=setup.t_max,
+                             sweep_tcs=(), n_sweep=0, dt_fraction=setup.dt_fraction,
+                             margin_rings=setup.margin_rings, contact_inertia="M", sample_dt=setup.sample_dt,
+                             timeout=SCENE_TIMEOUT, dt_free=setup.dt_free, force_interval=setup.force_interval,
+                             near_force_steps=setup.near_force_steps)
+
+
+def _run_yade(specs, records, builders, workdir, processes, timing: dict):
+    """``run_scenes``, then the entries whose grain went over the edge of its bed again on a wider one (both models;
+    ``specs`` and ``records`` are updated); wall time in ``timing["wall"]`` [s]."""
     from yade_scenes.runner import run_scenes
 
     with Timer(timing, "wall"):
-        return run_scenes(specs, workdir, processes=processes, timeout=SCENE_TIMEOUT)
+        results = run_scenes(specs, workdir, processes=processes, timeout=SCENE_TIMEOUT)
+        dem_runs.widen_and_rerun(specs, records, results, lambda k, name, path: builders[k](name, path), workdir,
+                                 processes, SCENE_TIMEOUT)
+        return results
 
 
 # -- the part ---------------------------------------------------------------------------------------------------
@@ -606,11 +629,12 @@ def run(preset, workdir) -> Section:
     chosen = yade_grid_indices(u_main, [p for p, _, _ in probs], setup.yade_points)
 
     with Timer(section.timings, "bed entries for YADE [s]"):
-        specs, yade_entries = _yade_specs(base, u_main, chosen, setup, yade_seed)
+        specs, records, builders, _ = _yade_specs(base, u_main, chosen, setup, yade_seed)
     # YADE works in its own processes; the other sigma sweeps run in this thread meanwhile
     yade_timing = {}
     with ThreadPoolExecutor(max_workers=1) as pool:
-        future = pool.submit(_run_yade, specs, Path(workdir) / "yade", preset.processes, yade_timing)
+        future = pool.submit(_run_yade, specs, records, builders, Path(workdir) / "yade", preset.processes,
+                             yade_timing)
         sweeps = {SIGMA_RELS[0]: main}
         with Timer(section.timings, "salt_core sweeps, other sigma (beside YADE) [s]"):
             for s_rel, seed in zip(SIGMA_RELS[1:], sigma_seeds[1:]):
@@ -622,10 +646,11 @@ def run(preset, workdir) -> Section:
     with Timer(section.timings, "fits and bootstrap [s]"):
         onsets = {s: _onset(sweeps[s], rng, setup.n_boot) for s, rng in zip(SIGMA_RELS, boot_rngs)}
 
-    by_name = {r.name: r for r in results}
+    by_scene = {spec.name.split("_m")[0]: (rec, res) for spec, rec, res in zip(specs, records, results)}
     yade_points = []
-    for gi, found in zip(chosen, yade_entries):
-        res = [by_name[_scene_name(gi, e)] for e in found]
+    for gi in chosen:
+        got = [v for name, v in by_scene.items() if name.startswith(f"u{gi}-")]
+        found, res = [g[0] for g in got], [g[1] for g in got]
         yade_points.append(YadePoint(u_star=float(u_main[gi]), stage=float(u_main[gi] / u_c),
                                      entry_verdicts=[ENTRY_VERDICT.get(e.outcome) for e in found],
                                      yade_verdicts=[yade_verdict(r.status) for r in res],
