@@ -127,13 +127,12 @@ def dem_params(u_star: float = U_STAR):
 
 
 def setup_for(preset) -> DemSetup:
-    """The DEM setup of a preset (sizes chosen so that the quick preset of both parts fits 180 s on 2 cores)."""
+    """The DEM setup of a preset (the quick preset: 300 entries; the full preset ten times that)."""
     return DemSetup(
         preset=preset.name, seed=preset.seed, u_star=U_STAR,
-        # the DEM's Python force loop costs ~45 us a step on these beds: full is ~5x quick, not more
-        n_entries=preset.pick(tiny=4, quick=30, full=100),
-        tc=preset.pick(tiny=5e-5, quick=3e-5, full=2e-5),
-        t_max=preset.pick(tiny=0.1, quick=0.25, full=0.25),
+        n_entries=preset.pick(tiny=4, quick=300, full=3000),
+        tc=preset.pick(tiny=3e-5, quick=3e-5, full=2e-5),
+        t_max=preset.pick(tiny=0.25, quick=0.25, full=0.25),
         sweep_tcs=preset.pick(tiny=(1e-4, 1e-5), quick=(1e-4, 3e-5, 1e-5, 3e-6),
                               full=(1e-4, 3e-5, 1e-5, 3e-6)),
         n_sweep=preset.pick(tiny=2, quick=12, full=60),

@@ -37,7 +37,7 @@ KEY = "rebound"
 TITLE = "Rebound angles: analytic contact vs DEM"
 
 #: Acceptance (project, quick preset): median |Δ rebound angle| in the sliding regime [deg].
-SLIDING_TOLERANCE_DEG = 1.0
+SLIDING_TOLERANCE_DEG = 0.5
 REGIMES = ("sliding", "no-slip")
 MEASURES = {"angle_xy": ("rebound angle, x–y plane", "deg"),
             "angle_tangent": ("3-D rebound angle to the tangent plane", "deg"),

@@ -33,8 +33,12 @@ from comparisons.sections import Check, Figure, Section, Table, Timer, figure_pn
 KEY = "sequences"
 TITLE = "Sequential collisions"
 
-#: Acceptance: the sequence agrees in more than this fraction of the entries.
-AGREEMENT_TOLERANCE = 0.5
+#: Acceptance: the sequence agrees in at least this fraction of the entries, with the lower end of its 95 % Wilson
+#: interval at least AGREEMENT_LOWER; and at most UNDECIDED_MAX of the DEM scenes end undecided.
+AGREEMENT_TOLERANCE = 0.9
+AGREEMENT_LOWER = 0.85
+UNDECIDED_MAX = 0.02
+UNDECIDED_STATUSES = ("left_bed", "time_limit", "failed")
 #: A DEM contact longer than this many impact durations is an enduring contact (rolling, sliding, resting).
 ENDURING_FACTOR = 3.0
 #: salt_core left the zone, the DEM peaked less than this many d_s below its top: a marginal zone exit.
@@ -475,11 +479,24 @@ def run(preset, workdir) -> Section:
                 "Take-off velocity after the last contact", _takeoff_figure(takeoffs),
                 f"{len(takeoffs)} entries with identical sequences that left the zone in both models."))
 
+    from salt_core.analysis import wilson_interval
+
+    seq_lo = wilson_interval(same_seq, n)[1] if n else 0.0
     section.checks.append(Check(
         name="the sequence of bed spheres agrees in most entries",
-        value=seq_text, tolerance=f"> {100 * AGREEMENT_TOLERANCE:.0f} % of the entries",
-        passed=n > 0 and p_seq > AGREEMENT_TOLERANCE,
+        value=seq_text, tolerance=f">= {100 * AGREEMENT_TOLERANCE:.0f} % of the entries, the 95 % Wilson interval's "
+                                  f"lower end >= {100 * AGREEMENT_LOWER:.0f} %",
+        passed=n > 0 and p_seq >= AGREEMENT_TOLERANCE and seq_lo >= AGREEMENT_LOWER,
         detail=f"same first sphere: {prefix_texts[1]}; same outcome: {out_text}"))
+    undecided = [p.scene.status for p in dem_run.pairs if p.scene.status in UNDECIDED_STATUSES]
+    section.checks.append(Check(
+        name="DEM scenes that end undecided",
+        value=f"{len(undecided)} of {len(dem_run.pairs)}" + (
+            " (" + ", ".join(f"{s} {undecided.count(s)}" for s in sorted(set(undecided))) + ")" if undecided else ""),
+        tolerance=f"<= {100 * UNDECIDED_MAX:g} % ({', '.join(UNDECIDED_STATUSES)})",
+        passed=len(undecided) <= UNDECIDED_MAX * len(dem_run.pairs),
+        detail="an entry whose grain went over the edge of its bed was exported again along its path, up to "
+               f"{dem_runs.MARGIN_TRIES} times"))
     section.checks.append(Check(
         name="every disagreement is listed with a cause",
         value=f"{len(bad) - len(unclassified)} of {len(bad)} disagreements classified",

@@ -63,7 +63,9 @@ STICK_FRACTION_MIN = 0.5
 #: Largest fraction of bootstrap replicates whose fit may fail for the onset interval to count.
 BOOT_FAIL_MAX = 0.05
 #: Smallest fraction of the YADE entries that must be decided in both models for the agreement check.
-DECIDED_MIN = 0.5
+DECIDED_MIN = 0.98
+#: Acceptance: the 95 % interval of the sticking difference is at most this far from its estimate on either side.
+DIFFERENCE_HALF_WIDTH = 0.15
 #: Wall-time limit of one YADE scene [s].
 SCENE_TIMEOUT = 120.0
 
@@ -707,8 +709,9 @@ def run(preset, workdir) -> Section:
             value=f"salt_core {_fmt_p(*pa)}, YADE {_fmt_p(*py)}; difference {d:+.3f}, 95 % interval "
                   f"[{d_lo:+.3f}, {d_hi:+.3f}] ({n_both} of {len(yp.yade_verdicts)} entries decided in both)",
             tolerance=f"the 95 % interval of p_salt_core - p_YADE (Newcombe's hybrid score, combining the two "
-                      f"Wilson intervals) contains 0, with at least {_pct(DECIDED_MIN)} of the entries decided in both",
-            passed=bool(enough and d_lo <= 0.0 <= d_hi),
+                      f"Wilson intervals) contains 0 and lies within ±{DIFFERENCE_HALF_WIDTH:g} of the difference, "
+                      f"with at least {_pct(DECIDED_MIN)} of the entries decided in both",
+            passed=bool(enough and d_lo <= 0.0 <= d_hi and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH),
             detail=f"discordant entries: salt_core stuck/YADE not {t[0, 1]}, YADE stuck/salt_core not {t[1, 0]}"))
 
     # -- tables ------------------------------------------------------------------------------------------------

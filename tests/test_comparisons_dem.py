@@ -294,12 +294,18 @@ def test_rebound_part_on_tiny_meets_its_tolerances(parts):
 def test_sequences_part_on_tiny_reuses_the_run_and_lists_every_disagreement(parts):
     sec = parts[1]
     assert any("(cached run)" in k for k in sec.timings)       # one YADE run for both parts
-    # on tiny's 4 entries the agreement fraction is a coin toss (2 of 4 agree on some trajectories): its check
-    # must state the fraction it judged; every other check must pass
+    # on tiny's 4 entries the agreement fraction is a coin toss (2 of 4 agree on some trajectories) and one
+    # undecided scene is 25 %: those checks must state the fractions they judged; every other check must pass
+    from salt_core.analysis import wilson_interval
+
     agree = next(c for c in sec.checks if c.name == "the sequence of bed spheres agrees in most entries")
     k, n = (int(v) for v in agree.value.split(" = ")[0].split("/"))
-    assert agree.passed == (n > 0 and k / n > sequences.AGREEMENT_TOLERANCE), agree.value
-    others = [c for c in sec.checks if c is not agree]
+    assert agree.passed == (n > 0 and k / n >= sequences.AGREEMENT_TOLERANCE
+                            and wilson_interval(k, n)[1] >= sequences.AGREEMENT_LOWER), agree.value
+    undecided = next(c for c in sec.checks if c.name == "DEM scenes that end undecided")
+    k, n = (int(v) for v in undecided.value.split(" (")[0].split(" of "))
+    assert n == 4 and undecided.passed == (k <= sequences.UNDECIDED_MAX * n), undecided.value
+    others = [c for c in sec.checks if c not in (agree, undecided)]
     assert others and all(c.passed for c in others), [(c.name, c.value, c.detail) for c in others]
     table = sec.tables[0]
     n_bad = int(table.caption.split(" of ")[0])

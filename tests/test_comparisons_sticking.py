@@ -219,7 +219,17 @@ def test_tiny_preset_checks(tiny_section):
         assert isinstance(c.passed, bool)
     agree = [c for c in sec.checks if c.name.startswith("salt_core vs YADE")]
     assert len(agree) == st.setup_for(Preset("tiny")).yade_points
-    assert all(c.passed for c in agree), [(c.value, c.detail) for c in agree]
+    # on tiny's 6 entries per u* the interval cannot be narrow: each verdict must follow from its numbers, every
+    # entry be decided in both codes (identical beds, widened where a grain left) and the interval hold 0
+    import re
+
+    for c in agree:
+        d, lo, hi, n_both, n = (float(x) for x in re.search(
+            r"difference ([-+.\d]+), 95 % interval \[([-+.\d]+), ([-+.\d]+)\] \((\d+) of (\d+) entries",
+            c.value).groups())
+        assert n_both == n == 6, c.value
+        assert lo <= 0.0 <= hi, (c.value, c.detail)
+        assert c.passed == (max(d - lo, hi - d) <= st.DIFFERENCE_HALF_WIDTH)
     # the Fig. 4 case sticks (the model's result at the defaults: most runs at the first landing)
     fig4 = next(c for c in sec.checks if c.name.startswith("Fig. 4 case"))
     assert fig4.passed, fig4.value
