@@ -86,9 +86,9 @@ class DemSetup:
     sweep_dt_fraction: float = 200.0
     margin_rings: int = 1
     contact_inertia: str = "M"
-    dt_free: float = 2e-5
-    force_interval: float = 2e-5
-    near_force_steps: int = 4
+    dt_free: float = 1e-5
+    force_interval: float = 1e-5
+    near_force_steps: int = 1
     sample_dt: float = 1e-4
     timeout: float = 300.0
 

@@ -397,7 +397,22 @@ def register(subparsers) -> None:
     p.add_argument("--processes", type=integer_argument("--processes", 1), default=default.processes, metavar="P",
                    help=f"parallel YADE processes (default {default.processes})")
     p.add_argument("--out", default="report", metavar="DIR", help="output directory (default report)")
+    p.add_argument("--parts", type=parts_argument, default=None, metavar="LIST",
+                   help="comma-separated parts to run, in the report's order (default all: "
+                        f"{','.join(map(_provisional_key, PARTS))})")
     p.set_defaults(func=report_command)
+
+
+def parts_argument(text):
+    """An argparse type: a comma-separated selection of :data:`PARTS`, returned in the report's order."""
+    import argparse
+
+    keys = [_provisional_key(p) for p in PARTS]
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names or any(n not in keys for n in names):
+        raise argparse.ArgumentTypeError(f"`--parts` must be a comma-separated list of {', '.join(keys)} "
+                                         f"(got {text!r})")
+    return tuple(part for part, key in zip(PARTS, keys) if key in names)
 
 
 def report_command(args) -> int:
@@ -409,7 +424,7 @@ def report_command(args) -> int:
     preset = Preset(args.preset, seed=args.seed, processes=args.processes)
     try:
         # PARTS read at call time, not bound at import, so that a test can replace the list
-        result = write_report(preset, out, parts=PARTS, progress=lambda line: print(line, flush=True))
+        result = write_report(preset, out, parts=args.parts or PARTS, progress=lambda line: print(line, flush=True))
     except KeyboardInterrupt:
         print(f"saltation report: interrupted; {out / 'index.html'} holds the parts that finished", file=sys.stderr)
         return 130

@@ -363,6 +363,8 @@ def saltation(*args):
     (["--processes", "two"], ["`--processes` must be an integer >= 1 (got 'two')"]),
     (["--seed", "-3"], ["`--seed` must be a non-negative integer (got -3)"]),
     (["--colour"], ["unrecognized arguments: --colour"]),
+    (["--parts", "rebound,speeed"], ["`--parts` must be a comma-separated list of rebound, sequences, sticking, "
+                                     "speed, literature, beds (got 'rebound,speeed')"]),
 ])
 def test_report_command_bad_arguments_are_one_line(args, fragments, tmp_path):
     proc = saltation("report", "--out", tmp_path / "r", *args)
@@ -394,6 +396,17 @@ def test_report_command_writes_the_report_and_exits_0_when_checks_fail(tmp_path,
                        "1 part(s) did not run to the end: gamma")
     assert "[2/3] beta: started" in out
     assert json.loads((tmp_path / "r/report.json").read_text())["environment"]["seed"] == "11"
+
+
+def test_report_command_runs_the_chosen_parts_in_the_report_order(tmp_path, monkeypatch, capsys):
+    from comparisons.cli import main
+    chosen = []
+    monkeypatch.setattr(report, "write_report", lambda preset, out, parts, progress: chosen.append(parts) or
+                        report.ReportResult(out=out, preset=preset, parts=[], environment={}, complete=True))
+    with pytest.raises(SystemExit) as exit_:
+        main(["report", "--parts", "speed, rebound", "--out", str(tmp_path / "r")])
+    assert exit_.value.code == 0
+    assert chosen == [("rebound", "speed")]
 
 
 # -- the whole pipeline -------------------------------------------------------------------------------------------
