@@ -364,13 +364,13 @@ def dem_path(result) -> list:
     return points
 
 
-def entry_run(preset, workdir, setup: DemSetup | None = None) -> DemRun:
+def entry_run(preset, workdir, setup: DemSetup | None = None, *, cached_only: bool = False) -> DemRun | None:
     """The entries of ``setup`` (default :func:`setup_for` ``(preset)``) in salt_core and YADE, cached in
     :func:`cache_dir` ``(workdir)``.
 
     The cache key holds the preset name, the seed, the parameters, every number of the setup (tc, dt, t_max,
     sizes) and a digest of the source of salt_core and yade_scenes: a run with other settings or edited code never
-    reads a stale file.
+    reads a stale file. ``cached_only``: None instead of a new run when there is no cache.
     """
     from salt_core.saltation import bed_entries
     from yade_scenes.runner import SceneResult, run_scenes
@@ -386,6 +386,8 @@ def entry_run(preset, workdir, setup: DemSetup | None = None) -> DemRun:
         pairs = [DemPair(EntryRecord(**p["entry"]), SceneResult.from_record(p["scene"])) for p in doc["pairs"]]
         return DemRun(setup=setup, params=doc["params"], pairs=pairs, seed_entropy=doc["seed_entropy"],
                       timings=doc["timings"], cached=True, path=path)
+    if cached_only:
+        return None
     timings = {}
     children = ss.spawn(setup.n_entries + 1)
     t = time.perf_counter()
