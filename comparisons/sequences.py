@@ -334,6 +334,45 @@ def _fraction_text(k, n):
     return p, f"{k}/{n} = {100 * p:.0f} % (95 % Wilson [{100 * lo:.0f}, {100 * hi:.0f}] %)" if n else "0/0"
 
 
+def _bed_table(pairs) -> Table:
+    """salt_core on the random bed against salt_core on the exported bed (sector, margin), entry by entry."""
+    records = [p.entry for p in pairs]
+    outcomes = sorted({r.outcome for r in records} | {r.random_outcome for r in records})
+    same_seq = sum(r.random_spheres == [c["sphere"] for c in r.collisions] for r in records)
+    rows = [[o, sum(r.random_outcome == o for r in records), sum(r.outcome == o for r in records)] for o in outcomes]
+    n_margin = [r.n_margin for r in records]
+    widened = sum(bool(r.margin_path) for r in records)
+    dropped = sum(len(r.dropped) for r in records)
+    return Table(
+        title="The exported bed in salt_core: random-bed run against the run on the exported spheres",
+        columns=["outcome", "random bed (the run that made the entry)", "exported bed (compared with YADE)"],
+        rows=rows + [["same sphere sequence", "", f"{same_seq} of {len(records)}"]],
+        caption=f"The exported bed: the sector ({int(np.mean([r.n_sector for r in records]))} spheres on average) and "
+                f"a margin of {int(np.min(n_margin))}–{int(np.max(n_margin))} spheres (median "
+                f"{int(np.median(n_margin))}); {widened} entries were widened along a path that went over the edge; "
+                f"{dropped} spheres below salt_core's fixed-bed zone were left out of both models.")
+
+
+def _bed_check(pairs) -> Check:
+    """The margin leaves salt_core's outcome statistics as they are: the exported-bed runs' left-zone fraction
+    within the 95 % Wilson interval of the random-bed runs'."""
+    from salt_core.analysis import wilson_interval
+
+    records = [p.entry for p in pairs]
+    n = len(records)
+    k_random = sum(r.random_outcome == "left_zone" for r in records)
+    k_fixed = sum(r.outcome == "left_zone" for r in records)
+    p, lo, hi = wilson_interval(k_random, n)
+    return Check(
+        name="the exported bed leaves salt_core's outcomes as the random bed gives them",
+        value=f"left the zone: {k_fixed}/{n} on the exported bed, {k_random}/{n} on the random bed "
+              f"(95 % Wilson [{100 * lo:.1f}, {100 * hi:.1f}] %)",
+        tolerance="the exported-bed fraction inside the random-bed fraction's 95 % interval",
+        passed=bool(n and lo <= k_fixed / n <= hi),
+        detail="same sphere sequence in "
+               f"{sum(r.random_spheres == [c['sphere'] for c in r.collisions] for r in records)} of {n} entries")
+
+
 def _counts_figure(comparisons):
     import matplotlib
     matplotlib.use("Agg")
@@ -488,6 +527,8 @@ def run(preset, workdir) -> Section:
                                   f"lower end >= {100 * AGREEMENT_LOWER:.0f} %",
         passed=n > 0 and p_seq >= AGREEMENT_TOLERANCE and seq_lo >= AGREEMENT_LOWER,
         detail=f"same first sphere: {prefix_texts[1]}; same outcome: {out_text}"))
+    section.tables.append(_bed_table(dem_run.pairs))
+    section.checks.append(_bed_check(dem_run.pairs))
     undecided = [p.scene.status for p in dem_run.pairs if p.scene.status in UNDECIDED_STATUSES]
     section.checks.append(Check(
         name="DEM scenes that end undecided",
