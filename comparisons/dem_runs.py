@@ -132,7 +132,7 @@ def setup_for(preset) -> DemSetup:
         preset=preset.name, seed=preset.seed, u_star=U_STAR,
         n_entries=preset.pick(tiny=4, quick=300, full=3000),
         tc=preset.pick(tiny=3e-5, quick=3e-5, full=2e-5),
-        t_max=preset.pick(tiny=0.25, quick=0.25, full=0.25),
+        t_max=preset.pick(tiny=0.25, quick=0.5, full=0.5),
         sweep_tcs=preset.pick(tiny=(1e-4, 1e-5), quick=(1e-4, 3e-5, 1e-5, 3e-6),
                               full=(1e-4, 3e-5, 1e-5, 3e-6)),
         n_sweep=preset.pick(tiny=2, quick=12, full=60),
@@ -270,8 +270,9 @@ def fixed_bed_run(entry, spec, params):
 
     salt_core's fixed bed holds at most ``MAX_CANDIDATES`` spheres, each with its contact level inside the bed zone:
     spheres outside that (the deepest of a random sector can be) are left out of the scene too, so that both models
-    see the same spheres; their indices are returned. Returns (spec on the kept spheres, BedEntry of the fixed-bed
-    run with salt_core's times and the scene's sphere indices, dropped indices), or None when the bed is too big.
+    see the same spheres, and so are, for a bigger bed, the spheres farthest (horizontally) from the random-bed
+    run's path (its entry state and collisions). Returns (spec on the kept spheres, BedEntry of the fixed-bed run
+    with salt_core's times and the scene's sphere indices, the dropped indices, its path (x, z) [m] in the entry).
     """
     from dataclasses import replace
 
@@ -282,7 +283,12 @@ def fixed_bed_run(entry, spec, params):
     rc = 0.5 * (params.particle.diameter + params.bed.diameter)
     kept = [b for b in spec.bed if b.centre[1] - rc >= lo and b.centre[1] + rc <= hi]
     if len(kept) > tr.MAX_CANDIDATES:
-        return None
+        col = COLLISION_COLUMNS.index
+        path = np.vstack([np.asarray(entry.state0)[[0, 2]]] +
+                         [np.asarray(entry.collisions)[:, [col("x"), col("z")]]])
+        far = [min(math.hypot(b.centre[0] - x, b.centre[2] - z) for x, z in path) for b in kept]
+        keep = set(np.argsort(far, kind="stable")[:tr.MAX_CANDIDATES].tolist())
+        kept = [b for k, b in enumerate(kept) if k in keep]
     dropped = [b.index for b in spec.bed if b not in kept]
     spec = replace(spec, bed=tuple(kept))
     run = simulate(params, np.random.default_rng(0), state0=entry.state0, bed=[b.centre for b in kept])
@@ -306,30 +312,19 @@ def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=()):
 
     The bed: the entry's sector, ``setup.margin_rings`` lattice rings and the sites within 2 d_b of ``path``. While
     salt_core's run on it passes through where its random-bed run did not (it went over the edge), the sites along
-    its own path are added and it runs again, up to ``MARGIN_TRIES`` times; the ring shrinks when the bed would be
-    bigger than salt_core's fixed bed may be (``MAX_CANDIDATES``).
+    its own path are added and it runs again, up to ``MARGIN_TRIES`` times; a bed bigger than salt_core's fixed bed
+    may be loses its spheres farthest from the entry's path (:func:`fixed_bed_run`).
     """
     from salt_core.saltation import COLLISION_COLUMNS
 
     path = [list(map(float, p)) for p in path]
-    best = None
     for _ in range(MARGIN_TRIES + 1):
-        for r in range(setup.margin_rings, -1, -1):
-            spec = _entry_spec(setup, params, entry, seed, r, name, path)
-            got = fixed_bed_run(entry, spec, params)
-            if got is not None:
-                break
-        if got is None:
-            break
-        best = (got, r, list(path))
-        spec, fixed, _, walked = got
+        spec = _entry_spec(setup, params, entry, seed, setup.margin_rings, name, path)
+        spec, fixed, dropped, walked = fixed_bed_run(entry, spec, params)
         if not (fixed.outcome == "passed_through" and entry.outcome != "passed_through"):
             break
         path += walked.tolist()
-    if best is None:
-        raise ValueError(f"entry {entry.index}: its sector of {entry.sector.n_spheres} spheres is bigger than "
-                         "salt_core's fixed bed may be (salt_core.trajectory.MAX_CANDIDATES)")
-    (spec, fixed, dropped, _), rings, path = best
+    rings = setup.margin_rings
     record = EntryRecord.from_entry(fixed, spec)
     record.margin_rings, record.dropped, record.margin_path = rings, dropped, path
     record.random_outcome = str(entry.outcome)

@@ -15,11 +15,14 @@ named in the batch (its kernels then run as plain Python).
 
 Time stepping. NewtonIntegrator is leap-frog: during step k the forces are evaluated at x(t_k) and the stored
 velocity becomes v(t_k + dt/2). The hydrodynamic force needs v(t_k); it is taken as
-v(t_k − dt/2) + a(t_k − dt)·dt/2, with a the acceleration of the previous step (second order), and the initial
-velocity is set to v0 − a0·dt/2 so that the run starts from the exact state0. The collision log uses the same
-synchronised estimates: "before" is the state at the first step whose geometry shows the contact, "after" the state
+v(t_k − dt/2) + a(t_k − dt)·dt/2, with a the acceleration of the previous step as measured when the previous step
+was checked too, else the acceleration the imposed force and gravity give (exact without a contact), and the
+initial velocity is set to v0 − a0·dt/2 so that the run starts from the exact state0; where the step changes, the
+stored velocity is set again from the synchronised one. The collision log uses the same synchronised estimates
+without contact force: "before" is the state at the first step whose geometry shows the contact, "after" the state
 at the first step whose geometry no longer shows it (ViscEl's clipped force is zero over the last part of the
-overlap, the "tail": ``t_force_end`` is the last step with a non-zero normal force).
+overlap, the "tail": ``t_force_end`` is the last step with a non-zero normal force). How many steps run between two
+checks of the state, and at which step, is in :func:`run_scene`.
 
 With ``flow_engine = "native"`` the fluid force comes from YADE's HydroForceEngine instead, whose vertical is z: the
 scene is built in the rotated frame (X, Y, Z) = (x, −z, y) and every state is turned back before it is used or
