@@ -74,3 +74,17 @@ def test_entry_run_re_exports_until_no_dem_grain_leaves_the_bed(rollout, monkeyp
     assert pair.entry.outcome != "passed_through"
     assert len(ring.bed) < len(pair.entry.bed) <= 256
     assert pair.scene.collisions and pair.entry.collisions
+
+
+def test_a_bed_bigger_than_salt_cores_fixed_bed_loses_its_spheres_farthest_from_the_path(rollout):
+    from salt_core import trajectory as tr
+
+    params, entry, setup = rollout
+    big = dem_runs._entry_spec(setup, params, entry, 0, 9, "big", [])
+    assert len(big.bed) > tr.MAX_CANDIDATES
+    spec, fixed, dropped, _ = dem_runs.fixed_bed_run(entry, big, params)
+    assert len(spec.bed) == tr.MAX_CANDIDATES and len(dropped) == len(big.bed) - tr.MAX_CANDIDATES
+    x0, z0 = entry.state0[0], entry.state0[2]   # the random run's path here: its entry state (no collisions)
+    far = {b.index: np.hypot(b.centre[0] - x0, b.centre[2] - z0) for b in big.bed}
+    assert min(far[k] for k in dropped) >= max(far[b.index] for b in spec.bed)
+    assert all(b.index < 19 or b.margin for b in spec.bed) and sum(b.index < 19 for b in spec.bed) == 19
