@@ -265,13 +265,14 @@ def _entry_spec(setup: DemSetup, params, entry, seed, rings, name, path):
                                 margin_path=path)
 
 
-def fixed_bed_run(entry, spec, params):
+def fixed_bed_run(entry, spec, params, path=()):
     """salt_core on exactly the scene's bed: ``simulate(..., bed=...)`` from the entry's zone-entry state.
 
     salt_core's fixed bed holds at most ``MAX_CANDIDATES`` spheres, each with its contact level inside the bed zone:
     spheres outside that (the deepest of a random sector can be) are left out of the scene too, so that both models
     see the same spheres, and so are, for a bigger bed, the spheres farthest (horizontally) from the random-bed
-    run's path (its entry state and collisions). Returns (spec on the kept spheres, BedEntry of the fixed-bed run
+    run's path (its entry state and collisions) and from ``path`` ((x, z) [m], the path the margin was widened
+    along). Returns (spec on the kept spheres, BedEntry of the fixed-bed run
     with salt_core's times and the scene's sphere indices, the dropped indices, its path (x, z) [m] in the entry).
     """
     from dataclasses import replace
@@ -284,9 +285,9 @@ def fixed_bed_run(entry, spec, params):
     kept = [b for b in spec.bed if b.centre[1] - rc >= lo and b.centre[1] + rc <= hi]
     if len(kept) > tr.MAX_CANDIDATES:
         col = COLLISION_COLUMNS.index
-        path = np.vstack([np.asarray(entry.state0)[[0, 2]]] +
-                         [np.asarray(entry.collisions)[:, [col("x"), col("z")]]])
-        far = [min(math.hypot(b.centre[0] - x, b.centre[2] - z) for x, z in path) for b in kept]
+        near = np.vstack([np.asarray(entry.state0)[[0, 2]], np.asarray(entry.collisions)[:, [col("x"), col("z")]],
+                          np.asarray(path, dtype=float).reshape(-1, 2)])
+        far = [float(np.hypot(near[:, 0] - b.centre[0], near[:, 1] - b.centre[2]).min()) for b in kept]
         keep = set(np.argsort(far, kind="stable")[:tr.MAX_CANDIDATES].tolist())
         kept = [b for k, b in enumerate(kept) if k in keep]
     dropped = [b.index for b in spec.bed if b not in kept]
@@ -320,7 +321,7 @@ def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=()):
     path = [list(map(float, p)) for p in path]
     for _ in range(MARGIN_TRIES + 1):
         spec = _entry_spec(setup, params, entry, seed, setup.margin_rings, name, path)
-        spec, fixed, dropped, walked = fixed_bed_run(entry, spec, params)
+        spec, fixed, dropped, walked = fixed_bed_run(entry, spec, params, path)
         if not (fixed.outcome == "passed_through" and entry.outcome != "passed_through"):
             break
         path += walked.tolist()
@@ -344,18 +345,31 @@ def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeou
             return
         for k in again:
             specs[k], records[k] = rebuild(k, f"{specs[k].name.split('_m')[0]}_m{attempt}",
-                                           records[k].margin_path + dem_path(results[k]))
+                                           records[k].margin_path + dem_path(results[k], records[k].d_b))
         redo = run_scenes([specs[k] for k in again], Path(workdir) / f"margin{attempt}", processes=processes,
                           timeout=timeout)
         for k, r in zip(again, redo):
             results[k] = r
 
 
-def dem_path(result) -> list:
-    """(x, z) [m] of a scene's trajectory samples and final state."""
+#: A path over the edge of the bed is extended ahead of where the grain left it, by what it travels in this time
+#: at its horizontal speed there, between MARGIN_AHEAD_MIN and MARGIN_AHEAD_MAX bed-sphere diameters.
+MARGIN_AHEAD_TIME = 0.1
+MARGIN_AHEAD_MIN, MARGIN_AHEAD_MAX = 4.0, 16.0
+
+
+def dem_path(result, d_b: float) -> list:
+    """(x, z) [m] of a scene's trajectory samples and final state, extended ahead along its horizontal velocity
+    (``MARGIN_AHEAD_TIME``), every d_b/2."""
     points = [[s[1], s[3]] for s in result.samples or ()]
     if result.final_state:
-        points.append([result.final_state[0], result.final_state[2]])
+        x, _, z, vx, _, vz = result.final_state[:6]
+        points.append([x, z])
+        speed = math.hypot(vx, vz)
+        if speed > 0.0:
+            ahead = min(max(speed * MARGIN_AHEAD_TIME, MARGIN_AHEAD_MIN * d_b), MARGIN_AHEAD_MAX * d_b)
+            for k in range(1, int(2 * ahead / d_b) + 1):
+                points.append([x + 0.5 * k * d_b * vx / speed, z + 0.5 * k * d_b * vz / speed])
     return points
 
 
