@@ -437,8 +437,21 @@ def test_the_whole_report_with_the_real_parts(tmp_path):
         assert checks[(key, name)].passed, (key, checks[(key, name)].value)
     # (the agreement of the sequences, on tiny's 4 entries a coin toss, is held to its tolerance on quick and full;
     # here it must judge the fraction it states)
+    import re
+
+    from salt_core.analysis import wilson_interval
+
     agree = checks[("sequences", "the sequence of bed spheres agrees in most entries")]
     k, n = (int(v) for v in agree.value.split(" = ")[0].split("/"))
-    assert agree.passed == (n > 0 and k / n > sequences.AGREEMENT_TOLERANCE), agree.value
+    assert agree.passed == (n > 0 and k / n >= sequences.AGREEMENT_TOLERANCE
+                            and wilson_interval(k, n)[1] >= sequences.AGREEMENT_LOWER), agree.value
+    # the sticking agreement at 6 entries per u*: its interval holds 0, and it cannot be narrow enough to pass
+    from comparisons import sticking
+
     agreement = [c for (key, name), c in checks.items() if key == "sticking" and "vs YADE" in name]
-    assert agreement and all(c.passed for c in agreement), [c.value for c in agreement]
+    assert agreement
+    for c in agreement:
+        d, lo, hi = (float(x) for x in re.search(r"difference ([-+.\d]+), 95 % interval \[([-+.\d]+), ([-+.\d]+)\]",
+                                                 c.value).groups())
+        assert lo <= 0.0 <= hi, c.value
+        assert not c.passed and max(d - lo, hi - d) > sticking.DIFFERENCE_HALF_WIDTH, c.value
