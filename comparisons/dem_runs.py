@@ -169,6 +169,7 @@ class EntryRecord:
     random_outcome: str = ""         # the random-bed run's outcome and sphere sequence of this entry
     random_spheres: list = field(default_factory=list)
     margin_path: list = field(default_factory=list)   # (x, z) [m] along which the margin was widened
+    widenings: int = 0               # exports again along a path that went over the edge (salt_core's or YADE's)
 
     @classmethod
     def from_entry(cls, entry, spec) -> "EntryRecord":
@@ -308,26 +309,28 @@ def fixed_bed_run(entry, spec, params, path=()):
     return spec, fixed, dropped, path
 
 
-def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=()):
+def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=(), widenings=0):
     """(scene, EntryRecord) of one entry on one exported bed for both models.
 
-    The bed: the entry's sector, ``setup.margin_rings`` lattice rings and the sites within 2 d_b of ``path``. While
+    The bed: the entry's sector, ``setup.margin_rings`` lattice rings and the sites within 2 d_b of ``path``
+    (default: :func:`ahead_of_last_contact`, where a grain that deviates a little carries on). While
     salt_core's run on it passes through where its random-bed run did not (it went over the edge), the sites along
     its own path are added and it runs again, up to ``MARGIN_TRIES`` times; a bed bigger than salt_core's fixed bed
     may be loses its spheres farthest from the entry's path (:func:`fixed_bed_run`).
     """
     from salt_core.saltation import COLLISION_COLUMNS
 
-    path = [list(map(float, p)) for p in path]
+    path = [list(map(float, p)) for p in path] or ahead_of_last_contact(entry, params.bed.diameter)
     for _ in range(MARGIN_TRIES + 1):
         spec = _entry_spec(setup, params, entry, seed, setup.margin_rings, name, path)
         spec, fixed, dropped, walked = fixed_bed_run(entry, spec, params, path)
         if not (fixed.outcome == "passed_through" and entry.outcome != "passed_through"):
             break
         path += walked.tolist()
+        widenings += 1
     rings = setup.margin_rings
     record = EntryRecord.from_entry(fixed, spec)
-    record.margin_rings, record.dropped, record.margin_path = rings, dropped, path
+    record.margin_rings, record.dropped, record.margin_path, record.widenings = rings, dropped, path, widenings
     record.random_outcome = str(entry.outcome)
     record.random_spheres = [int(k) for k in np.asarray(entry.collisions)[:, COLLISION_COLUMNS.index("sphere")]]
     return spec, record
@@ -336,7 +339,8 @@ def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=()):
 def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeout) -> None:
     """Export again, wider along the DEM path, each entry whose YADE grain went over the edge of its bed, and run
     it again in both models (up to ``MARGIN_TRIES`` times); ``specs``, ``records`` and ``results`` are updated in
-    place. ``rebuild(k, name, path)`` returns entry k's (spec, EntryRecord) with the margin widened along path."""
+    place. ``rebuild(k, name, path, widenings)`` returns entry k's (spec, EntryRecord) with the margin widened along
+    path."""
     from yade_scenes.runner import run_scenes
 
     for attempt in range(1, MARGIN_TRIES + 1):
@@ -345,7 +349,8 @@ def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeou
             return
         for k in again:
             specs[k], records[k] = rebuild(k, f"{specs[k].name.split('_m')[0]}_m{attempt}",
-                                           records[k].margin_path + dem_path(results[k], records[k].d_b))
+                                           records[k].margin_path + dem_path(results[k], records[k].d_b),
+                                           records[k].widenings + 1)
         redo = run_scenes([specs[k] for k in again], Path(workdir) / f"margin{attempt}", processes=processes,
                           timeout=timeout)
         for k, r in zip(again, redo):
@@ -358,18 +363,35 @@ MARGIN_AHEAD_TIME = 0.1
 MARGIN_AHEAD_MIN, MARGIN_AHEAD_MAX = 4.0, 16.0
 
 
+def _ahead(x, z, vx, vz, d_b):
+    """Points every d_b/2 ahead of (x, z) [m] along (vx, vz) [m/s] (see MARGIN_AHEAD_TIME)."""
+    speed = math.hypot(vx, vz)
+    if not speed > 0.0:
+        return []
+    ahead = min(max(speed * MARGIN_AHEAD_TIME, MARGIN_AHEAD_MIN * d_b), MARGIN_AHEAD_MAX * d_b)
+    return [[x + 0.5 * k * d_b * vx / speed, z + 0.5 * k * d_b * vz / speed] for k in range(1, int(2 * ahead / d_b) + 1)]
+
+
+def ahead_of_last_contact(entry, d_b: float) -> list:
+    """(x, z) [m] ahead of the random-bed run's last collision of the entry, along the velocity after it."""
+    from salt_core.saltation import COLLISION_COLUMNS
+
+    rows = np.asarray(entry.collisions)
+    if not rows.size:
+        return []
+    col = COLLISION_COLUMNS.index
+    last = rows[-1]
+    return _ahead(float(last[col("x")]), float(last[col("z")]), float(last[col("vx_after")]),
+                  float(last[col("vz_after")]), d_b)
+
+
 def dem_path(result, d_b: float) -> list:
     """(x, z) [m] of a scene's trajectory samples and final state, extended ahead along its horizontal velocity
     (``MARGIN_AHEAD_TIME``), every d_b/2."""
     points = [[s[1], s[3]] for s in result.samples or ()]
     if result.final_state:
         x, _, z, vx, _, vz = result.final_state[:6]
-        points.append([x, z])
-        speed = math.hypot(vx, vz)
-        if speed > 0.0:
-            ahead = min(max(speed * MARGIN_AHEAD_TIME, MARGIN_AHEAD_MIN * d_b), MARGIN_AHEAD_MAX * d_b)
-            for k in range(1, int(2 * ahead / d_b) + 1):
-                points.append([x + 0.5 * k * d_b * vx / speed, z + 0.5 * k * d_b * vz / speed])
+        points += [[x, z]] + _ahead(x, z, vx, vz, d_b)
     return points
 
 
@@ -409,8 +431,8 @@ def entry_run(preset, workdir, setup: DemSetup | None = None, *, cached_only: bo
     t = time.perf_counter()
     results = run_scenes(specs, path.with_suffix(""), processes=preset.processes, timeout=setup.timeout)
     widen_and_rerun(specs, records, results,
-                    lambda k, name, margin: identical_bed_pair(setup, params, entries[k], children[k + 1], name,
-                                                               margin),
+                    lambda k, name, margin, n: identical_bed_pair(setup, params, entries[k], children[k + 1], name,
+                                                                  margin, n),
                     path.with_suffix(""), preset.processes, setup.timeout)
     timings["YADE entry scenes"] = time.perf_counter() - t
     timings["YADE scene steps"] = float(sum(r.n_steps for r in results))

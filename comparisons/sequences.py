@@ -341,7 +341,7 @@ def _bed_table(pairs) -> Table:
     same_seq = sum(r.random_spheres == [c["sphere"] for c in r.collisions] for r in records)
     rows = [[o, sum(r.random_outcome == o for r in records), sum(r.outcome == o for r in records)] for o in outcomes]
     n_margin = [r.n_margin for r in records]
-    widened = sum(bool(r.margin_path) for r in records)
+    widened = sum(r.widenings > 0 for r in records)
     dropped = sum(len(r.dropped) for r in records)
     return Table(
         title="The exported bed in salt_core: random-bed run against the run on the exported spheres",
@@ -349,7 +349,8 @@ def _bed_table(pairs) -> Table:
         rows=rows + [["same sphere sequence", "", f"{same_seq} of {len(records)}"]],
         caption=f"The exported bed: the sector ({int(np.mean([r.n_sector for r in records]))} spheres on average) and "
                 f"a margin of {int(np.min(n_margin))}–{int(np.max(n_margin))} spheres (median "
-                f"{int(np.median(n_margin))}); {widened} entries were widened along a path that went over the edge; "
+                f"{int(np.median(n_margin))}: a ring of the lattice and a corridor 2 d_b wide ahead of the last "
+                f"collision); {widened} entries were widened along a path that went over the edge; "
                 f"{dropped} spheres below salt_core's fixed-bed zone were left out of both models.")
 
 

@@ -532,8 +532,8 @@ def _yade_specs(params, u_stars, grid_index, setup: StickingSetup, seed_sequence
         found = bed_entries(p, np.random.default_rng(entry_seed), setup.yade_entries)
         margins = margin_seed.spawn(len(found))
 
-        def build(e, m, name, path=(), p=p, dem=dem):
-            return dem_runs.identical_bed_pair(dem, p, e, m, name, path)
+        def build(e, m, name, path=(), widenings=0, p=p, dem=dem):
+            return dem_runs.identical_bed_pair(dem, p, e, m, name, path, widenings)
 
         pairs = [build(e, m, _scene_name(gi, e)) for e, m in zip(found, margins)]
         per_u.append([(sp, rec, functools.partial(build, e, m)) for (sp, rec), e, m in zip(pairs, found, margins)])
@@ -559,8 +559,8 @@ def _run_yade(specs, records, builders, workdir, processes, timing: dict):
 
     with Timer(timing, "wall"):
         results = run_scenes(specs, workdir, processes=processes, timeout=SCENE_TIMEOUT)
-        dem_runs.widen_and_rerun(specs, records, results, lambda k, name, path: builders[k](name, path), workdir,
-                                 processes, SCENE_TIMEOUT)
+        dem_runs.widen_and_rerun(specs, records, results, lambda k, name, path, n: builders[k](name, path, n),
+                                 workdir, processes, SCENE_TIMEOUT)
         return results
 
 
