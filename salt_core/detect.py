@@ -15,7 +15,7 @@ import math
 
 from salt_core import bed as _bed
 from salt_core._jit import kernel
-from salt_core.integrate import dense_eval
+from salt_core.integrate import dense_eval, illinois_update
 
 TRAVEL_FRACTION = 1.5   # in the bed zone a step moves at most this fraction of the contact distance
 STEP_REACH = 1.5        # a zone step whose path may be longer than this multiple of its travel is taken again
@@ -83,16 +83,7 @@ def locate_gap(y0, Q, sa, sb, cx, cy, cz, rc, off, tmp):
             s = 0.5 * (sa + sb)
         dense_eval(y0, Q, s, tmp)
         g = gap(tmp, cx, cy, cz, rc) - off
-        if g >= 0.0:
-            sa, ga = s, g
-            if side == -1:
-                gb *= 0.5
-            side = -1
-        else:
-            sb, gb = s, g
-            if side == 1:
-                ga *= 0.5
-            side = 1
+        sa, ga, sb, gb, side = illinois_update(s, g, g >= 0.0, sa, ga, sb, gb, side)
         if ga < LOCATE_GAP_TOL * rc:
             break
     return sa

@@ -22,7 +22,7 @@ from salt_core._jit import kernel
 from salt_core.detect import TOUCH_TOL
 from salt_core.dynamics import particle_reynolds, rotational_reynolds
 from salt_core.forces import drag_branch, drag_jump_reynolds, SPIN_RE_CROSSING
-from salt_core.integrate import dense_coefficients, dense_eval
+from salt_core.integrate import dense_coefficients, dense_eval, illinois_update
 from salt_core.layouts import (C_MU, M_D, M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE, M_MAGNUS_ON, M_SHEAR_LIFT_ON,
                                M_SPIN_TORQUE_ON, M_U_STAR, M_Y_R, M_Y_REF, MODE_FREE, MODE_GROOVE, P_Y_HIGH, P_Y_LOW)
 from salt_core.motion import contact_forces, contact_slip, groove_forces, rhs
@@ -242,16 +242,7 @@ def locate_scalar(ev, mode, y0, Q, sa, sb, ga, model, ctx, cfg, slip, tmp):
         s = min(max(s, sa + 0.5 * tol), sb - 0.5 * tol)
         dense_eval(y0, Q, s, tmp)
         g = scalar_event(ev, mode, tmp, model, ctx, cfg, slip)
-        if (g > 0.0) == (ga > 0.0):
-            sa, ga = s, g
-            if side == -1:
-                gb *= 0.5
-            side = -1
-        else:
-            sb, gb = s, g
-            if side == 1:
-                ga *= 0.5
-            side = 1
+        sa, ga, sb, gb, side = illinois_update(s, g, (g > 0.0) == (ga > 0.0), sa, ga, sb, gb, side)
         if gb == 0.0:   # sb is the root itself, and no iterate can move it
             break
     # the far side of the root: the next step starts past the event, so it cannot fire again at the restart

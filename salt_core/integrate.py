@@ -180,3 +180,21 @@ def next_step_size(h, err):
         return 5.0 * h
     factor = 0.9 * err ** (-1.0 / ORDER)
     return h * min(5.0, max(0.2, factor))
+
+
+@kernel(inline=True)
+def illinois_update(s, g, on_start_side, sa, ga, sb, gb, side):
+    """One Illinois step of a root bracket [sa, sb] with values ga, gb: the new iterate ``s`` (value ``g``) replaces
+    the end on its side (``on_start_side``: sa's), and the value kept at the other end is halved when that end
+    stayed twice in a row (``side`` remembers which end moved last, -1 sa, +1 sb). Returns (sa, ga, sb, gb, side)."""
+    if on_start_side:
+        sa, ga = s, g
+        if side == -1:
+            gb *= 0.5
+        side = -1
+    else:
+        sb, gb = s, g
+        if side == 1:
+            ga *= 0.5
+        side = 1
+    return sa, ga, sb, gb, side

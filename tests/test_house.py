@@ -48,8 +48,10 @@ def test_no_function_is_over_150_lines_and_the_driver_is_short():
     long = [(f, n.name, n.end_lineno - n.lineno + 1) for f, n in _functions()
             if n.end_lineno - n.lineno + 1 > MAX_FUNCTION_LINES]
     assert long == []
-    driver = [n for f, n in _functions() if f == "trajectory.py" and n.name == "run_trajectory"][0]
-    assert driver.end_lineno - driver.lineno + 1 <= MAX_DRIVER_LINES
+    # the driver: run_trajectory allocates the buffers, _loop is the loop itself
+    for name in ("run_trajectory", "_loop"):
+        driver = [n for f, n in _functions() if f == "trajectory.py" and n.name == name][0]
+        assert driver.end_lineno - driver.lineno + 1 <= MAX_DRIVER_LINES, name
 
 
 def test_nesting_is_at_most_five_blocks():
