@@ -65,10 +65,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from salt_core._jit import kernel
-from salt_core.lattice import (  # noqa: F401  (re-exported: salt_core.bed is the bed API)
-    HEXAGONAL, CUBIC, BED_KINDS, _HEX_A, _TWO_PI, LEVEL_TRUNCATION, _HEX_STEPS, _CUBIC_STEPS, GRID, _ring_of,
-    base_sites, _lattice_uw, site_xz, _site_xz_turned, _to_lattice_frame, _to_turned_frame, lattice_rows,
-    row_span, nearest_site, lattice_steps, _n_directions, lattice_step, lattice_directions, nearest_direction,
+# the lattice API, re-exported: salt_core.bed is the bed API
+from salt_core.lattice import (  # noqa: F401
+    HEXAGONAL, CUBIC, BED_KINDS, _HEX_A, _TWO_PI, LEVEL_TRUNCATION, GRID, base_sites, _lattice_uw, site_xz,
+    lattice_rows, row_span, nearest_site, lattice_steps, lattice_step, lattice_directions, nearest_direction,
     sites_near, site_index, sites_cover, site_centres, _place_sites, grid_lookup, _holds_site, grid_side,
     grid_insert, grid_clear)
 

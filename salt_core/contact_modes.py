@@ -12,7 +12,7 @@ import math
 
 from salt_core._jit import kernel
 from salt_core.detect import fixed_candidates, gap_and_rate, near_sites, store_normal
-from salt_core import bed as _bed
+from salt_core import lattice as _lattice
 from salt_core.events import MAX_STALLED
 from salt_core.layouts import (C_C2X, C_CX, M_GX, M_GY, M_GZ, MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE,
                                P_DB, P_KIND, STUCK)
@@ -365,7 +365,7 @@ def at_rest_in_contact(st, y, model, cfg, rc, mu, fixed, grid, sites, centres, c
     else:
         kind = int(cfg[P_KIND])
         d_b = cfg[P_DB]
-        pu, pw = _bed._to_turned_frame(d_b, st.ox, st.oz, st.cos_theta, st.sin_theta, y[0], y[2])
+        pu, pw = _lattice._to_turned_frame(d_b, st.ox, st.oz, st.cos_theta, st.sin_theta, y[0], y[2])
         n_c2, missing, mi, mj = near_sites(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2], rc * 1.01, cand)
     for c in range(n_c2):
         k = cand[c]

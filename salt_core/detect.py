@@ -13,7 +13,7 @@ speed, and one whose path bound exceeds ``STEP_REACH`` times that is taken again
 
 import math
 
-from salt_core import bed as _bed
+from salt_core import lattice as _lattice
 from salt_core._jit import kernel
 from salt_core.integrate import dense_eval, illinois_update
 
@@ -220,15 +220,15 @@ def near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
     bi = 0
     bj = 0
     n = 0
-    j_lo, j_hi = _bed.lattice_rows(kind, pw, r)
+    j_lo, j_hi = _lattice.lattice_rows(kind, pw, r)
     for j in range(j_lo, j_hi + 1):
-        i_lo, i_hi = _bed.row_span(kind, j, pu, pw, r)
+        i_lo, i_hi = _lattice.row_span(kind, j, pu, pw, r)
         for i in range(i_lo, i_hi + 1):
-            k = _bed.grid_lookup(grid, sites, i, j)
+            k = _lattice.grid_lookup(grid, sites, i, j)
             if k >= 0:
                 n = take_if_near(centres, k, x, z, radius, out, n)
             else:
-                su, sw = _bed._lattice_uw(kind, i, j)
+                su, sw = _lattice._lattice_uw(kind, i, j)
                 d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
                 if d2 <= best:
                     best = d2

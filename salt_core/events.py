@@ -16,15 +16,12 @@ a step aimed at it ends just past it. A law declares its breaks itself (:mod:`sa
 
 import math
 
-import numpy as np
-
 from salt_core._jit import kernel
-from salt_core.detect import TOUCH_TOL
 from salt_core.dynamics import particle_reynolds, rotational_reynolds
 from salt_core.forces import drag_branch, drag_jump_reynolds, SPIN_RE_CROSSING
 from salt_core.integrate import dense_coefficients, dense_eval, illinois_update
 from salt_core.layouts import (C_MU, M_D, M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE, M_MAGNUS_ON, M_SHEAR_LIFT_ON,
-                               M_SPIN_TORQUE_ON, M_U_STAR, M_Y_R, M_Y_REF, MODE_FREE, MODE_GROOVE, P_Y_HIGH, P_Y_LOW)
+                               M_U_STAR, M_Y_R, M_Y_REF, MODE_FREE, MODE_GROOVE, P_Y_HIGH, P_Y_LOW)
 from salt_core.motion import contact_forces, contact_slip, groove_forces, rhs
 
 EV_NONE, EV_ENTRY, EV_EXIT, EV_BOTTOM, EV_APEX, EV_CONTACT, EV_LIFT, EV_SLIP, EV_GRIP = 0, 1, 2, 3, 4, 5, 6, 7, 8

@@ -18,10 +18,9 @@ the contact (lift-off). The context vector ``ctx`` carries the contact data.
 
 import math
 
-import numpy as np
-
 from salt_core._jit import kernel
-from salt_core.layouts import (C_C2X, C_C2Y, C_C2Z, C_CX, C_CY, C_CZ, C_MU, C_RC, C_UREG,
+# the modes and the context's length are re-exported: the motion's users read them here
+from salt_core.layouts import (C_C2X, C_C2Y, C_C2Z, C_CX, C_CY, C_CZ, C_MU, C_RC, C_UREG,  # noqa: F401
                                MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE, N_CTX)
 from salt_core.dynamics import (M_ADDED_MASS_ON, M_C_M, M_D, M_GX, M_GY, M_GZ, M_RHO_F, M_RHO_S, basset_window_mass,
                                 derivatives, hydro_force_torque, path_fluid_acceleration_x, _fluid_accel_force_x)

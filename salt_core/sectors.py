@@ -14,6 +14,7 @@ appended to the sphere records, and the entry's row of the sector records follow
 import math
 
 from salt_core import bed as _bed
+from salt_core import lattice as _lattice
 from salt_core._jit import kernel
 from salt_core.detect import chord_deviation, fixed_candidates, near_sites
 from salt_core.events import time_to_level
@@ -113,7 +114,7 @@ def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, grid, cand,
     oz = st.oz
     c = st.cos_theta
     s = st.sin_theta
-    pu, pw = _bed._to_turned_frame(d_b, ox, oz, c, s, x, z)
+    pu, pw = _lattice._to_turned_frame(d_b, ox, oz, c, s, x, z)
     while True:
         n_cand, missing, mi, mj = near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, cand)
         if not missing:
@@ -122,8 +123,8 @@ def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, grid, cand,
             return n_cand, FAIL_EXTENSION_CAP
         if st.n_sph + base.shape[0] > sph.shape[0]:
             return n_cand, FAIL_BUFFER
-        fx_c, fz_c = _bed._site_xz_turned(kind, d_b, ox, oz, c, s, st.fi, st.fj)
-        mx, mz = _bed._site_xz_turned(kind, d_b, ox, oz, c, s, mi, mj)
+        fx_c, fz_c = _lattice._site_xz_turned(kind, d_b, ox, oz, c, s, st.fi, st.fj)
+        mx, mz = _lattice._site_xz_turned(kind, d_b, ox, oz, c, s, mi, mj)
         n_old = st.n_sites
         n_sites, fi, fj = _bed.extend_into(rng, kind, d_b, cfg[P_SIGMA], ox, oz, st.theta, st.y0, base, sites,
                                            centres, n_old, grid, st.fi, st.fj, mx - fx_c, mz - fz_c)
@@ -161,7 +162,7 @@ def leave_zone(st, t_exit, state, sects, grid, sites, fixed):
     every sphere) and the sector is dropped."""
     st.in_zone = False
     if fixed.shape[0] == 0:
-        _bed.grid_clear(grid, sites, st.n_sites)
+        _lattice.grid_clear(grid, sites, st.n_sites)
     sector = st.sector
     sects[sector, SECT_OUTCOME] = ENTRY_LEFT
     sects[sector, SECT_COLLISIONS] = st.entry_coll

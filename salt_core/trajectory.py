@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from salt_core import bed as _bed
+from salt_core import lattice as _lattice
 from salt_core._jit import kernel
 from salt_core.collision import impact_restitution, resolve_contacts_into
 from salt_core.contact_modes import after_collision, at_rest_in_contact, follow_contact
@@ -69,9 +69,9 @@ def _bed_buffers(cfg, rc, travel, fixed):
     d_b = cfg[P_DB]
     reach_sites = (rc + 1.5 * STEP_REACH * travel) / d_b + 1.0
     cand = np.empty(max(MAX_CANDIDATES, int(math.pi * (reach_sites + 1.0) ** 2 / 0.8660254) + 16), dtype=np.int64)
-    side = _bed.grid_side(reach_sites)
+    side = _lattice.grid_side(reach_sites)
     grid = -np.ones((side, side), dtype=np.int64)
-    base = _bed.base_sites(int(cfg[P_KIND]), int(cfg[P_RINGS]))
+    base = _lattice.base_sites(int(cfg[P_KIND]), int(cfg[P_RINGS]))
     capacity = max(base.shape[0] * (int(cfg[P_MAX_EXT]) + 1), fixed.shape[0])
     return cand, grid, base, np.zeros((capacity, 2), dtype=np.int64), np.zeros((capacity, 3))
 
