@@ -92,7 +92,7 @@ class FuzzCase:
 def _one(args):
     index, entropy, max_jumps, t_max = args
     from salt_core.saltation import simulate
-    rng = np.random.default_rng(np.random.SeedSequence(entropy).spawn(index + 1)[index])
+    rng = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(index,)))   # = spawn(n)[index]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         p = random_params(rng, max_jumps=max_jumps, t_max=t_max)

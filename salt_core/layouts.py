@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from salt_core._jit import COMPILED
+
 
 class Layout:
     """An ordered set of named fields, each with a unit and a doc line (and a dtype for the state record).
@@ -286,14 +288,12 @@ MODE_FREE, MODE_ROLL, MODE_SLIDE, MODE_GROOVE = range(len(MODE_NAMES))
 #: How a bed entry ended.
 ENTRY_NAMES = ("open", "left_zone", "stuck", "passed_through", "run_ended")
 ENTRY_OPEN, ENTRY_LEFT, ENTRY_STUCK, ENTRY_PASSED, ENTRY_ENDED = range(len(ENTRY_NAMES))
-CODES = {"status": STATUS_NAMES, "reason": FAIL_NAMES, "mode": MODE_NAMES, "outcome": ENTRY_NAMES}
 
 
 def new_run_state(attributes=False):
     """A zeroed loop-state record (:data:`RUN`), as the kernels take it: a ``numpy.void`` for compiled kernels (the
     cheaper to make), a ``numpy.record`` (its fields read and set as attributes) for kernels run as plain Python,
     or with ``attributes``."""
-    from salt_core._jit import COMPILED
     if COMPILED and not attributes:
         return np.zeros(1, dtype=RUN.dtype)[0]
     return np.zeros(1, dtype=RUN.dtype).view(np.recarray)[0]

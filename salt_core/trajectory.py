@@ -1,8 +1,9 @@
 """The saltation loop, compiled: fly, enter the bed zone, build a sector, collide, extend, leave or stick.
 
 :func:`run_trajectory` is the driver: each pass plans a step (:func:`plan_step`), takes it with the Dormand–Prince
-stepper of :mod:`salt_core.integrate`, finds the first event inside it (:func:`step_events`: the scalar events of
-:mod:`salt_core.events` and the sphere contacts of :mod:`salt_core.detect`), and either advances to the step's end
+stepper of :mod:`salt_core.integrate`, finds the first event inside it (``_flight_events`` or ``_contact_events``,
+``_kink_events``, ``_break_events``: the scalar events of :mod:`salt_core.events`; ``_sphere_events``: the sphere
+contacts of :mod:`salt_core.detect`), and either advances to the step's end
 (:func:`advance`) or to the event, which changes the motion (:func:`take_event`): a zone entry builds a sector
 (:mod:`salt_core.sectors`), a contact is an impact (:func:`impact`) after which the particle flies on, or stays in
 enduring contact, or rests (:mod:`salt_core.contact_modes`); the records are :mod:`salt_core.records`. The loop's
@@ -341,8 +342,8 @@ def advance(st, y, y_new, f0, K, model, flight, ctx, err, n_kinks, break_prev, b
                 st.drag_rule = DRAG_BY_SIDE   # Re has left the jump: its side decides again (just below)
         for b in range(2):
             break_prev[b] = break_end[b]
-        above = flight[M_DRAG_LAW] == drag_branch(model[M_DRAG_LAW], True)
-        if ((st.drag_rule == DRAG_BY_SIDE and above != (break_end[0] > 0.0))
+        if ((st.drag_rule == DRAG_BY_SIDE
+             and (flight[M_DRAG_LAW] == drag_branch(model[M_DRAG_LAW], True)) != (break_end[0] > 0.0))
                 or (n_kinks > 0 and (flight[M_FLOW_SIDE] > 0.0) != on_flow_branch_above(y, model))):
             # a step that started a round-off across a jump from its branch's side ends on the other: the law
             # follows from here

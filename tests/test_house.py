@@ -98,6 +98,14 @@ def test_the_records_of_a_run_have_their_layouts():
     assert np.array_equal(run.sectors[:, k:k + 9], np.array([run.entry_state(i) for i in range(len(run.sectors))]))
 
 
+def test_the_event_table_has_a_row_for_every_event():
+    from salt_core import events
+    codes = {v for k, v in vars(events).items() if k.startswith("EV_") and k != "EV_NONE"}
+    codes |= {events.EV_KINK + 1, events.EV_KINK + 2}
+    assert set(events.EVENT_TABLE) == codes
+    assert all(direction in (-1, 0, 1) for name, modes, direction in events.EVENT_TABLE.values())
+
+
 def test_codes_have_names():
     assert layouts.MODE_NAMES[layouts.MODE_GROOVE] == "groove"
     assert layouts.STATUS_NAMES[layouts.STUCK] == "stuck"
