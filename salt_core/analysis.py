@@ -21,7 +21,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 __all__ = ["JUMP_QUANTITIES", "mean_ci", "wilson_interval", "jump_statistics", "summarize", "ensemble_summary",
-           "lateral_dispersion"]
+           "lateral_dispersion", "regime_shares"]
 
 # jump quantities summarised, with their units (columns of salt_core.saltation.JUMP_COLUMNS)
 JUMP_QUANTITIES = {"length": "m", "lateral_shift": "m", "duration": "s", "height": "m", "mean_velocity": "m/s",
@@ -153,7 +153,7 @@ def summarize(run, confidence: float = 0.95) -> dict:
         ``status``; ``confidence``; ``counts`` (jumps, collisions, sectors, spheres, collisions per jump);
         ``jumps``: for each of :data:`JUMP_QUANTITIES` a dict ``mean, std, ci_low, ci_high, n, unit``;
         ``dimensionless``: the same for ``length_over_d_s`` (L/d_s), ``height_over_d_s`` (H/d_s) and
-        ``velocity_over_u_star`` (U/u*, present only when u* > 0).
+        ``velocity_over_u_star`` (U/u*, present only when u* > 0); ``regimes``: :func:`regime_shares`.
     """
     c = _check_confidence(confidence)
     jumps = _jump_array(run)
@@ -168,7 +168,28 @@ def summarize(run, confidence: float = 0.95) -> dict:
             continue
         dimless[name] = _stat(values, c, "1")
     return {"status": run.status, "confidence": c, "counts": counts, "jumps": jump_statistics(jumps, c),
-            "dimensionless": dimless}
+            "dimensionless": dimless, "regimes": regime_shares([run], c)["regimes"]}
+
+
+def regime_shares(runs: Iterable, confidence: float = 0.95) -> dict:
+    """Time and streamwise distance in each regime of motion (``Trajectory.regimes``: hops inside the bed zone,
+    flight above it, rolling, sliding, groove), pooled over the runs, with the shares of the total, and the mean
+    over runs of each run's time share with its Student-t interval (``time_share_per_run``).
+    Runs without regimes (replays) are left out; ``runs`` counts those used."""
+    c = _check_confidence(confidence)
+    used = [r.regimes for r in runs if getattr(r, "regimes", None)]
+    names = list(used[0]) if used else []
+    time = {n: float(sum(r[n][0] for r in used)) for n in names}
+    dist = {n: float(sum(r[n][1] for r in used)) for n in names}
+    t_all, x_all = sum(time.values()), sum(dist.values())
+    out = {"runs": len(used), "regimes": {}}
+    for n in names:
+        per_run = [r[n][0] / sum(v[0] for v in r.values()) for r in used if sum(v[0] for v in r.values()) > 0]
+        out["regimes"][n] = {"time_s": time[n], "distance_m": dist[n],
+                             "time_share": time[n] / t_all if t_all > 0 else math.nan,
+                             "distance_share": dist[n] / x_all if x_all != 0 else math.nan,
+                             "time_share_per_run": _stat(per_run, c, "1")}
+    return out
 
 
 def lateral_dispersion(runs: Sequence, bins: int | Sequence[float] = 10) -> dict[str, list]:
@@ -275,6 +296,7 @@ def ensemble_summary(runs: Iterable, confidence: float = 0.95, bins: int | Seque
     counts = {"jumps": n_jumps, "collisions": n_coll, "sectors": sum(int(len(r.sectors)) for r in runs),
               "collisions_per_jump": n_coll / n_jumps if n_jumps else math.nan}
     return {"runs": len(runs), "confidence": c, "status_counts": status_counts, "counts": counts,
+            "regimes": regime_shares(runs, c)["regimes"],
             "jumps_per_run": _stat([len(a) for a in jump_arrays], c, "1"),
             "jumps": jump_statistics(pooled, c), "dimensionless": dimless, "sticking": sticking,
             "lateral_dispersion": lateral_dispersion(runs, bins)}

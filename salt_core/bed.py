@@ -65,6 +65,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from salt_core._jit import kernel
+from salt_core.layouts import N_SPH, SPH_I, SPH_J, SPH_Y
 # the lattice API, re-exported: salt_core.bed is the bed API
 from salt_core.lattice import (  # noqa: F401
     HEXAGONAL, CUBIC, BED_KINDS, _HEX_A, _TWO_PI, LEVEL_TRUNCATION, GRID, base_sites, _lattice_uw, site_xz,
@@ -291,15 +292,20 @@ def extend_arrays(rng, kind, d_b, sigma, ox, oz, theta, y0, rings, sites, centre
     grid = -np.ones((GRID, GRID), dtype=np.int64)
     grid_insert(grid, out_sites, 0, n)
     m, fi, fj = extend_into(rng, kind, d_b, sigma, ox, oz, theta, y0, base, out_sites, out_centres, n, grid, fi, fj,
-                            vx, vz)
+                            vx, vz, np.empty(n + base.shape[0], dtype=np.int64), np.empty((0, N_SPH)), 0)
     return out_sites[:m].copy(), out_centres[:m].copy(), fi, fj
 
 
 @kernel
-def extend_into(rng, kind, d_b, sigma, ox, oz, theta, y0, base, sites, centres, n, grid, fi, fj, vx, vz):
+def extend_into(rng, kind, d_b, sigma, ox, oz, theta, y0, base, sites, centres, n, grid, fi, fj, vx, vz, ids, kept,
+                first):
     """:func:`extend_arrays` in place: the new sites and spheres go to rows n.. of ``sites`` and ``centres`` (which
     must have room for ``base.shape[0]`` more) and into the hash ``grid`` of sites[:n]. Returns the new sphere
-    count and footprint centre (count, fi, fj)."""
+    count and footprint centre (count, fi, fj).
+
+    A site whose grid cell marks it as dropped from a window (:func:`dropped_mark`) gets its sphere back from the
+    records ``kept`` (rows ``first + id``, the layout of :data:`salt_core.layouts.SPHERE`) and ``ids[k]`` its id;
+    a new site gets a drawn level and ``ids[k] = -1`` (the caller numbers it)."""
     di, dj = lattice_step(kind, nearest_direction(kind, theta, vx, vz))
     ni = fi + 2 * di
     nj = fj + 2 * dj
@@ -311,11 +317,32 @@ def extend_into(rng, kind, d_b, sigma, ox, oz, theta, y0, base, sites, centres, 
             sites[m, 0] = i
             sites[m, 1] = j
             m += 1
+    mask = grid.shape[0] - 1
     for k in range(n, m):
-        centres[k, 1] = _draw_level(rng, y0, sigma)
+        row = first + dropped_id(grid[sites[k, 0] & mask, sites[k, 1] & mask])
+        if (row >= first and row < kept.shape[0] and kept[row, SPH_I] == sites[k, 0]
+                and kept[row, SPH_J] == sites[k, 1]):
+            ids[k] = row - first
+            centres[k, 1] = kept[row, SPH_Y]
+        else:
+            ids[k] = -1
+            centres[k, 1] = _draw_level(rng, y0, sigma)
     _place_sites(kind, d_b, ox, oz, theta, sites, centres, n, m)
     grid_insert(grid, sites, n, m)
     return m, ni, nj
+
+
+@kernel
+def dropped_mark(sphere_id):
+    """The grid value that marks a cell's site as dropped from the window, its sphere being ``sphere_id`` (>= 0) of
+    the entry: at most -2, apart from the empty cell's -1 and from every window index."""
+    return -2 - sphere_id
+
+
+@kernel
+def dropped_id(value):
+    """The sphere id of a grid value made by :func:`dropped_mark`; -1 for any other value."""
+    return -2 - value if value <= -2 else -1
 
 
 # ----------------------------------------------------------------------------------------------------------------

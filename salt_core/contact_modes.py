@@ -14,7 +14,7 @@ from salt_core._jit import kernel
 from salt_core.detect import fixed_candidates, gap_and_rate, near_sites, store_normal
 from salt_core import lattice as _lattice
 from salt_core.events import MAX_STALLED
-from salt_core.layouts import (C_C2X, C_CX, M_GX, M_GY, M_GZ, MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE,
+from salt_core.layouts import (C_C2X, C_CX, M_D, M_GX, M_GY, M_GZ, MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE,
                                P_DB, P_KIND, STUCK)
 from salt_core.motion import (contact_forces, contact_slip, external_force_torque, groove_forces, mass_properties,
                               project_onto_contact, rhs)
@@ -281,6 +281,7 @@ def _on_one_sphere(st, y, model, ctx, centres, k, touch, n_t, mu, v_rest, a, sli
         if taken:
             single = MODE_GROOVE
             st.contact_k2 = q
+            st.groove_forced = st.stalled >= MAX_STALLED
     if single < 0:
         single, q2 = single_contact(y, model, ctx, centres, q, touch, n_t, mu, v_rest, a, slip, tmp, work)
         if single >= 0:
@@ -322,6 +323,7 @@ def after_collision(st, y, model, ctx, centres, touch, normals, n_t, mu, v_rest,
             st.mode = MODE_GROOVE
             st.contact_k = k
             st.contact_k2 = k2
+            st.groove_forced = st.stalled >= MAX_STALLED
             return
     if best >= 0:
         _on_one_sphere(st, y, model, ctx, centres, touch[best], touch, n_t, mu, v_rest, a, slip, tmp, work)
@@ -331,15 +333,50 @@ def after_collision(st, y, model, ctx, centres, touch, normals, n_t, mu, v_rest,
         st.contact_k2 = -1
 
 
+@kernel
+def stick_in_wedge(y, model, ctx):
+    """The contacts of a groove stick: a plastic impact without slip at either contact point. Of the particle's
+    motion only the rotation about the axis through both contact points is left (the projection of velocity and
+    spin that keeps the least kinetic energy, in the metric of the translational and rotational inertia)."""
+    a = 0.5 * model[M_D]
+    m, m_f, big_m, inertia = mass_properties(model)
+    n1x, n1y, n1z = _unit3(y[0] - ctx[C_CX], y[1] - ctx[C_CX + 1], y[2] - ctx[C_CX + 2])
+    n2x, n2y, n2z = _unit3(y[0] - ctx[C_C2X], y[1] - ctx[C_C2X + 1], y[2] - ctx[C_C2X + 2])
+    # the axis runs along r1 - r2 = a (n2 - n1), r_i = -a n_i the contact points from the centre
+    ux, uy, uz = _unit3(n2x - n1x, n2y - n1y, n2z - n1z)
+    # the rotation lam u about that axis moves the centre at lam a (u x n1)
+    bx = a * (uy * n1z - uz * n1y)
+    by = a * (uz * n1x - ux * n1z)
+    bz = a * (ux * n1y - uy * n1x)
+    num = big_m * (bx * y[3] + by * y[4] + bz * y[5]) + inertia * (ux * y[6] + uy * y[7] + uz * y[8])
+    lam = num / (big_m * (bx * bx + by * by + bz * bz) + inertia * (ux * ux + uy * uy + uz * uz))
+    y[3] = lam * bx
+    y[4] = lam * by
+    y[5] = lam * bz
+    y[6] = lam * ux
+    y[7] = lam * uy
+    y[8] = lam * uz
+
+
+@kernel
+def _unit3(x, y, z):
+    r = math.sqrt(x * x + y * y + z * z)
+    return x / r, y / r, z / r
+
+
 @kernel(inline=True)
 def follow_contact(st, y, model, ctx, mu, v_rest, a, slip):
     """After a step in enduring contact: back onto the contact; a groove taken against a pulling normal force
-    (see MAX_STALLED) lets go once time passed; a slide follows its slip direction (the grip event watches its
-    reversal), or grips once the slip has faded."""
+    (see MAX_STALLED) lets go once time passed, its contacts stuck (:func:`stick_in_wedge`: with this friction no
+    sliding motion fits both contacts, Painleve's paradox; the rest test then decides whether the wedge holds
+    it); a slide follows its slip direction (the grip event watches its reversal), or grips once the slip has
+    faded."""
     project_onto_contact(st.mode, y, model, ctx)
     if st.mode == MODE_GROOVE:
         n1, n2, gfx, gfy, gfz, gtx, gty, gtz = groove_forces(y, model, ctx)
         if n1 <= 0.0 or n2 <= 0.0:
+            if st.groove_forced:
+                stick_in_wedge(y, model, ctx)
             st.mode = MODE_FREE
             st.contact_k = -1
             st.contact_k2 = -1
@@ -366,7 +403,7 @@ def at_rest_in_contact(st, y, model, cfg, rc, mu, fixed, grid, sites, centres, c
         kind = int(cfg[P_KIND])
         d_b = cfg[P_DB]
         pu, pw = _lattice._to_turned_frame(d_b, st.ox, st.oz, st.cos_theta, st.sin_theta, y[0], y[2])
-        n_c2, missing, mi, mj = near_sites(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2], rc * 1.01, cand)
+        n_c2, missing, mi, mj, stale = near_sites(kind, d_b, pu, pw, grid, sites, centres, y[0], y[2], rc * 1.01, cand)
     for c in range(n_c2):
         k = cand[c]
         g, r = gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)

@@ -153,16 +153,21 @@ def first_gap_root(y0, Q, cx, cy, cz, rc, reach, tmp):
     if ga <= 0.0 and ra < -TOUCH_TOL * math.sqrt(tmp[3] * tmp[3] + tmp[4] * tmp[4] + tmp[5] * tmp[5]):
         return 0.0
     off = 0.0
+    dip = 0.0
     if ga < 0.0:
         off = ga
         ga = 0.0
+    if ga <= TOUCH_TOL * rc:
+        # touching at the start without approaching, the gap stays flat at first: a dip below it within the touch
+        # tolerance is its round-off, no return to the sphere
+        dip = TOUCH_TOL * rc
     sa = 0.0
     for seg in range(1, n_seg + 1):
         sb = seg / n_seg
         dense_eval(y0, Q, sb, tmp)
         gb, rb = gap_and_rate(tmp, cx, cy, cz, rc)
         gb -= off
-        if gb < 0.0:
+        if gb < -dip:
             if sa == 0.0 and off < 0.0:
                 # the measured gap starts at zero and opens first: bracket its return from an open point
                 s_open = sb
@@ -181,7 +186,7 @@ def first_gap_root(y0, Q, cx, cy, cz, rc, reach, tmp):
                 mid = 0.5 * (lo + hi)
                 dense_eval(y0, Q, mid, tmp)
                 gm, rm = gap_and_rate(tmp, cx, cy, cz, rc)
-                if gm - off < 0.0:
+                if gm - off < -dip:
                     return locate_gap(y0, Q, sa, mid, cx, cy, cz, rc, off, tmp)
                 if gm - off > 0.5 * reach * (hi - lo):
                     break   # the minimum lies in [lo, hi], within half that path of mid: above zero
@@ -213,21 +218,26 @@ def store_normal(normals, row, y, centres, k):
 def near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
     """The spheres of the sector within horizontal ``radius`` [m] of the particle at (x, z) [m], lattice frame
     (pu, pw), into ``out``, and the site there nearest to the particle that the sector lacks (one traversal of the
-    lattice around the particle): (count, missing, i, j), with missing False (and i = j = 0) if it lacks none."""
+    lattice around the particle): (count, missing, i, j, stale), with missing False (and i = j = 0) if it lacks
+    none, and stale True if a site there shares its grid cell with a site a grid side away (then the lookup cannot
+    tell whether the sector holds it: the window must first drop the far site, salt_core.sectors)."""
     r = radius / d_b
     best = r * r
     missing = False
+    stale = False
     bi = 0
     bj = 0
     n = 0
+    mask = grid.shape[0] - 1
     j_lo, j_hi = _lattice.lattice_rows(kind, pw, r)
     for j in range(j_lo, j_hi + 1):
         i_lo, i_hi = _lattice.row_span(kind, j, pu, pw, r)
         for i in range(i_lo, i_hi + 1):
-            k = _lattice.grid_lookup(grid, sites, i, j)
-            if k >= 0:
+            k = grid[i & mask, j & mask]
+            if k >= 0 and sites[k, 0] == i and sites[k, 1] == j:
                 n = take_if_near(centres, k, x, z, radius, out, n)
             else:
+                stale = stale or k >= 0
                 su, sw = _lattice._lattice_uw(kind, i, j)
                 d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
                 if d2 <= best:
@@ -235,7 +245,7 @@ def near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
                     missing = True
                     bi = i
                     bj = j
-    return n, missing, bi, bj
+    return n, missing, bi, bj, stale
 
 
 @kernel

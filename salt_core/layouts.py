@@ -195,13 +195,14 @@ CONFIG = Layout("run configuration", "P", (
     ("t0", "s", "start time"),
     ("t_max", "s", "end time"),
     ("max_jumps", "", "jumps after which the run ends"),
-    ("max_coll", "", "safety limit: collisions in one bed entry"),
-    ("max_ext", "", "safety limit: sector extensions in one bed entry"),
+    ("max_coll", "", "safety limit: collisions while the particle travels less than d_b"),
+    ("max_ext", "", "sector extensions a bed entry's window holds before it drops spheres out of reach"),
     ("v_rest", "m/s", "speed below which the particle counts as at rest"),
     ("collapse_dt", "s", "bounce interval below which impacts become enduring contact"),
     ("record_path", "", "record the path (1.0) or not"),
     ("h_max", "s", "largest step"),
     ("max_steps", "", "safety limit: integrator steps"),
+    ("jump_flight", "m", "least horizontal flight between impacts that is a jump (0: a jump leaves the bed zone)"),
 ), count="N_CFG")
 
 #: The contact context of the enduring-contact modes (:mod:`salt_core.motion`).
@@ -217,6 +218,15 @@ CONTEXT = Layout("contact context", "C", (
     ("ureg", "m/s", "slip speed below which groove friction is regularised"),
 ), count="N_CTX")
 
+#: The regimes of a particle's motion that a run accounts its time and streamwise distance to (fields t_<name>,
+#: x_<name> of RUN): free flight inside the bed zone (hops between impacts that do not leave it) and above it,
+#: and the three enduring-contact modes.
+REGIMES = (("hops", "in free flight inside the bed zone"), ("flight", "in free flight above the bed zone"),
+           ("rolling", "rolling on one sphere"), ("sliding", "sliding on one sphere"),
+           ("groove", "sliding along the groove of two spheres"))
+_REGIME_FIELDS = (tuple((f"t_{name}", "f8", "s", f"time {doc}") for name, doc in REGIMES)
+                  + tuple((f"x_{name}", "f8", "m", f"streamwise distance {doc}") for name, doc in REGIMES))
+
 #: The loop's state: one record instead of the loop's local variables (counters are read by the Python shell).
 RUN = Layout("loop state", "R", (
     ("t", "f8", "s", "time"),
@@ -227,6 +237,7 @@ RUN = Layout("loop state", "R", (
     ("mode", "i8", "", "motion mode (salt_core.layouts.MODE_NAMES)"),
     ("contact_k", "i8", "", "sphere of an enduring contact (-1: none)"),
     ("contact_k2", "i8", "", "second sphere of a groove contact (-1: none)"),
+    ("groove_forced", "?", "", "the groove was taken whatever its normal forces (the contact modes cycled)"),
     ("in_zone", "?", "", "the particle is in the bed zone"),
     ("build_now", "?", "", "a sector is to be built at the next step"),
     ("stalled", "i8", "", "events in a row after which the centre had not moved"),
@@ -235,7 +246,9 @@ RUN = Layout("loop state", "R", (
     ("z_event", "f8", "m", "centre at the last event"),
     ("drag_rule", "i8", "", "how the drag branch is chosen in free flight (DRAG_OWN, DRAG_BY_SIDE, DRAG_HELD)"),
     ("sector", "i8", "", "current bed entry (-1: none yet)"),
-    ("n_sites", "i8", "", "spheres of the current sector"),
+    ("n_sites", "i8", "", "spheres in the current sector's window (salt_core.sectors)"),
+    ("entry_dropped", "i8", "", "spheres of the current entry dropped from its window"),
+    ("window_radius", "f8", "m", "a full window drops the spheres farther than this from the particle"),
     ("ox", "f8", "m", "current sector's lattice origin"),
     ("oz", "f8", "m", "current sector's lattice origin"),
     ("theta", "f8", "rad", "current sector's rotation"),
@@ -246,6 +259,9 @@ RUN = Layout("loop state", "R", (
     ("fj", "i8", "", "footprint of the last extension"),
     ("n_ext_entry", "i8", "", "extensions in the current entry"),
     ("entry_coll", "i8", "", "collisions in the current entry"),
+    ("anchor_x", "f8", "m", "where the collisions of the current entry last moved a bed-sphere diameter on"),
+    ("anchor_z", "f8", "m", "where the collisions of the current entry last moved a bed-sphere diameter on"),
+    ("anchor_coll", "i8", "", "collisions since the particle was at the anchor"),
     ("n_cand", "i8", "", "candidate spheres of the last step"),
     ("have_takeoff", "?", "", "a take-off was recorded"),
     ("left_zone", "?", "", "the particle left the zone since the take-off"),
@@ -268,7 +284,10 @@ RUN = Layout("loop state", "R", (
     ("n_rej", "i8", "", "rejected steps"),
     ("n_rhs", "i8", "", "right-hand-side evaluations"),
     ("n_ext", "i8", "", "sector extensions, all entries"),
-), count="N_RUN")
+    ("n_dropped", "i8", "", "spheres dropped from the sector windows, all entries"),
+    ("t_acc", "f8", "s", "time up to which the motion is accounted to its regimes"),
+    ("x_acc", "f8", "m", "streamwise position up to which the motion is accounted to its regimes"),
+) + _REGIME_FIELDS, count="N_RUN")
 
 LAYOUTS = (STATE, COLLISION, JUMP, SECTOR, SPHERE, PATH, MODEL, CONFIG, CONTEXT, RUN)
 for _layout in LAYOUTS:

@@ -197,11 +197,14 @@ class Numerics(_Group):
     t_max: float = _p(30.0, "s", "time limit of a trajectory", (1e-3, 1e5, True, True))
     max_jumps: int = _p(100, "1", "number of jumps after which a trajectory ends", (1, 10_000_000, True, True),
                         integer=True)
-    max_collisions: int = _p(2000, "1", "collisions in one bed-zone entry before it ends as failed",
-                             (10, 1_000_000, True, True), integer=True)
-    max_steps: int = _p(300_000, "1", "integrator steps of a trajectory before it ends as failed",
+    max_collisions: int = _p(2000, "1", "collisions while the particle travels less than one bed-sphere diameter "
+                             "before the run ends as failed (a safety limit)", (10, 1_000_000, True, True),
+                             integer=True)
+    max_steps: int = _p(10_000_000, "1", "integrator steps of a trajectory before it ends as failed (a safety "
+                        "limit: seconds of work)",
                         (100, 10**10, True, True), integer=True)
-    max_extensions: int = _p(200, "1", "sector extensions in one bed-zone entry", (1, 200, True, True),
+    max_extensions: int = _p(200, "1", "sector extensions a bed entry's window holds before it drops the spheres "
+                             "out of the particle's reach (they stay in the records)", (1, 10_000, True, True),
                              integer=True)
     rest_speed_rel: float = _p(1e-3, "1", "speed below which a particle in contact is at rest, in sqrt(g d_s)",
                                (1e-8, 0.5, True, True), source="sticking criterion (docs/model.md §5)")
@@ -219,8 +222,19 @@ class Start(_Group):
                              (0.0, 2.0, True, True))
 
 
+@dataclass(frozen=True)
+class Jumps(_Group):
+    """What counts as a jump (docs/model.md §6)."""
+    _section = "jumps"
+    definition: str = _p("zone_exit", "", "a jump leaves the bed zone between its take-off and its landing (the "
+                         "paper's), or is any free flight between impacts at least flight_min_rel d_s long",
+                         choices=("zone_exit", "flight"))
+    flight_min_rel: float = _p(1.0, "1", "least horizontal length of a flight that is a jump (definition "
+                               "'flight'), in d_s", (1e-3, 1e3, True, True))
+
+
 SECTIONS = {"particle": Particle, "bed": Bed, "fluid": Fluid, "flow": Flow, "contact": Contact,
-            "forces": Forces, "numerics": Numerics, "start": Start}
+            "forces": Forces, "numerics": Numerics, "start": Start, "jumps": Jumps}
 
 SHIELDS_CURVES = ("soulsby-whitehouse", "brownlie")
 
@@ -259,6 +273,7 @@ class SaltationParams:
     forces: Forces = field(default_factory=Forces)
     numerics: Numerics = field(default_factory=Numerics)
     start: Start = field(default_factory=Start)
+    jumps: Jumps = field(default_factory=Jumps)
 
     def __post_init__(self):
         for name, cls in SECTIONS.items():

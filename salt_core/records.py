@@ -14,19 +14,21 @@ from salt_core.layouts import (COLL_MODE, COLL_NX, COLL_NY, COLL_NZ, COLL_RESTIT
                                COLL_WX_AFTER, COLL_X, COLL_Y, COLL_Z, ENTRY_ENDED, ENTRY_OPEN, JUMP_DURATION,
                                JUMP_HEIGHT, JUMP_IMPACT_ANGLE, JUMP_LATERAL_SHIFT, JUMP_LENGTH, JUMP_MEAN_VELOCITY,
                                JUMP_REBOUND_ANGLE, JUMP_SECTOR, JUMP_T_END, JUMP_T_START, JUMP_TAKEOFF_COLLISIONS,
-                               JUMP_X_END, JUMP_X_START, RUNNING, SECT_COLLISIONS, SECT_EXTENSIONS, SECT_OUTCOME)
+                               JUMP_X_END, JUMP_X_START, MODE_FREE, MODE_ROLL, MODE_SLIDE, RUNNING, SECT_COLLISIONS,
+                               SECT_EXTENSIONS, SECT_OUTCOME)
 
 
 @kernel
-def record_collisions(st, coll, touch, normals, n_t, y, v_in, w_in, v_out, w_out, e):
-    """One row per sphere ``touch[:n_t]`` of a collision at ``y``; returns False if the buffer is full."""
+def record_collisions(st, coll, touch, ids, normals, n_t, y, v_in, w_in, v_out, w_out, e):
+    """One row per sphere ``touch[:n_t]`` (window indices; ``ids`` gives their numbers in the entry's sector) of a
+    collision at ``y``; returns False if the buffer is full."""
     if st.n_coll + n_t > coll.shape[0]:
         return False
     for p in range(n_t):
         row = coll[st.n_coll]
         row[COLL_T] = st.t
         row[COLL_SECTOR] = st.sector
-        row[COLL_SPHERE] = touch[p]
+        row[COLL_SPHERE] = ids[touch[p]]
         row[COLL_NX] = normals[p, 0]
         row[COLL_NY] = normals[p, 1]
         row[COLL_NZ] = normals[p, 2]
@@ -79,6 +81,32 @@ def record_takeoff(st, y):
     st.max_y = y[1]
 
 
+@kernel
+def account(st, t, x):
+    """The motion since the last account, to ``t`` [s] and the streamwise position ``x`` [m], goes to the regime
+    of the present mode and zone (:data:`salt_core.layouts.REGIMES`)."""
+    dt = t - st.t_acc
+    dx = x - st.x_acc
+    if st.mode == MODE_FREE:
+        if st.in_zone:
+            st.t_hops += dt
+            st.x_hops += dx
+        else:
+            st.t_flight += dt
+            st.x_flight += dx
+    elif st.mode == MODE_ROLL:
+        st.t_rolling += dt
+        st.x_rolling += dx
+    elif st.mode == MODE_SLIDE:
+        st.t_sliding += dt
+        st.x_sliding += dx
+    else:
+        st.t_groove += dt
+        st.x_groove += dx
+    st.t_acc = t
+    st.x_acc = x
+
+
 @kernel(inline=True)
 def record_path_point(st, path, t, y):
     """A path point (t, x, y, z), while the buffer has room."""
@@ -97,6 +125,7 @@ def finish_run(st, sects, jumps, y, final):
     if st.status != RUNNING and st.sector >= 0 and sects[st.sector, SECT_OUTCOME] == ENTRY_OPEN:
         sects[st.sector, SECT_OUTCOME] = ENTRY_ENDED
         sects[st.sector, SECT_COLLISIONS] = st.entry_coll
+    account(st, st.t, y[0])
     st.n_jumps = min(st.n_jumps, jumps.shape[0])
     n_ext_total = 0
     for k in range(st.n_sect):

@@ -491,15 +491,15 @@ class _Replay:
             # ---- contact: the loop's own gathering, impact law and records (salt_core.detect, .records) ------
             st.t = t
             centres = np.ascontiguousarray(sec.centres)
-            n_t = gather_touching(y, centres, np.arange(len(centres), dtype=np.int64), len(centres), ev_k, -1, -1,
-                                  self.rc, touch, normals)
+            whole = np.arange(len(centres), dtype=np.int64)   # the replayed sector is whole: its own window
+            n_t = gather_touching(y, centres, whole, len(centres), ev_k, -1, -1, self.rc, touch, normals)
             v_in, w_in = y[3:6].copy(), y[6:9].copy()
             e = impact_restitution(self.e_dry, self.wet, v_in, normals, n_t, self.rho_s, self.d_s, self.mu_f)
             resolve_contacts(v_in, w_in, normals, n_t, 0.5 * self.d_s, e, self.mu, self.beta0, _RESOLVE_TOL,
                              _RESOLVE_ITER, v_out, w_out)
             y[3:6], y[6:9] = v_out, w_out
             y[9:] = 0.0   # the Basset history restarts at a collision, as in salt_core
-            while not record_collisions(st, coll, touch, normals, n_t, y, v_in, w_in, v_out, w_out, e):
+            while not record_collisions(st, coll, touch, whole, normals, n_t, y, v_in, w_in, v_out, w_out, e):
                 coll = np.concatenate([coll, np.empty_like(coll)])
             # a jump ends at the first collision after the particle left the zone
             if st.entry_coll == 0 and st.left_zone and st.have_takeoff:

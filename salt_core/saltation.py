@@ -31,8 +31,10 @@ STATUS_MESSAGES = {
 }
 FAIL_MESSAGES = {
     _lay.FAIL_NONE: "",
-    _lay.FAIL_COLLISION_CAP: "more collisions in one bed entry than numerics.max_collisions",
-    _lay.FAIL_EXTENSION_CAP: "more sector extensions in one bed entry than numerics.max_extensions",
+    _lay.FAIL_COLLISION_CAP: ("more than numerics.max_collisions collisions while the particle travelled less than "
+                              "one bed-sphere diameter (bouncing in place that was not handed over to enduring "
+                              "contact)"),
+    _lay.FAIL_EXTENSION_CAP: "the sector could not be extended to hold the spheres within one step's reach",
     _lay.FAIL_BUFFER: "a record buffer is full",
     _lay.FAIL_STEP_UNDERFLOW: "the step size fell below the round-off limit",
     _lay.FAIL_NONFINITE: "the state became non-finite",
@@ -46,7 +48,8 @@ ENTRY_OUTCOMES = dict(enumerate(_lay.ENTRY_NAMES))
 
 #: Trajectory.counters: name -> field of the loop state (salt_core.layouts.RUN)
 RUN_COUNTERS = {"collisions": "n_coll", "jumps": "n_jumps", "sectors": "n_sect", "spheres": "n_sph",
-                "steps": "n_steps", "rejected_steps": "n_rej", "rhs_evaluations": "n_rhs", "extensions": "n_ext"}
+                "steps": "n_steps", "rejected_steps": "n_rej", "rhs_evaluations": "n_rhs", "extensions": "n_ext",
+                "dropped_spheres": "n_dropped"}
 
 
 def entry_outcomes(sectors) -> tuple[list, np.ndarray]:
@@ -103,6 +106,8 @@ def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=ma
     cfg[_lay.P_RECORD_PATH] = float(record_path)
     cfg[_lay.P_H_MAX] = h_max
     cfg[_lay.P_MAX_STEPS] = params.numerics.max_steps
+    if params.jumps.definition == "flight":
+        cfg[_lay.P_JUMP_FLIGHT] = params.jumps.flight_min_rel * d_s
     return cfg
 
 
@@ -140,6 +145,8 @@ class Trajectory:
     spheres: np.ndarray        # (n_spheres, 6): sector, i, j, x, y, z
     path: np.ndarray           # (n_points, 4): t, x, y, z at step ends and events
     counters: dict = field(default_factory=dict)
+    #: regime name (salt_core.layouts.REGIMES) -> (time [s], streamwise distance [m]) the run spent in it
+    regimes: dict = field(default_factory=dict)
     params: SaltationParams | None = None
     state0: np.ndarray | None = None   # the release state (9,)
     fixed_bed: bool = False            # True when run on simulate(bed=...): every sector is that bed
@@ -276,11 +283,12 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
             break
         rng.bit_generator.state = start
     counters = {name: int(out[field]) for name, field in RUN_COUNTERS.items()}
+    regimes = {name: (float(out[f"t_{name}"]), float(out[f"x_{name}"])) for name, _ in _lay.REGIMES}
     return Trajectory(status=STATUS_NAMES[int(out["status"])], reason=FAIL_MESSAGES[int(out["reason"])],
                       t_end=float(final[0]), final_state=final[1:].copy(),
                       jumps=jumps[:out["n_jumps"]], collisions=coll[:out["n_coll"]],
                       sectors=sects[:out["n_sect"]], spheres=sph[:out["n_sph"]],
-                      path=path[:out["n_path"]], counters=counters, params=params, state0=y0,
+                      path=path[:out["n_path"]], counters=counters, regimes=regimes, params=params, state0=y0,
                       fixed_bed=bed is not None)
 
 

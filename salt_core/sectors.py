@@ -18,30 +18,73 @@ from salt_core import lattice as _lattice
 from salt_core._jit import kernel
 from salt_core.detect import chord_deviation, fixed_candidates, near_sites
 from salt_core.events import time_to_level
+from salt_core.records import account
 from salt_core.layouts import (ENTRY_LEFT, ENTRY_OPEN, FAIL_BUFFER, FAIL_EXTENSION_CAP, FAIL_NONE, P_DB, P_KIND,
-                               P_MAX_EXT, P_SIGMA, P_Y0H, SECT_CENTRE_X, SECT_CENTRE_Z, SECT_COLLISIONS,
+                               P_SIGMA, P_Y0H, SECT_CENTRE_X, SECT_CENTRE_Z, SECT_COLLISIONS,
                                SECT_EXTENSIONS, SECT_FIRST_SPHERE, SECT_FOOTPRINT_I, SECT_FOOTPRINT_J,
                                SECT_N_SPHERES, SECT_ORIGIN_X, SECT_ORIGIN_Z, SECT_OUTCOME, SECT_SHIFT_X,
                                SECT_SHIFT_Z, SECT_T_ENTRY, SECT_T_EXIT, SECT_THETA, SECT_X, SECT_X_EXIT, SECT_Y0,
                                SPH_I, SPH_J, SPH_SECTOR, SPH_X, SPH_Y, SPH_Z)
 
-
-@kernel
-def record_spheres(sph, n_sph, sector, sites, centres, first, n):
-    """Append the sector's spheres first..n-1 to the sphere records; returns the new record count."""
-    for k in range(first, n):
-        sph[n_sph, SPH_SECTOR] = sector
-        sph[n_sph, SPH_I] = sites[k, 0]
-        sph[n_sph, SPH_J] = sites[k, 1]
-        sph[n_sph, SPH_X] = centres[k, 0]
-        sph[n_sph, SPH_Y] = centres[k, 1]
-        sph[n_sph, SPH_Z] = centres[k, 2]
-        n_sph += 1
-    return n_sph
+# extensions one search may need at most: a safety limit far above the reach of any step (a few dozen)
+MAX_EXTENSIONS_AT_ONCE = 4096
 
 
 @kernel
-def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, grid, sects, sph):
+def record_spheres(st, sph, sites, centres, ids, lo, hi, first):
+    """Number the new spheres lo..hi-1 of the window (``ids[k] = -1``; a sphere brought back keeps its id) in the
+    order drawn, and append them to the sphere records of the current entry (its rows start at ``first``)."""
+    for k in range(lo, hi):
+        if ids[k] >= 0:
+            continue
+        ids[k] = st.n_sph - first
+        row = sph[st.n_sph]
+        row[SPH_SECTOR] = st.sector
+        row[SPH_I] = sites[k, 0]
+        row[SPH_J] = sites[k, 1]
+        row[SPH_X] = centres[k, 0]
+        row[SPH_Y] = centres[k, 1]
+        row[SPH_Z] = centres[k, 2]
+        st.n_sph += 1
+
+
+@kernel
+def drop_out_of_reach(st, x, z, keep, sites, centres, ids, grid):
+    """Make room in a full window, or one that outgrew its grid: the spheres farther than ``keep`` [m]
+    horizontally from (x, z) [m] leave it (their grid cells marked with their ids, so that an extension over their
+    sites brings the same spheres back from the records), the others close up, in order. The contact spheres are
+    within reach and stay."""
+    mask = grid.shape[0] - 1
+    m = 0
+    for k in range(st.n_sites):
+        dx = centres[k, 0] - x
+        dz = centres[k, 2] - z
+        ci = sites[k, 0] & mask
+        cj = sites[k, 1] & mask
+        if dx * dx + dz * dz > keep * keep:
+            if grid[ci, cj] == k:
+                grid[ci, cj] = _bed.dropped_mark(ids[k])
+            continue
+        if m != k:
+            sites[m, 0] = sites[k, 0]
+            sites[m, 1] = sites[k, 1]
+            for c in range(3):
+                centres[m, c] = centres[k, c]
+            ids[m] = ids[k]
+            if st.contact_k == k:
+                st.contact_k = m
+            if st.contact_k2 == k:
+                st.contact_k2 = m
+        m += 1
+    st.entry_dropped += st.n_sites - m
+    st.n_dropped += st.n_sites - m
+    st.n_sites = m
+    # the kept sites at their new indices (over the marks of far sites that shared their cells)
+    _lattice.grid_insert(grid, sites, 0, m)
+
+
+@kernel
+def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, ids, grid, sects, sph):
     """A new bed entry at the state ``y`` (derivative ``f0``): its sector drawn around the anticipated collision
     point (or the fixed bed), its row of the sector records opened. Returns False if a record buffer is full."""
     # constant-acceleration extrapolation of the path to the contact level of a sphere at y = 0
@@ -70,6 +113,8 @@ def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, grid, sect
     st.sin_theta = math.sin(theta)
     st.fi = 0
     st.fj = 0
+    for k in range(n_sites):
+        ids[k] = -1
     if st.n_sect >= sects.shape[0] or st.n_sph + n_sites > sph.shape[0]:
         return False
     sector = st.n_sect
@@ -95,18 +140,21 @@ def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, grid, sect
         row[SECT_X_EXIT + i] = math.nan
     row[SECT_T_EXIT] = math.nan
     st.sector = sector
-    st.n_sph = record_spheres(sph, st.n_sph, sector, sites, centres, 0, n_sites)
+    record_spheres(st, sph, sites, centres, ids, 0, n_sites, st.n_sph)
     st.n_sect += 1
     st.n_ext_entry = 0
     st.entry_coll = 0
+    st.entry_dropped = 0
+    st.anchor_coll = 0
     return True
 
 
 @kernel(inline=True)
-def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, grid, cand, sph, sects):
+def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, ids, grid, cand, sph, sects):
     """Extend the current sector (paper: by the base's spheres, toward the missing site nearest to (x, z), the
     direction the particle is going) until it holds every lattice site within horizontal ``radius`` [m] of (x, z)
-    [m]; its spheres there into ``cand``. Returns (n_cand, reason), with reason FAIL_NONE, or FAIL_EXTENSION_CAP /
+    [m]; its spheres there into ``cand``. A full window first drops the spheres out of the particle's reach
+    (:func:`drop_out_of_reach`). Returns (n_cand, reason), with reason FAIL_NONE, or FAIL_EXTENSION_CAP /
     FAIL_BUFFER if the sector could not be extended (then the run fails)."""
     kind = int(cfg[P_KIND])
     d_b = cfg[P_DB]
@@ -115,32 +163,48 @@ def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, grid, cand,
     c = st.cos_theta
     s = st.sin_theta
     pu, pw = _lattice._to_turned_frame(d_b, ox, oz, c, s, x, z)
+    first = int(sects[st.sector, SECT_FIRST_SPHERE])
+    n_ext = 0
     while True:
-        n_cand, missing, mi, mj = near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, cand)
+        n_cand, missing, mi, mj, stale = near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, cand)
+        if stale:
+            # the window spans more than its grid: what lies beyond the particle's reach goes first (a window
+            # within reach spans less than the grid, see salt_core.trajectory._bed_buffers)
+            n_before = st.n_sites
+            drop_out_of_reach(st, x, z, max(radius, st.window_radius), sites, centres, ids, grid)
+            if st.n_sites < n_before:
+                continue
         if not missing:
             return n_cand, FAIL_NONE
-        if st.n_ext_entry >= int(cfg[P_MAX_EXT]):
+        if n_ext >= MAX_EXTENSIONS_AT_ONCE:
             return n_cand, FAIL_EXTENSION_CAP
+        if st.n_sites + base.shape[0] > sites.shape[0]:
+            drop_out_of_reach(st, x, z, max(radius, st.window_radius), sites, centres, ids, grid)
+            if st.n_sites + base.shape[0] > sites.shape[0]:
+                return n_cand, FAIL_BUFFER
+            continue   # the candidates' window indices have changed
         if st.n_sph + base.shape[0] > sph.shape[0]:
             return n_cand, FAIL_BUFFER
         fx_c, fz_c = _lattice._site_xz_turned(kind, d_b, ox, oz, c, s, st.fi, st.fj)
         mx, mz = _lattice._site_xz_turned(kind, d_b, ox, oz, c, s, mi, mj)
         n_old = st.n_sites
         n_sites, fi, fj = _bed.extend_into(rng, kind, d_b, cfg[P_SIGMA], ox, oz, st.theta, st.y0, base, sites,
-                                           centres, n_old, grid, st.fi, st.fj, mx - fx_c, mz - fz_c)
+                                           centres, n_old, grid, st.fi, st.fj, mx - fx_c, mz - fz_c, ids, sph,
+                                           first)
         st.n_sites = n_sites
         st.fi = fi
         st.fj = fj
-        st.n_sph = record_spheres(sph, st.n_sph, st.sector, sites, centres, n_old, n_sites)
+        record_spheres(st, sph, sites, centres, ids, n_old, n_sites, first)
         st.n_ext_entry += 1
-        sects[st.sector, SECT_N_SPHERES] = n_sites
+        n_ext += 1
+        sects[st.sector, SECT_N_SPHERES] = st.n_sph - first
         sects[st.sector, SECT_EXTENSIONS] = st.n_ext_entry
         sects[st.sector, SECT_FOOTPRINT_I] = fi
         sects[st.sector, SECT_FOOTPRINT_J] = fj
 
 
 @kernel(inline=True)
-def step_candidates(st, y, Q, rc, rng, cfg, fixed, base, sites, centres, grid, cand, sph, sects):
+def step_candidates(st, y, Q, rc, rng, cfg, fixed, base, sites, centres, ids, grid, cand, sph, sects):
     """The spheres a step in the zone could touch, into ``cand``: those within R_c of the path, whose horizontal
     projection lies within half the chord plus the path's deviation from it of the chord's midpoint; the sector
     extended until it holds them all. Returns (n_cand, deviation [m], reason)."""
@@ -152,18 +216,27 @@ def step_candidates(st, y, Q, rc, rng, cfg, fixed, base, sites, centres, grid, c
     radius = (rc + 0.5 * math.sqrt(bx * bx + bz * bz) + deviation) * (1.0 + 1e-9)
     if fixed.shape[0] > 0:
         return fixed_candidates(centres, st.n_sites, mx, mz, radius, cand), deviation, FAIL_NONE
-    n_cand, reason = extend_to_hold(st, mx, mz, radius, rng, cfg, base, sites, centres, grid, cand, sph, sects)
+    n_cand, reason = extend_to_hold(st, mx, mz, radius, rng, cfg, base, sites, centres, ids, grid, cand, sph,
+                                    sects)
     return n_cand, deviation, reason
 
 
 @kernel(inline=True)
-def leave_zone(st, t_exit, state, sects, grid, sites, fixed):
+def leave_zone(st, t_exit, state, sects, grid, sites, fixed, sph):
     """The particle leaves the zone at ``t_exit`` [s] in ``state``: its entry ends (the rest of the step is above
-    every sphere) and the sector is dropped."""
+    every sphere) and the sector is dropped, with the grid's marks of the spheres its window had dropped."""
+    account(st, t_exit, state[0])
     st.in_zone = False
+    sector = st.sector
     if fixed.shape[0] == 0:
         _lattice.grid_clear(grid, sites, st.n_sites)
-    sector = st.sector
+        if st.entry_dropped > 0:
+            mask = grid.shape[0] - 1
+            for row in range(int(sects[sector, SECT_FIRST_SPHERE]), st.n_sph):
+                ci = int(sph[row, SPH_I]) & mask
+                cj = int(sph[row, SPH_J]) & mask
+                if grid[ci, cj] <= -2:
+                    grid[ci, cj] = -1
     sects[sector, SECT_OUTCOME] = ENTRY_LEFT
     sects[sector, SECT_COLLISIONS] = st.entry_coll
     sects[sector, SECT_T_EXIT] = t_exit

@@ -40,12 +40,13 @@ from salt_core.layouts import (C_MU, C_RC, C_UREG, ENTRY_PASSED, ENTRY_STUCK, FA
                                FAIL_NONE, FAIL_NONFINITE, FAIL_STEP_BUDGET, FAIL_STEP_UNDERFLOW, FAILED, M_D,
                                M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE, M_RHO_S, M_SHEAR_LIFT_ON, M_SPIN_TORQUE_ON,
                                M_Y_R, MAX_JUMPS, MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE, N_CTX, P_BETA0,
-                               P_COLLAPSE_DT, P_DB, P_E, P_H_MAX, P_KIND, P_MAX_COLL, P_MAX_EXT, P_MAX_JUMPS,
-                               P_MAX_STEPS, P_MU, P_MU_F, P_RECORD_PATH, P_RINGS, P_RTOL, P_T0, P_T_MAX,
-                               P_V_REST, P_WET, P_Y_HIGH, P_Y_LOW, PASSED_THROUGH, RUNNING, SECT_COLLISIONS,
+                               P_COLLAPSE_DT, P_DB, P_E, P_H_MAX, P_JUMP_FLIGHT, P_KIND, P_MAX_COLL, P_MAX_EXT,
+                               P_MAX_JUMPS, P_MAX_STEPS, P_MU, P_MU_F, P_RECORD_PATH, P_RINGS, P_RTOL, P_T0,
+                               P_T_MAX, P_V_REST, P_WET, P_Y_HIGH, P_Y_LOW, PASSED_THROUGH, RUNNING, SECT_COLLISIONS,
                                SECT_Y, STUCK, SUSPENDED, TIME_LIMIT)
 from salt_core.motion import contact_forces, project_onto_contact
-from salt_core.records import (finish_run, record_collisions, record_jump, record_path_point, record_takeoff)
+from salt_core.records import (account, finish_run, record_collisions, record_jump, record_path_point,
+                               record_takeoff)
 from salt_core.sectors import close_entry, extend_to_hold, leave_zone, open_sector, step_candidates
 
 
@@ -63,18 +64,31 @@ def _state_buffers(state0, n_state):
 
 @kernel(allocates=True)
 def _bed_buffers(cfg, rc, travel, fixed):
-    """Candidate list, hash grid, base sector, and the current sector's sites and centres (room for every
-    extension). A candidate search reaches R_c + half the chord + the path's deviation from the chord from the
-    chord's midpoint, the last two each at most the step's path bound (a step whose bound exceeds STEP_REACH times
-    its travel is taken again): the candidate buffer and the grid hold every site within that reach."""
+    """Candidate list, hash grid, base sector, and the current sector's window: its sites, centres and sphere ids.
+    A candidate search reaches R_c + half the chord + the path's deviation from the chord from the chord's midpoint,
+    the last two each at most the step's path bound (a step whose bound exceeds STEP_REACH times its travel is taken
+    again): the candidate buffer and the grid hold every site within that reach. The window holds
+    ``numerics.max_extensions`` extensions, and at least twice the sites within :func:`window_radius`, so that a
+    full window dropping what lies beyond that radius has room for many extensions more."""
     d_b = cfg[P_DB]
     reach_sites = (rc + 1.5 * STEP_REACH * travel) / d_b + 1.0
     cand = np.empty(max(MAX_CANDIDATES, int(math.pi * (reach_sites + 1.0) ** 2 / 0.8660254) + 16), dtype=np.int64)
-    side = _lattice.grid_side(reach_sites)
+    # a window that dropped what lies beyond window_radius spans less than a grid side (1.16: lattice index steps
+    # per d_b, hexagonal)
+    side = _lattice.grid_side(max(reach_sites, 1.16 * window_radius(cfg, rc, travel) / d_b + 1.0))
     grid = -np.ones((side, side), dtype=np.int64)
     base = _lattice.base_sites(int(cfg[P_KIND]), int(cfg[P_RINGS]))
-    capacity = max(base.shape[0] * (int(cfg[P_MAX_EXT]) + 1), fixed.shape[0])
-    return cand, grid, base, np.zeros((capacity, 2), dtype=np.int64), np.zeros((capacity, 3))
+    kept_sites = int(math.pi * (window_radius(cfg, rc, travel) / d_b + 1.0) ** 2 / 0.8660254) + 1
+    capacity = max(base.shape[0] * (int(cfg[P_MAX_EXT]) + 1), fixed.shape[0], 2 * kept_sites + base.shape[0])
+    return (cand, grid, base, np.zeros((capacity, 2), dtype=np.int64), np.zeros((capacity, 3)),
+            np.zeros(capacity, dtype=np.int64))
+
+
+@kernel
+def window_radius(cfg, rc, travel):
+    """The horizontal distance [m] from the particle beyond which a full window drops spheres: the reach of a step's
+    candidate search from the particle, and the reach of the extensions that searches make, with a base of room."""
+    return rc + 2.0 * STEP_REACH * travel + 2.0 * (cfg[P_RINGS] + 1.0) * cfg[P_DB]
 
 
 @kernel(allocates=True)
@@ -124,13 +138,15 @@ def _begin(st, y, model, cfg, break_on):
     st.t_last_bed = -1e300
     st.in_zone = y[1] < cfg[P_Y_HIGH]
     st.build_now = st.in_zone
+    st.t_acc = st.t
+    st.x_acc = y[0]
     st.h = min(1e-3 * math.sqrt(model[M_D] / 9.81), cfg[P_H_MAX])
 
 
 # ---- one pass of the loop --------------------------------------------------------------------------------------
 @kernel(inline=True)
-def plan_step(st, y, f0, model, cfg, rng, fixed, flight, ctx, base, sites, centres, grid, cand, sph, sects,
-              kink_at, n_kinks, rc, travel):
+def plan_step(st, y, f0, model, cfg, rng, fixed, flight, ctx, base, sites, centres, ids, grid, cand, sph,
+              sects, kink_at, n_kinks, rc, travel):
     """The next step's size ``st.h``: within the time limit; in the zone, at most ``travel`` [m] at the start
     speed; ending just past a kink it would cross. At the release in the zone the sector first holds every sphere
     the particle could overlap, and the particle is lifted onto one it lies inside. Returns False if that fails."""
@@ -140,8 +156,8 @@ def plan_step(st, y, f0, model, cfg, rng, fixed, flight, ctx, base, sites, centr
     st.n_cand = 0
     if st.in_zone:
         if st.t == cfg[P_T0] and st.sector == 0 and fixed.shape[0] == 0:
-            n_cand, reason = extend_to_hold(st, y[0], y[2], rc, rng, cfg, base, sites, centres, grid, cand, sph,
-                                            sects)
+            n_cand, reason = extend_to_hold(st, y[0], y[2], rc, rng, cfg, base, sites, centres, ids, grid, cand,
+                                            sph, sects)
             st.n_cand = n_cand
             if reason != FAIL_NONE:
                 st.status = FAILED
@@ -290,8 +306,8 @@ def _break_events(st, y, y_new, K, Q, model, flight, ctx, cfg, slip, ev9, break_
 
 
 @kernel(inline=True)
-def _sphere_events(st, y, Q, rc, travel, rng, cfg, fixed, base, sites, centres, grid, cand, sph, sects, ev6, s_ev,
-                   ev):
+def _sphere_events(st, y, Q, rc, travel, rng, cfg, fixed, base, sites, centres, ids, grid, cand, sph, sects, ev6,
+                   s_ev, ev):
     """The first contact with a candidate sphere inside a zone step, if before ``s_ev``: (s_ev, ev, ev_k, redo),
     with redo True if the step must be taken again, shorter (its path bound exceeds its reach; ``st.h`` set)."""
     ev_k = -1
@@ -300,8 +316,8 @@ def _sphere_events(st, y, Q, rc, travel, rng, cfg, fixed, base, sites, centres, 
         # much faster at its end than at its start (a grain falling from its apex): the same step, shorter
         st.h *= 0.9 * STEP_REACH * travel / path_bound
         return s_ev, ev, ev_k, True
-    n_cand, deviation, reason = step_candidates(st, y, Q, rc, rng, cfg, fixed, base, sites, centres, grid, cand,
-                                                sph, sects)
+    n_cand, deviation, reason = step_candidates(st, y, Q, rc, rng, cfg, fixed, base, sites, centres, ids, grid,
+                                                cand, sph, sects)
     st.n_cand = n_cand
     if reason != FAIL_NONE:
         st.status = FAILED
@@ -327,6 +343,7 @@ def advance(st, y, y_new, f0, K, model, flight, ctx, err, n_kinks, break_prev, b
     if not no_progress(y_new, st.x_event, st.y_event, st.z_event, model[M_D]):
         st.stalled = 0
     st.t += h
+    account(st, st.t, y_new[0])
     for i in range(y.shape[0]):
         y[i] = y_new[i]
     if st.mode != MODE_FREE:
@@ -355,8 +372,8 @@ def advance(st, y, y_new, f0, K, model, flight, ctx, err, n_kinks, break_prev, b
 
 
 @kernel
-def impact(st, y, model, cfg, ctx, centres, cand, ev_k, coll, jumps, sects, touch, normals, v_in, w_in, v_out,
-           w_out, slip, tmp, work, scratch):
+def impact(st, y, model, cfg, ctx, centres, ids, cand, ev_k, coll, jumps, sects, touch, normals, v_in, w_in,
+           v_out, w_out, slip, tmp, work, scratch):
     """A collision at ``y`` with every sphere touching at this instant, resolved together; its records, the jump it
     ends, and the motion after it. Returns False if a record buffer is full."""
     d_s = model[M_D]
@@ -378,19 +395,33 @@ def impact(st, y, model, cfg, ctx, centres, cand, ev_k, coll, jumps, sects, touc
         y[6 + i] = w_out[i]
     for i in range(9, y.shape[0]):
         y[i] = 0.0   # the Basset history restarts at a collision (salt_core.dynamics)
-    if not record_collisions(st, coll, touch, normals, n_t, y, v_in, w_in, v_out, w_out, e):
+    if not record_collisions(st, coll, touch, ids, normals, n_t, y, v_in, w_in, v_out, w_out, e):
         st.status = FAILED
         st.reason = FAIL_BUFFER
         return False
-    # a jump ends at the first collision after the particle left the zone
-    if st.entry_coll == 0 and st.left_zone and st.have_takeoff:
+    # a jump ends at the first collision after the particle left the zone, or (jumps.definition = "flight") at
+    # the end of a free flight that went far enough
+    jump_flight = cfg[P_JUMP_FLIGHT]
+    if jump_flight > 0.0:
+        ends_jump = (not in_contact and st.have_takeoff
+                     and (y[0] - st.to_x) ** 2 + (y[2] - st.to_z) ** 2 >= jump_flight * jump_flight)
+    else:
+        ends_jump = st.entry_coll == 0 and st.left_zone and st.have_takeoff
+    if ends_jump:
         record_jump(st, jumps, y, v_in, d_s, cfg[P_DB])
         if st.n_jumps >= int(cfg[P_MAX_JUMPS]):
             st.status = MAX_JUMPS
     st.left_zone = False
     st.entry_coll += 1
     sects[st.sector, SECT_COLLISIONS] = st.entry_coll
-    if st.entry_coll > int(cfg[P_MAX_COLL]) and st.status == RUNNING:
+    # bouncing that does not get on is an inelastic collapse the hand-over to enduring contact missed: a safety
+    # limit on the collisions within one bed-sphere diameter of travel, never on an entry's length
+    if st.anchor_coll == 0 or (y[0] - st.anchor_x) ** 2 + (y[2] - st.anchor_z) ** 2 > cfg[P_DB] ** 2:
+        st.anchor_x = y[0]
+        st.anchor_z = y[2]
+        st.anchor_coll = 0
+    st.anchor_coll += 1
+    if st.anchor_coll > int(cfg[P_MAX_COLL]) and st.status == RUNNING:
         st.status = FAILED
         st.reason = FAIL_COLLISION_CAP
     st.have_takeoff = True
@@ -408,16 +439,20 @@ def impact(st, y, model, cfg, ctx, centres, cand, ev_k, coll, jumps, sects, touc
 
 
 @kernel(inline=True)
-def take_event(st, y, f0, K, Q, tmp, model, flight, ctx, cfg, err, s_ev, ev, ev_k, q_ready, break_prev, slip,
-               centres, cand, coll, jumps, sects, touch, normals, v_in, w_in, v_out, w_out, work, scratch):
-    """To the event ``ev`` at the fraction ``s_ev`` of the step, and what it changes. Returns False if a record
-    buffer is full (the run then ends at once)."""
+def take_event(st, y, f0, K, Q, tmp, model, flight, cfg, err, s_ev, ev, ev_k, q_ready, break_prev, centres, ids,
+               cand, coll, jumps, sects, contact, work):
+    """To the event ``ev`` at the fraction ``s_ev`` of the step, and what it changes (``contact``: the buffers of
+    :func:`_contact_buffers`). Returns False if a record buffer is full (the run then ends at once)."""
+    ctx, slip, normals, touch, v_in, w_in, v_out, w_out, rwork, lin, idx = contact
     q_ready = dense_ready(q_ready, st.h, K, Q)
     dense_eval(y, Q, s_ev, tmp)
     st.t += s_ev * st.h
+    account(st, st.t, tmp[0])
     # events that follow each other while nothing happens: the contact modes are cycling (measured from the last
-    # event, not from the step's start: the steps between such events are as short as they)
-    st.stalled = st.stalled + 1 if no_progress(tmp, st.x_event, st.y_event, st.z_event, model[M_D]) else 0
+    # event, not from the step's start: the steps between such events are as short as they); so do collisions
+    # closer in time than an inelastic collapse's bounces (between two spheres whose groove the modes refuse)
+    quick = ev == EV_CONTACT and st.t - st.last_coll_t < cfg[P_COLLAPSE_DT]
+    st.stalled = st.stalled + 1 if quick or no_progress(tmp, st.x_event, st.y_event, st.z_event, model[M_D]) else 0
     if ev == EV_DRAG_BREAK and st.stalled >= MAX_STALLED:
         st.drag_rule = DRAG_HELD
     for b in range(2):
@@ -456,8 +491,8 @@ def take_event(st, y, f0, K, Q, tmp, model, flight, ctx, cfg, err, s_ev, ev, ev_
         if st.mode != MODE_FREE:
             project_onto_contact(st.mode, y, model, ctx)
     elif ev == EV_CONTACT:
-        if not impact(st, y, model, cfg, ctx, centres, cand, ev_k, coll, jumps, sects, touch, normals, v_in, w_in,
-                      v_out, w_out, slip, tmp, work, scratch):
+        if not impact(st, y, model, cfg, ctx, centres, ids, cand, ev_k, coll, jumps, sects, touch, normals, v_in,
+                      w_in, v_out, w_out, slip, tmp, work, (rwork, lin, idx)):
             return False
     restart(st.mode, y, model, flight, ctx, f0, st.drag_rule)
     st.n_rhs += 1
@@ -477,6 +512,7 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     travel = TRAVEL_FRACTION * rc   # the most a zone step may travel at its start speed [m]
     state = _state_buffers(state0, 9 + history_size(model))
     bed = _bed_buffers(cfg, rc, travel, fixed)
+    st.window_radius = window_radius(cfg, rc, travel)
     contact = _contact_buffers(rc, cfg[P_MU], cfg[P_V_REST])
     breaks = _break_buffers(model)
     _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final, rc, travel, state, bed, contact,
@@ -489,9 +525,8 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
           breaks):
     """The loop of :func:`run_trajectory`: one pass per step, until the run ends."""
     y, y_new, tmp, work, f0, K, Q, ev9, ev6 = state
-    cand, grid, base, sites, centres = bed
+    cand, grid, base, sites, centres, ids = bed
     ctx, slip, normals, touch, v_in, w_in, v_out, w_out, rwork, lin, idx = contact
-    scratch = (rwork, lin, idx)
     kink_at, break_on, break_prev, break_end, flight = breaks
     t_max = cfg[P_T_MAX]
     record_path = cfg[P_RECORD_PATH] != 0.0
@@ -508,15 +543,15 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
             break
         if st.build_now:
             st.build_now = False
-            if not open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, grid, sects, sph):
+            if not open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, ids, grid, sects, sph):
                 st.status = FAILED
                 st.reason = FAIL_BUFFER
                 break
         if st.t >= t_max:
             st.status = SUSPENDED if st.t_last_bed < 0.5 * (t_max + cfg[P_T0]) else TIME_LIMIT
             break
-        if not plan_step(st, y, f0, model, cfg, rng, fixed, flight, ctx, base, sites, centres, grid, cand, sph,
-                         sects, kink_at, n_kinks, rc, travel):
+        if not plan_step(st, y, f0, model, cfg, rng, fixed, flight, ctx, base, sites, centres, ids, grid, cand,
+                         sph, sects, kink_at, n_kinks, rc, travel):
             break
         err = dp5_step(st.mode, y, f0, st.h, flight, ctx, atol, cfg[P_RTOL], K, y_new, work)
         st.n_rhs += 6
@@ -548,7 +583,7 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
         if st.in_zone:
             q_ready = dense_ready(q_ready, st.h, K, Q)
             s_ev, ev, ev_k, redo = _sphere_events(st, y, Q, rc, travel, rng, cfg, fixed, base, sites, centres,
-                                                  grid, cand, sph, sects, ev6, s_ev, ev)
+                                                  ids, grid, cand, sph, sects, ev6, s_ev, ev)
             if st.status != RUNNING:
                 break
             if redo:
@@ -565,7 +600,7 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
         # ---- zone exit and apex inside the step, then to its end or to its event ----------------------------
         if s_exit <= min(s_ev, 1.0):
             dense_eval(y, Q, s_exit, ev9)
-            leave_zone(st, st.t + s_exit * st.h, ev9, sects, grid, sites, fixed)
+            leave_zone(st, st.t + s_exit * st.h, ev9, sects, grid, sites, fixed, sph)
         if s_apex <= min(s_ev, 1.0):
             dense_eval(y, Q, s_apex, ev9)
             if ev9[1] > st.max_y:
@@ -574,9 +609,8 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
                 record_path_point(st, path, st.t + s_apex * st.h, ev9)
         if ev == EV_NONE:
             advance(st, y, y_new, f0, K, model, flight, ctx, err, n_kinks, break_prev, break_end, slip, cfg)
-        elif not take_event(st, y, f0, K, Q, tmp, model, flight, ctx, cfg, err, s_ev, ev, ev_k, q_ready,
-                            break_prev, slip, centres, cand, coll, jumps, sects, touch, normals, v_in, w_in,
-                            v_out, w_out, work, scratch):
+        elif not take_event(st, y, f0, K, Q, tmp, model, flight, cfg, err, s_ev, ev, ev_k, q_ready, break_prev,
+                            centres, ids, cand, coll, jumps, sects, contact, work):
             break
         if record_path:
             record_path_point(st, path, st.t, y)

@@ -36,13 +36,17 @@ def runs():
                                    state0=[0.00005, 0.009, 0.00002, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
 
 
+# the counters hashed: those of the runs when the digests were stored (a counter added later has its own tests)
+COUNTERS = ("collisions", "jumps", "sectors", "spheres", "steps", "rejected_steps", "rhs_evaluations", "extensions")
+
+
 def run_digest(run):
     h = hashlib.sha256()
     h.update(run.status.encode())
     h.update(run.reason.encode())
     for a in (run.final_state, run.jumps, run.collisions, run.sectors, run.spheres, run.path):
         h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
-    for k in sorted(run.counters):
+    for k in sorted(COUNTERS):
         h.update(f"{k}={run.counters[k]}".encode())
     return h.hexdigest()
 

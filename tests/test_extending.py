@@ -48,8 +48,8 @@ from salt_core.saltation import simulate
 log = []
 take_event = tr.take_event
 
-def logged(st, y, f0, K, Q, tmp, model, flight, ctx, cfg, err, s_ev, ev, *rest):
-    ok = take_event(st, y, f0, K, Q, tmp, model, flight, ctx, cfg, err, s_ev, ev, *rest)
+def logged(st, y, f0, K, Q, tmp, model, flight, cfg, err, s_ev, ev, *rest):
+    ok = take_event(st, y, f0, K, Q, tmp, model, flight, cfg, err, s_ev, ev, *rest)
     log.append({"ev": int(ev), "t": float(st.t), "re": float(particle_reynolds(y, model)),
                 "branch": float(flight[M_DRAG_LAW])})
     return ok

@@ -1,0 +1,132 @@
+"""Robust over the parameter space: bed entries of any length (the sector as a moving window), motion inside the zone
+as a measured regime, chatter and wedges that end physically, and the jump definition users choose.
+
+The named cases are parameter sets of the fuzz harness (salt_core.fuzz) that once ended `failed`: a light grain
+that hops inside the zone for its whole life, a coarse grain rolling and sliding over a fine cubic bed, a grain
+that grazes a crest where its normal force vanishes, and a grain wedged between two spheres with high friction.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+
+from salt_core import layouts as L
+from salt_core.fuzz import _one
+from salt_core.params import SaltationParams
+from salt_core.saltation import COLLISION_COLUMNS, simulate
+
+C = COLLISION_COLUMNS.index
+NAMED = {
+    "light_hops": (0, {"particle": {"diameter": 0.8733e-3, "density": 1050.0},
+                       "bed": {"kind": "hexagonal", "diameter": 1.246e-3, "sigma_rel": 0.0841},
+                       "flow": {"u_star": 0.008554},
+                       "contact": {"restitution": 0.5834, "friction": 0.4585, "beta0": -0.07703},
+                       "start": {"height_rel": 2.527, "velocity_rel": 1.184}}),
+    "coarse_rolls": (0, {"particle": {"diameter": 3.286e-3}, "bed": {"kind": "cubic", "diameter": 1.009e-3,
+                                                                     "sigma_rel": 0.1556},
+                         "flow": {"u_star": 0.02184},
+                         "contact": {"restitution": 0.3752, "friction": 0.7056, "beta0": -0.1867, "wet": True},
+                         "start": {"height_rel": 2.099, "velocity_rel": 1.396}}),
+    "grazes_crest": (1, {"particle": {"diameter": 1.015e-3}, "bed": {"kind": "hexagonal", "diameter": 1.159e-3,
+                                                                     "sigma_rel": 0.3874},
+                         "flow": {"u_star": 0.05907},
+                         "contact": {"restitution": 0.5341, "friction": 0.4457, "beta0": 0.3832, "wet": True},
+                         "start": {"height_rel": 4.236, "velocity_rel": 0.09725}}),
+}
+
+
+def _named(name, **extra):
+    seed, overrides = NAMED[name]
+    overrides = {**overrides, "numerics": {"max_jumps": 200, "rtol": 3e-7}, **extra}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = SaltationParams().replace(**overrides)
+    return p, simulate(p, np.random.default_rng(seed), record_path=False)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    return {name: _named(name) for name in NAMED}
+
+
+@pytest.mark.parametrize("name", sorted(NAMED))
+def test_the_named_cases_end_physically_with_their_regimes_accounted(runs, name):
+    p, run = runs[name]
+    assert run.status in ("time_limit", "max_jumps", "stuck", "passed_through", "suspended"), run.message
+    # every second and every metre of the run is in exactly one regime
+    assert sum(t for t, _ in run.regimes.values()) == pytest.approx(run.t_end, rel=1e-12)
+    assert sum(x for _, x in run.regimes.values()) == pytest.approx(run.final_state[0] - run.state0[0], rel=1e-9)
+    assert all(t >= 0.0 for t, _ in run.regimes.values())
+
+
+def test_a_grain_that_hops_inside_the_zone_for_its_life_is_a_regime_with_statistics(runs):
+    p, run = runs["light_hops"]
+    assert run.status == "time_limit" and len(run.jumps) == 0   # it never leaves the zone: no jump of the paper's
+    hops_t, hops_x = run.regimes["hops"]
+    assert hops_t > 0.9 * p.numerics.t_max and hops_x > 100 * p.bed.diameter
+    # one bed entry for the whole life, far longer than a window holds: spheres out of reach were dropped
+    assert len(run.sectors) == 1 and run.counters["dropped_spheres"] > 0
+    # ... and with the flight definition the same motion has jumps of the stated least length
+    p2, run2 = _named("light_hops", jumps={"definition": "flight", "flight_min_rel": 2.0})
+    assert len(run2.jumps) > 20
+    flight = np.hypot(run2.jump("length"), run2.jump("lateral_shift"))
+    assert flight.min() >= 2.0 * p2.particle.diameter * (1 - 1e-12)
+
+
+def test_the_rolling_grain_rolls_and_slides_and_its_records_name_the_spheres_it_touched(runs):
+    p, run = runs["coarse_rolls"]
+    assert run.regimes["rolling"][0] > 1.0 and run.regimes["sliding"][0] > 0.5
+    rc = 0.5 * (p.particle.diameter + p.bed.diameter)
+    # through every drop from the window a collision names the entry's sphere it touched: at contact distance
+    for i in range(len(run.sectors)):
+        coll = run.collisions[run.collisions[:, C("sector")] == i]
+        centres = run.sector(i).centres
+        gap = np.linalg.norm(coll[:, C("x"):C("z") + 1] - centres[coll[:, C("sphere")].astype(int)], axis=1) - rc
+        assert np.abs(gap).max() < 1e-6 * rc
+
+
+def test_a_site_the_window_dropped_is_given_back_the_same_sphere(runs):
+    for name in ("light_hops", "coarse_rolls"):
+        p, run = runs[name]
+        for i in range(len(run.sectors)):
+            sites = run.spheres[run.spheres[:, 0] == i][:, 1:3]
+            assert len(np.unique(sites, axis=0)) == len(sites)   # no site drawn twice in one entry
+
+
+def test_a_crest_where_the_normal_force_vanishes_is_no_chatter(runs):
+    # touching a crest at zero normal speed where the contact force is zero: flight and contact both let go, no
+    # collision repeats at the same instant
+    p, run = runs["grazes_crest"]
+    t = run.collisions[:, C("t")]
+    assert np.sum(np.diff(t) == 0.0) <= np.sum(run.collisions[:, C("simultaneous")] > 1)
+    assert run.status == "max_jumps"
+
+
+@pytest.mark.parametrize("index", [164, 325])
+def test_a_wedge_with_high_friction_and_a_creeping_groove_end_physically(index):
+    # 164: a grain between two spheres, mu = 0.91, whose groove pulls off one and whose slide on either runs into
+    # the other (Painleve's paradox): the contacts stick and the wedge holds it. 325: a groove that creeps for
+    # seconds at mu = 0.97 (many steps, no failure)
+    case = _one((index, 0, 200, 30.0))
+    assert case.status != "failed" and not case.error, case.reason
+    if index == 164:
+        assert case.status == "stuck"
+
+
+def test_random_parameter_sets_end_physically():
+    cases = [_one((i, 1, 40, 5.0)) for i in range(60)]
+    bad = [(c.index, c.status, c.reason or c.error) for c in cases if c.status in ("failed", "exception")]
+    assert bad == []
+
+
+def test_the_jump_definition_is_validated():
+    with pytest.raises(ValueError, match="jumps.definition"):
+        SaltationParams().replace(jumps={"definition": "hop"})
+    with pytest.raises(ValueError, match="jumps.flight_min_rel"):
+        SaltationParams().replace(jumps={"flight_min_rel": 0.0})
+
+
+def test_the_regimes_are_declared_once():
+    assert [name for name, _ in L.REGIMES] == ["hops", "flight", "rolling", "sliding", "groove"]
+    assert all(f"t_{name}" in L.RUN.names and f"x_{name}" in L.RUN.names for name, _ in L.REGIMES)
