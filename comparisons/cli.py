@@ -10,12 +10,13 @@ import sys
 def main(argv=None):
     try:
         from comparisons.report import register as register_report
+        from comparisons.sweep import register as register_sweep
         from salt_core.cli import build_parser, run
         from yade_scenes.commands import register as register_yade
     except KeyboardInterrupt:   # Ctrl-C while the packages load: nothing has started
         print("saltation: interrupted (Ctrl-C); nothing was written", file=sys.stderr)
         sys.exit(130)
-    sys.exit(run(argv, build_parser(extra_commands=(register_yade, register_report))))
+    sys.exit(run(argv, build_parser(extra_commands=(register_yade, register_report, register_sweep))))
 
 
 if __name__ == "__main__":

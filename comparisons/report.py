@@ -203,7 +203,7 @@ def _jsonable(value):
     return str(value)
 
 
-def _write_atomically(path: Path, data) -> None:
+def write_atomically(path: Path, data) -> None:
     """Write text or bytes through a temporary file, so an interruption never leaves a half-written file."""
     tmp = path.with_name(path.name + ".tmp")
     if isinstance(data, bytes):
@@ -229,22 +229,22 @@ def _write_section(sections_dir: Path, part: PartResult) -> None:
     names = []
     for n, fig in enumerate(part.section.figures, start=1):
         name = f"{part.key}-figure-{n}.png"
-        _write_atomically(sections_dir / name, fig.png)
+        write_atomically(sections_dir / name, fig.png)
         names.append(name)
     data = section_to_dict(part.section, names)
     data.update(state=part.state, wall_time=part.wall_time)
-    _write_atomically(sections_dir / f"{part.key}.json", json.dumps(data, indent=1, default=_jsonable))
+    write_atomically(sections_dir / f"{part.key}.json", json.dumps(data, indent=1, default=_jsonable))
 
 
 def _write_index(result: ReportResult) -> None:
     from .html import render
-    _write_atomically(result.index, render(result))
+    write_atomically(result.index, render(result))
     summary = {"environment": result.environment, "complete": result.complete, "passed": result.passed,
                "wall_time": result.wall_time, "n_checks": result.n_checks, "n_passed": result.n_passed,
                "parts": [{"key": p.key, "title": p.title, "state": p.state, "wall_time": p.wall_time,
                           "n_checks": p.n_checks, "n_passed": p.n_passed,
                           "error": p.section.error if p.section is not None else ""} for p in result.parts]}
-    _write_atomically(result.out / "report.json", json.dumps(summary, indent=1, default=_jsonable))
+    write_atomically(result.out / "report.json", json.dumps(summary, indent=1, default=_jsonable))
 
 
 # -- running the parts --------------------------------------------------------------------------------------------

@@ -17,4 +17,4 @@ if [ ! -x .venv/bin/python ]; then
     "$PY" -m venv .venv
 fi
 .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[dev]" 2>&1 | grep -v '^WARNING: Location' >&2 || true
-.venv/bin/python -c "import salt_core, numpy, scipy, numba, matplotlib, pytest, hypothesis" 
+.venv/bin/python -c "import salt_core, numpy, scipy, numba, matplotlib, pytest, hypothesis, tqdm, pyarrow, distributed"

@@ -77,6 +77,22 @@ TOML = {
     "jumps": "[numerics]\nmax_jumps = 0\n",
 }
 
+_GRID = '[grid]\n"flow.u_star" = [0.1]\n'
+SWEEP = {
+    "ok": _GRID,
+    "top": '[gird]\n"flow.u_star" = [0.1]\n',
+    "setting": "[sweep]\nrun = 3\n" + _GRID,
+    "runs": "[sweep]\nruns = 0\n" + _GRID,
+    "confidence": "[sweep]\nconfidence = 95\n" + _GRID,
+    "scalar": '[grid]\n"flow.u_star" = 0.1\n',
+    "name": "[grid]\nu_star = [0.1]\n",
+    "key": "[grid]\nflow.ustar = [0.1]\n",
+    "value": '[grid]\n"flow.u_star" = [0.1, 5.0]\n',
+    "uneven": '[[points]]\n"flow.u_star" = 0.1\n[[points]]\n"contact.restitution" = 0.5\n',
+    "base": "[base.contact]\nrestitution = 1.2\n" + _GRID,
+    "base_config": '[base]\nconfig = "base.toml"\n' + _GRID,
+}
+
 # (id, argv, files, expected text in the one error line)
 CLI_CASES = [
     # the command itself
@@ -293,6 +309,53 @@ CLI_CASES = [
     ("report-processes", ["report", "--processes", "0"], {}, "`--processes` must be an integer >= 1 (got 0)"),
     ("report-out-file", ["report", "--out", "f"], {"f": "x"}, "`--out` must be a directory (got 'f', which is a file)"),
     ("report-out-empty", ["report", "--out", ""], {}, "`--out` must name a path (got '')"),
+    # sweep
+    ("sweep-config-missing", ["sweep", "--out", "o"], {}, "the following arguments are required: --config"),
+    ("sweep-config-file-missing", ["sweep", "--config", "s.toml", "--out", "o"], {},
+     "sweep file 's.toml' does not exist"),
+    ("sweep-toml-syntax", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": "[grid\n"},
+     "sweep file 's.toml' is not valid TOML"),
+    ("sweep-top-key", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["top"]},
+     "unknown key 'gird' in the sweep file; did you mean 'grid'?"),
+    ("sweep-setting", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["setting"]},
+     "unknown key 'run' in [sweep]; did you mean 'runs'?"),
+    ("sweep-runs-zero", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["runs"]},
+     "[sweep] `runs` must be an integer in [1, 1e7] (got 0)"),
+    ("sweep-confidence", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["confidence"]},
+     "[sweep] `confidence` must be a number in (0, 1) (got 95)"),
+    ("sweep-no-points", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": "[sweep]\nruns = 2\n"},
+     "give the points as exactly one of [grid] (every combination) and [[points]] (one by one); it has neither"),
+    ("sweep-grid-scalar", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["scalar"]},
+     "[grid]: `flow.u_star` must be a non-empty array of values (got 0.1)"),
+    ("sweep-grid-name", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["name"]},
+     "[grid]: `u_star` must name a parameter as section.key (e.g. flow.u_star)"),
+    ("sweep-grid-key", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["key"]},
+     "point 0 (flow.ustar = 0.1): unknown key in [flow] 'ustar'; did you mean 'u_star'?"),
+    ("sweep-grid-value", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["value"]},
+     "point 1 (flow.u_star = 5.0): `flow.u_star` must be in [0, 2] m/s (got 5.0 m/s)"),
+    ("sweep-points-uneven", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["uneven"]},
+     "[[points]] 0 has no `contact.restitution`; every point must set the same parameters"),
+    ("sweep-base", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["base"]},
+     "[base]: `contact.restitution` must be in [0, 1] (got 1.2)"),
+    ("sweep-base-config", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["base_config"]},
+     "[base]: config file 'base.toml' does not exist"),
+    ("sweep-out-file", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["ok"], "o": "x"},
+     "`--out` must be a directory (got 'o', which is a file)"),
+    ("sweep-out-foreign", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["ok"], "o/notes.txt": "x"},
+     "`--out` 'o' holds files that are not a sweep's (e.g. 'notes.txt'); choose a new directory or empty it"),
+    ("sweep-out-done", ["sweep", "--config", "s.toml", "--out", "o"], {"s.toml": SWEEP["ok"], "o/sweep.json": "{}"},
+     "`--out` 'o' holds a sweep already; add --resume to finish it, or choose a new directory"),
+    ("sweep-resume-other", ["sweep", "--config", "s.toml", "--out", "o", "--resume"],
+     {"s.toml": SWEEP["ok"], "o/sweep.json": '{"format": "saltation-sweep/1", "config": {"seed": 1}}'},
+     "`--resume`: 'o' holds a sweep of another configuration (first difference: seed: 1 there, 0 now)"),
+    ("sweep-processes", ["sweep", "--config", "s.toml", "--out", "o", "--processes", "0"], {"s.toml": SWEEP["ok"]},
+     "`--processes` must be an integer in [1, 1024] (got 0)"),
+    ("sweep-dask-workers", ["sweep", "--config", "s.toml", "--out", "o", "--dask-workers", "none"],
+     {"s.toml": SWEEP["ok"]}, "`--dask-workers` must be an integer in [1, 1024] (got 'none')"),
+    ("sweep-two-executors", ["sweep", "--config", "s.toml", "--out", "o", "--processes", "2", "--scheduler", "x"],
+     {"s.toml": SWEEP["ok"]}, "argument --scheduler: not allowed with argument --processes"),
+    ("sweep-scheduler-empty", ["sweep", "--config", "s.toml", "--out", "o", "--scheduler", " "],
+     {"s.toml": SWEEP["ok"]}, "`--scheduler` must be the address of a Dask scheduler, e.g. tcp://host:8786"),
 ]
 
 
@@ -467,7 +530,7 @@ def test_a_bad_python_call_is_a_clear_error(call, exc, message):
 def test_the_table_is_large_enough():
     assert len(CLI_CASES) + len(PY_CASES) >= 100
     commands = {c[1][0] for c in CLI_CASES}
-    assert {"params", "bed", "simulate", "yade-export", "yade-run", "report"} <= commands
+    assert {"params", "bed", "simulate", "yade-export", "yade-run", "report", "sweep"} <= commands
 
 
 # -- what the bad inputs above must not break: good inputs of the same kinds ------------------------------------
