@@ -165,12 +165,14 @@ def make_executor(processes: int | None = None, scheduler: str | None = None,
     return SerialExecutor() if processes == 1 else ProcessExecutor(processes)
 
 
-def add_executor_arguments(parser, processes_help: str) -> None:
-    """``--processes``, ``--scheduler`` and ``--dask-workers`` (at most one of them) on an argparse parser."""
+def add_executor_arguments(parser, processes_help: str | None) -> None:
+    """``--processes``, ``--scheduler`` and ``--dask-workers`` (at most one of them) on an argparse parser;
+    ``processes_help`` None leaves ``--processes`` out (a command that has its own)."""
     from salt_core.cli import integer_argument
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--processes", type=integer_argument("--processes", 1, 1024), default=None, metavar="P",
-                       help=processes_help)
+    if processes_help is not None:
+        group.add_argument("--processes", type=integer_argument("--processes", 1, 1024), default=None, metavar="P",
+                           help=processes_help)
     group.add_argument("--scheduler", metavar="ADDRESS", default=None,
                        help="run the tasks on the Dask cluster of this scheduler (e.g. tcp://10.0.0.1:8786); "
                             "needs `pip install saltation[distributed]`")
@@ -185,7 +187,8 @@ def executor_from_args(args, default_processes: int | None = None) -> Executor:
         from salt_core.cli import UsageError
         raise UsageError(f"`--scheduler` must be the address of a Dask scheduler, e.g. tcp://host:8786 "
                          f"(got {scheduler!r})")
-    processes = args.processes if args.processes is not None else default_processes
+    processes = getattr(args, "processes", None)
+    processes = processes if processes is not None else default_processes
     return make_executor(processes, scheduler, args.dask_workers)
 
 

@@ -36,7 +36,8 @@ from types import ModuleType
 from .sections import PRESET_NAMES, Check, Figure, Preset, Section, Table
 
 __all__ = ["PARTS", "PartResult", "ReportResult", "write_report", "collect_environment", "yade_version",
-           "git_commit", "section_to_dict", "register", "report_command"]
+           "git_commit", "section_to_dict", "section_from_dict", "write_atomically", "register",
+           "report_command"]
 
 PARTS = ("rebound", "sequences", "sticking", "speed", "literature", "beds")
 TRACEBACK_LINES = 40        # lines of a failed part's traceback kept in the report (its tail)
@@ -319,7 +320,43 @@ def _describe(part: PartResult) -> str:
     return text + (f"; failed: {', '.join(failed)}" if failed else "")
 
 
-def write_report(preset: Preset, out: Path, parts=PARTS, progress=print) -> ReportResult:
+def section_from_dict(data: dict, sections_dir: Path) -> Section:
+    """The Section that :func:`section_to_dict` wrote to ``sections_dir`` (figures read back from their PNGs)."""
+    figures = [Figure(f["title"], (sections_dir / f["file"]).read_bytes(), f.get("caption", ""))
+               for f in data["figures"]]
+    return Section(data["key"], data["title"], summary=data["summary"], figures=figures,
+                   tables=[Table(**t) for t in data["tables"]], checks=[Check(**c) for c in data["checks"]],
+                   parameters=dict(data["parameters"]), seeds=dict(data["seeds"]), timings=dict(data["timings"]),
+                   error=data["error"])
+
+
+def _finished_part(sections_dir: Path, key: str) -> PartResult | None:
+    """The part as an earlier run left it in ``sections_dir`` when it ran to the end (passed or failed), else None."""
+    path = sections_dir / f"{key}.json"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        if data.get("state") not in ("passed", "failed"):
+            return None
+        section = section_from_dict(data, sections_dir)
+    except (OSError, ValueError, KeyError, TypeError):   # missing, half-written by hand, or a figure is gone
+        return None
+    return PartResult(key, section.title, state=data["state"], section=section, wall_time=data.get("wall_time"))
+
+
+def _check_resumable(out: Path, preset: Preset) -> None:
+    """``resume`` continues a report of the same preset and seed only: parts of two would not belong together."""
+    try:
+        env = json.loads((out / "report.json").read_text(encoding="utf-8"))["environment"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return
+    old = (env.get("preset"), env.get("seed"))
+    if old != (preset.name, str(preset.seed)):
+        raise ValueError(f"`--resume`: {str(out)!r} holds a report of preset {old[0]!r}, seed {old[1]} (now "
+                         f"{preset.name!r}, seed {preset.seed}); resume with those, or choose another `--out`")
+
+
+def write_report(preset: Preset, out: Path, parts=PARTS, progress=print, *, resume: bool = False,
+                 executor=None) -> ReportResult:
     """Run the report's parts in order and write DIR/index.html, DIR/report.json and DIR/sections/.
 
     Parameters
@@ -332,6 +369,12 @@ def write_report(preset: Preset, out: Path, parts=PARTS, progress=print) -> Repo
         Part modules, or their names (a bare name ``x`` means ``comparisons.x``), run in this order.
     progress : callable of str
         Receives one line when each part starts and when it ends (wall seconds, checks passed, failures).
+    resume : bool
+        Keep every part an earlier report in ``out`` (same preset and seed) finished, passed or failed; run the
+        others (never run, interrupted, or raised).
+    executor : comparisons.executors.Executor, optional
+        Where the parts' ensembles run (:func:`salt_core.ensemble.use_executor`); None: a local pool of
+        ``preset.processes``.
 
     Returns
     -------
@@ -349,11 +392,15 @@ def write_report(preset: Preset, out: Path, parts=PARTS, progress=print) -> Repo
     if duplicates:
         raise ValueError(f"`parts` must have distinct keys (got {', '.join(map(repr, duplicates))} more than once)")
     sections_dir, workdir = out / "sections", out / "work"
+    if resume:
+        _check_resumable(out, preset)
     sections_dir.mkdir(parents=True, exist_ok=True)
     workdir.mkdir(parents=True, exist_ok=True)
 
     result = ReportResult(out=out, preset=preset, parts=[PartResult(k, k) for k in keys],
                           environment=collect_environment(preset))
+    if executor is not None:
+        result.environment["ensembles on"] = executor.name
     progress(f"report: preset {preset.name}, seed {preset.seed}, {preset.processes} processes, {len(keys)} parts; "
              f"YADE {result.environment['YADE']}; writing {result.index}")
 
@@ -362,11 +409,19 @@ def write_report(preset: Preset, out: Path, parts=PARTS, progress=print) -> Repo
         result.environment["wall time"] = f"{result.wall_time:.1f} s" + ("" if result.complete else " so far")
         _write_index(result)
 
+    from salt_core.ensemble import use_executor
     update()
     for i, (entry, part) in enumerate(zip(entries, result.parts), start=1):
+        kept = _finished_part(sections_dir, part.key) if resume else None
+        if kept is not None:
+            result.parts[i - 1] = kept
+            progress(f"[{i}/{len(keys)}] {kept.key}: kept from the earlier run ({_describe(kept)})")
+            update()
+            continue
         progress(f"[{i}/{len(keys)}] {part.key}: started")
         try:
-            _run_part(part, entry, preset, workdir)
+            with use_executor(executor):
+                _run_part(part, entry, preset, workdir)
         except KeyboardInterrupt:
             progress(f"[{i}/{len(keys)}] {part.key}: interrupted after {part.wall_time:.1f} s")
             update()
@@ -400,6 +455,10 @@ def register(subparsers) -> None:
     p.add_argument("--parts", type=parts_argument, default=None, metavar="LIST",
                    help="comma-separated parts to run, in the report's order (default all: "
                         f"{','.join(map(_provisional_key, PARTS))})")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the parts an earlier report in DIR finished (same preset and seed); run the others")
+    from comparisons.executors import add_executor_arguments
+    add_executor_arguments(p, None)
     p.set_defaults(func=report_command)
 
 
@@ -422,12 +481,23 @@ def report_command(args) -> int:
     if out.exists() and not out.is_dir():
         raise UsageError(f"`--out` must be a directory (got {args.out!r}, which is a file)")
     preset = Preset(args.preset, seed=args.seed, processes=args.processes)
+    if args.resume:
+        _check_resumable(out, preset)
+    executor = None
+    if args.scheduler is not None or args.dask_workers is not None:
+        from comparisons.executors import executor_from_args
+        executor = executor_from_args(args)
     try:
         # PARTS read at call time, not bound at import, so that a test can replace the list
-        result = write_report(preset, out, parts=args.parts or PARTS, progress=lambda line: print(line, flush=True))
+        result = write_report(preset, out, parts=args.parts or PARTS, progress=lambda line: print(line, flush=True),
+                              resume=args.resume, executor=executor)
     except KeyboardInterrupt:
-        print(f"saltation report: interrupted; {out / 'index.html'} holds the parts that finished", file=sys.stderr)
+        print(f"saltation report: interrupted; {out / 'index.html'} holds the parts that finished; `--resume` "
+              f"runs the others", file=sys.stderr)
         return 130
+    finally:
+        if executor is not None:
+            executor.close()
     line = f"report: {result.index} — {result.n_passed} of {result.n_checks} checks passed"
     if result.failed_parts:
         line += (f"; {len(result.failed_parts)} part(s) did not run to the end: "

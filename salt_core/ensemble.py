@@ -6,6 +6,7 @@ so results do not depend on the number of processes, the chunking or the order r
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -14,6 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 DISCARD_JUMPS = 5       # start transient: jumps after a release from rest (measured to settle within ~5 jumps)
+
+#: where :func:`run_ensembles` sends its chunks when no executor is passed (see :func:`use_executor`)
+_default_executor = None
 
 
 @dataclass(frozen=True)
@@ -66,15 +70,34 @@ def _run_chunk(params, seeds, discard):
     return [summarize_run(params, s, discard) for s in seeds]
 
 
+@contextlib.contextmanager
+def use_executor(executor):
+    """Within the block, :func:`run_ensembles` runs its chunks on ``executor`` (an object with
+    ``map_unordered(fn, tasks)`` yielding ``(index, ("ok", value) or ("failed", reason))``, such as those of
+    ``comparisons.executors``); None keeps the local process pool. A module setting, not a context variable, so
+    that threads started in the block see it too."""
+    global _default_executor
+    before, _default_executor = _default_executor, executor
+    try:
+        yield executor
+    finally:
+        _default_executor = before
+
+
+def _run_chunk_task(task):
+    return _run_chunk(*task)
+
+
 def run_ensembles(params_list, seeds, processes: int = 1, discard: int = DISCARD_JUMPS,
-                  timings: dict | None = None) -> list[list[RunSummary]]:
+                  timings: dict | None = None, executor=None) -> list[list[RunSummary]]:
     """Run every parameter set with every seed: ``result[i][k]`` is run ``k`` of ``params_list[i]``.
 
     Run ``k`` uses ``seeds[k]`` (a ``numpy.random.SeedSequence`` or int) at every parameter set, so the results
     depend neither on ``processes`` nor on the order the runs finish in. ``processes > 1`` runs chunks of runs in a
     process pool. The first run is made first, in this process: it compiles the numba kernels or loads them from
     the cache, once, and the forked workers inherit them. Its wall time goes to ``timings["first run (compiles or
-    loads the kernels)"]``, the rest to ``timings["other runs"]`` (when ``timings`` is given).
+    loads the kernels)"]``, the rest to ``timings["other runs"]`` (when ``timings`` is given). ``executor`` (or
+    the one of :func:`use_executor`) runs the chunks instead of the pool; a failed chunk raises RuntimeError.
     """
     params_list, seeds = list(params_list), list(seeds)
     if not (isinstance(processes, int) and processes >= 1):
@@ -85,17 +108,29 @@ def run_ensembles(params_list, seeds, processes: int = 1, discard: int = DISCARD
     t0 = time.perf_counter()
     results = [[summarize_run(params_list[0], seeds[0], discard)]] + [[] for _ in params_list[1:]]
     t1 = time.perf_counter()
-    _run_rest(params_list, seeds, processes, discard, results)
+    _run_rest(params_list, seeds, processes, discard, results, executor or _default_executor)
     timings["first run (compiles or loads the kernels)"] = t1 - t0
     timings["other runs"] = time.perf_counter() - t1
     return results
 
 
-def _run_rest(params_list, seeds, processes, discard, results):
+def _run_rest(params_list, seeds, processes, discard, results, executor=None):
     """Append runs 1.. of the first parameter set and all runs of the others to ``results``, in seed order."""
-    step = len(seeds) if processes == 1 else max(1, math.ceil(len(seeds) / (2 * processes)))
+    workers = getattr(executor, "workers", processes)
+    step = len(seeds) if workers == 1 else max(1, math.ceil(len(seeds) / (2 * workers)))
     tasks = [(i, a, min(a + step, len(seeds))) for i in range(len(params_list))
              for a in range(1 if i == 0 else 0, len(seeds), step)]
+    if executor is not None:
+        chunks = {}
+        for k, (state, value) in executor.map_unordered(
+                _run_chunk_task, [(params_list[i], seeds[a:b], discard) for i, a, b in tasks]):
+            if state != "ok":
+                raise RuntimeError(f"runs {tasks[k][1]}..{tasks[k][2] - 1} of parameter set {tasks[k][0]} failed "
+                                   f"on {getattr(executor, 'name', 'the executor')}: {value}")
+            chunks[k] = value
+        for k, (i, _, _) in enumerate(tasks):
+            results[i].extend(chunks[k])
+        return
     if processes == 1:
         for i, a, b in tasks:
             results[i].extend(_run_chunk(params_list[i], seeds[a:b], discard))

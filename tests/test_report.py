@@ -401,7 +401,8 @@ def test_report_command_writes_the_report_and_exits_0_when_checks_fail(tmp_path,
 def test_report_command_runs_the_chosen_parts_in_the_report_order(tmp_path, monkeypatch, capsys):
     from comparisons.cli import main
     chosen = []
-    monkeypatch.setattr(report, "write_report", lambda preset, out, parts, progress: chosen.append(parts) or
+    monkeypatch.setattr(report, "write_report", lambda preset, out, parts, progress, **options:
+                        chosen.append(parts) or
                         report.ReportResult(out=out, preset=preset, parts=[], environment={}, complete=True))
     with pytest.raises(SystemExit) as exit_:
         main(["report", "--parts", "speed, rebound", "--out", str(tmp_path / "r")])
