@@ -45,6 +45,11 @@ class Executor:
         """Yield ``(index, outcome)`` for every task of ``tasks`` as it finishes (see the module docstring)."""
         raise NotImplementedError
 
+    def warm_up(self, fn, task) -> None:
+        """Run ``fn(task)`` where the tasks will run, before them: it compiles or loads the kernels once. Here it
+        runs in this process, whose forked workers inherit what it loaded."""
+        fn(task)
+
     def close(self) -> None:
         pass
 
@@ -134,6 +139,12 @@ class DaskExecutor(Executor):
             self._client = distributed.Client(self._cluster, set_as_default=False)
             self.name = f"local Dask cluster of {local_workers} workers"
         self.workers = max(1, sum(self._client.nthreads().values()))
+
+    def warm_up(self, fn, task) -> None:
+        """Run ``fn(task)`` on every worker (each process loads the kernels from its own cache)."""
+        for worker, (state, reason) in self._client.run(guarded, fn, task).items():
+            if state != "ok":
+                raise RuntimeError(f"Dask worker {worker} cannot run the tasks: {reason}")
 
     def map_unordered(self, fn, tasks):
         futures = {self._client.submit(guarded, fn, task, pure=False): i for i, task in enumerate(tasks)}

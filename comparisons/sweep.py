@@ -373,11 +373,11 @@ class SweepResult:
                                        "failures.csv", "figure.png")]
 
 
-def _warm_up(cfg: SweepConfig) -> None:
-    """Compile or load the kernels here, once, so that forked workers inherit them."""
+def warm_up_payload(cfg: SweepConfig) -> dict:
+    """A one-jump task of the first point: running it compiles or loads every kernel the sweep calls."""
     data = cfg.point_dict(0)
     data.setdefault("numerics", {})["max_jumps"] = 1
-    run_task({"params": data, "seed": cfg.seed, "first": 0, "stop": 1, "discard": 0})
+    return {"params": data, "seed": cfg.seed, "first": 0, "stop": 1, "discard": 0}
 
 
 def _log(out: Path, text: str) -> None:
@@ -394,7 +394,7 @@ def run_sweep(cfg: SweepConfig, out, executor, *, resume: bool = False, progress
     an earlier, interrupted session) are kept and failed ones run again; the tables are made from the task files
     only, so a resumed sweep writes the same files as an uninterrupted one.
     """
-    from comparisons.executors import ProcessExecutor, SerialExecutor, TaskProgress
+    from comparisons.executors import TaskProgress
     from comparisons.report import write_atomically
     t0 = time.perf_counter()
     out = Path(out)
@@ -410,8 +410,8 @@ def run_sweep(cfg: SweepConfig, out, executor, *, resume: bool = False, progress
     progress = TaskProgress("saltation sweep", len(tasks), done=len(tasks) - len(todo), stream=progress_stream,
                             terminal=terminal)
     try:
-        if todo and isinstance(executor, (SerialExecutor, ProcessExecutor)):
-            _warm_up(cfg)
+        if todo:
+            executor.warm_up(run_task, warm_up_payload(cfg))
         for index, outcome in executor.map_unordered(run_task, [_payload(cfg, t) for t in todo]):
             record = _task_record(cfg, todo[index], outcome)
             write_atomically(out / TASKS_DIR / f"{record['task']}.json", json.dumps(record, indent=1) + "\n")
