@@ -38,7 +38,7 @@ from .sections import PRESET_NAMES, Check, Figure, Preset, Section, Table
 __all__ = ["PARTS", "PartResult", "ReportResult", "write_report", "collect_environment", "yade_version",
            "git_commit", "section_to_dict", "register", "report_command"]
 
-PARTS = ("rebound", "sequences", "sticking", "speed", "literature", "beds")
+PARTS = ("rebound", "sequences", "sticking", "speed", "literature", "beds", "paper")
 TRACEBACK_LINES = 40        # lines of a failed part's traceback kept in the report (its tail)
 SUBPROCESS_TIMEOUT = 60.0   # wall seconds allowed to `yade --version` and git
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent

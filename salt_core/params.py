@@ -211,12 +211,30 @@ class Numerics(_Group):
 
 @dataclass(frozen=True)
 class Start(_Group):
-    """Initial state of a trajectory."""
+    """Initial state of a trajectory: a release, a launch with a given velocity and spin, or a saltating state.
+
+    ``kind`` picks which fields are read (docs/model.md §1, "Start"): ``release`` reads ``height_rel``,
+    ``velocity_rel`` and ``spin``; ``launch`` reads ``height_rel``, ``launch_speed``, ``launch_angle`` and ``spin``;
+    ``saltating`` reads ``source_u_star``, ``source_jump`` and ``source_seed``. The others keep their values unread.
+    """
     _section = "start"
-    height_rel: float = _p(1.0, "1", "release height of the particle bottom above the mean sphere top, in d_s",
-                           (0.0, 1000.0, True, True))
-    velocity_rel: float = _p(0.0, "1", "initial streamwise velocity as a fraction of the local fluid velocity",
-                             (0.0, 2.0, True, True))
+    kind: str = _p("release", "", "start condition", choices=("release", "launch", "saltating"),
+                   source="docs/model.md §1")
+    height_rel: float = _p(1.0, "1", "release or launch height of the particle bottom above the mean sphere top, "
+                                     "in d_s", (0.0, 1000.0, True, True))
+    velocity_rel: float = _p(0.0, "1", "release: initial streamwise velocity as a fraction of the local fluid "
+                                       "velocity", (0.0, 2.0, True, True))
+    launch_speed: float = _p(0.0, "m/s", "launch: speed of the particle centre", (0.0, 20.0, True, True))
+    launch_angle: float = _p(0.0, "deg", "launch: angle of the velocity above the streamwise (+x) direction, in the "
+                                         "x-y plane", (-90.0, 90.0, True, True))
+    spin: float = _p(0.0, "rad/s", "release and launch: spin about the lateral axis z (negative: the top turns "
+                                   "downstream)", (-10000.0, 10000.0, True, True))
+    source_u_star: float = _p(0.1, "m/s", "saltating: shear velocity u* of the source run whose take-off state is "
+                                          "the start", (0.0, 2.0, False, True))
+    source_jump: int = _p(10, "1", "saltating: the jump of the source run whose take-off (its state at the zone "
+                                   "exit) is the start", (1, 10_000, True, True), integer=True)
+    source_seed: int = _p(0, "1", "saltating: seed of the source run (numpy.random.default_rng)",
+                          (0, 2**63 - 1, True, True), integer=True)
 
 
 SECTIONS = {"particle": Particle, "bed": Bed, "fluid": Fluid, "flow": Flow, "contact": Contact,

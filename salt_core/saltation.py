@@ -119,12 +119,53 @@ def absolute_tolerances(params: SaltationParams) -> np.ndarray:
 
 
 def initial_state(params: SaltationParams) -> np.ndarray:
-    """Release state: at ``start.height_rel`` d_s above the mean sphere top, moving at a fraction of the flow."""
+    """The start state (9,) named by ``start.kind`` (docs/model.md §1, "Start").
+
+    release
+        At rest or moving streamwise at ``start.velocity_rel`` times the local flow, ``start.height_rel`` d_s above
+        the mean sphere top, spinning at ``start.spin`` about z.
+    launch
+        From the same height, at ``start.launch_speed`` in the x-y plane at ``start.launch_angle`` above +x,
+        spinning at ``start.spin`` about z.
+    saltating
+        The take-off of jump ``start.source_jump`` of a run of the same grain and bed at u* = ``start.source_u_star``
+        (released at rest, seed ``start.source_seed``): its velocity and spin where it left the bed zone, at x = z =
+        0 on the zone top. Raises ValueError when that run ends before the jump.
+    """
     from salt_core.flow import log_law_velocity
+    s = params.start
     d_s = params.particle.diameter
-    y = 0.5 * params.bed.diameter + params.start.height_rel * d_s + 0.5 * d_s
-    u = log_law_velocity(y, params.flow.u_star, params.y_ref, params.y_r, params.flow.kappa)
-    return np.array([0.0, y, 0.0, params.start.velocity_rel * u, 0.0, 0.0, 0.0, 0.0, 0.0])
+    if s.kind == "saltating":
+        return _saltating_start(params)
+    y = 0.5 * params.bed.diameter + s.height_rel * d_s + 0.5 * d_s
+    if s.kind == "launch":
+        angle = math.radians(s.launch_angle)
+        vx, vy = s.launch_speed * math.cos(angle), s.launch_speed * math.sin(angle)
+    else:
+        vx = s.velocity_rel * log_law_velocity(y, params.flow.u_star, params.y_ref, params.y_r, params.flow.kappa)
+        vy = 0.0
+    return np.array([0.0, y, 0.0, vx, vy, 0.0, 0.0, 0.0, s.spin])
+
+
+def _saltating_start(params: SaltationParams) -> np.ndarray:
+    """The take-off state of :func:`initial_state`'s ``saltating`` start."""
+    from salt_core.params import Start
+    s = params.start
+    source = params.replace(flow={"u_star": s.source_u_star}, start=Start(),
+                            numerics={"max_jumps": s.source_jump})
+    run = simulate(source, np.random.default_rng(s.source_seed), record_path=False)
+    if len(run.jumps) < s.source_jump:
+        raise ValueError(f"`start.source_jump` = {s.source_jump} is not reached: the source run (u* = "
+                         f"{s.source_u_star:g} m/s, seed {s.source_seed}) ended {run.status} after {len(run.jumps)} "
+                         f"jumps; choose a smaller `start.source_jump`, a larger `start.source_u_star` or another "
+                         f"`start.source_seed`")
+    # the jump's take-off entry is the first one the particle left after the take-off
+    t_exit = run.sectors[:, _lay.SECT_T_EXIT]
+    takeoff = run.jumps[s.source_jump - 1, JUMP_COLUMNS.index("t_start")]
+    entry = int(np.flatnonzero(t_exit >= takeoff)[0])
+    state = run.exit_state(entry)
+    state[0], state[1], state[2] = 0.0, bed_zone(params)[1], 0.0
+    return state
 
 
 @dataclass
