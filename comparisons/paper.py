@@ -94,25 +94,31 @@ def run_outcome(params, seed):
     return RunOutcome(run.status, int(len(run.jumps)), float(run.final_state[0] - run.state0[0]))
 
 
-def _chunk(tasks):
-    return [run_outcome(p, s) for p, s in tasks]
+def _apply(function, tasks):
+    return [function(*task) for task in tasks]
 
 
-def run_outcomes(tasks, processes: int) -> list:
-    """:func:`run_outcome` of every (params, seed) task, in order. The first runs here (it compiles or loads the
-    kernels, which the forked workers inherit), the rest in ``processes`` processes."""
+def parallel_map(function, tasks, processes: int) -> list:
+    """``function(*task)`` of every task, in order. The first runs here (it compiles or loads the kernels, which
+    the forked workers inherit), the rest in chunks in ``processes`` processes."""
     tasks = list(tasks)
     if not tasks:
         return []
-    out = [run_outcome(*tasks[0])]
+    out = [function(*tasks[0])]
     rest = tasks[1:]
     if processes == 1 or len(rest) < 2:
-        return out + _chunk(rest)
+        return out + _apply(function, rest)
     step = max(1, math.ceil(len(rest) / (4 * processes)))
+    chunks = [rest[a:a + step] for a in range(0, len(rest), step)]
     with ProcessPoolExecutor(max_workers=processes) as pool:
-        for part in pool.map(_chunk, [rest[a:a + step] for a in range(0, len(rest), step)]):
+        for part in pool.map(_apply, [function] * len(chunks), chunks):
             out.extend(part)
     return out
+
+
+def run_outcomes(tasks, processes: int) -> list:
+    """:func:`run_outcome` of every (params, seed) task, in order (see :func:`parallel_map`)."""
+    return parallel_map(run_outcome, tasks, processes)
 
 
 def point_tasks(params, start: dict, seeds) -> list:
@@ -290,9 +296,9 @@ def setup_for(preset) -> PaperSetup:
         tiny=PaperSetup(densities=(1300.0, 2650.0), runs=16, max_jumps=60, quartz_points=3, onset_points=4,
                         onset_runs=8, sensitivity_runs=12, n_boot=50, search=300),
         quick=PaperSetup(densities=DENSITIES, runs=200, max_jumps=300, quartz_points=6, onset_points=8,
-                         onset_runs=50, sensitivity_runs=200, n_boot=300, search=3000),
+                         onset_runs=200, sensitivity_runs=200, n_boot=300, search=3000),
         full=PaperSetup(densities=DENSITIES, runs=1000, max_jumps=1000, quartz_points=9, onset_points=12,
-                        onset_runs=200, sensitivity_runs=1000, n_boot=2000, search=20000))
+                        onset_runs=800, sensitivity_runs=1000, n_boot=2000, search=20000))
 
 
 def base_params(setup: PaperSetup):
@@ -318,6 +324,73 @@ def fmt_mean(jn: JumpNumbers) -> str:
     return f"{jn.mean:.3g} [{jn.mean_lo:.3g}, {_fmt_j(jn.mean_hi) if math.isinf(jn.mean_hi) else f'{jn.mean_hi:.3g}'}]"
 
 
+def jump_grid(base, densities, seeds, processes):
+    """Item 1: (points [(density, start name, start)], {(density, start name): statistics_of(...)})."""
+    points = [(rho, name, start) for rho in densities
+              for name, start in starts(base.replace(particle={"density": rho})).items()]
+    tasks, slices = [], []
+    for rho, _, start in points:
+        a = len(tasks)
+        tasks += point_tasks(base.replace(particle={"density": rho}), start, seeds)
+        slices.append(slice(a, len(tasks)))
+    outcomes = run_outcomes(tasks, processes)
+    return points, {(rho, name): statistics_of(outcomes[sl]) for (rho, name, _), sl in zip(points, slices)}
+
+
+def quartz_u13(base, setup, seed_sequence, boot_seed, processes):
+    """Item 2: (u* grid, JumpNumbers per u*, (u*_13, lo, hi, failed replicates)) for quartz released at rest."""
+    quartz = base.replace(particle={"density": QUARTZ})
+    u = quartz.critical_shear_velocity * np.geomspace(*QUARTZ_STAGES, setup.quartz_points)
+    seeds = seed_sequence.spawn(setup.runs)
+    out = run_outcomes([(quartz.replace(flow={"u_star": float(v)}), s) for v in u for s in seeds], processes)
+    points = [out[i * setup.runs:(i + 1) * setup.runs] for i in range(len(u))]
+    x = np.log(u)
+    per_run = [per_landing_counts(o) for o in points]
+    estimator = mean_crossing()
+    u13 = estimator(x, [k.sum() for k, _ in per_run], [n.sum() for _, n in per_run])
+    lo, hi, failed = bootstrap_midpoint(x, per_run, np.random.default_rng(boot_seed), setup.n_boot, CONFIDENCE,
+                                        estimator)
+    return u, [statistics_of(o)[0] for o in points], (math.exp(u13), math.exp(lo), math.exp(hi), failed)
+
+
+def bed_onsets(onset_base, u_onset, runs, seed_sequence, boot_seed, n_boot):
+    """Item 4: (sweeps by bed kind, {kind: (u*_50, lo, hi, failed replicates), "ratio": (cubic/hexagonal, lo,
+    hi)}); both beds run the same seeds at the same u*, and each bootstrap replicate resamples the same runs."""
+    sweeps = {kind: run_sweep(onset_base.replace(bed={"kind": kind}), u_onset, runs, seed_sequence)
+              for kind in ("hexagonal", "cubic")}
+    onsets, replicates = {}, {}
+    for kind, pts in sweeps.items():
+        x = np.log([pt.u_star for pt in pts])
+        replicates[kind] = np.exp(paired_replicates(x, [pt.per_run() for pt in pts], boot_seed, n_boot,
+                                                    logistic_midpoint))
+        ok = np.isfinite(replicates[kind])
+        onsets[kind] = (math.exp(logistic_midpoint(x, [pt.k for pt in pts], [pt.n for pt in pts])),
+                        *np.percentile(replicates[kind][ok], [2.5, 97.5]), int((~ok).sum()))
+    ratios = replicates["cubic"] / replicates["hexagonal"]
+    ratios = ratios[np.isfinite(ratios)]
+    onsets["ratio"] = (onsets["cubic"][0] / onsets["hexagonal"][0], *np.percentile(ratios, [2.5, 97.5]))
+    return sweeps, onsets
+
+
+def numerics_sensitivity(near_onset, fig_params, seeds, processes):
+    """Item 5: [(label, stuck entries, entries near the onset, JumpNumbers at the Fig. 4 case)], the defaults
+    first, then each of NUMERICS 10x smaller and larger; every variant runs the same seeds."""
+    variants = [("defaults", {})] + [(f"{name} x {f:g}", {name: getattr(fig_params.numerics, name) * f})
+                                     for name in NUMERICS for f in (0.1, 10.0)]
+    tasks = []
+    for _, change in variants:
+        tasks += [(near_onset.replace(numerics=change), s) for s in seeds]
+        tasks += [(fig_params.replace(numerics=change), s) for s in seeds]
+    runs = parallel_map(entry_run, tasks, processes)
+    m = len(seeds)
+    out = []
+    for i, (label, _) in enumerate(variants):
+        onset_runs, fig_runs = runs[2 * i * m:(2 * i + 1) * m], runs[(2 * i + 1) * m:(2 * i + 2) * m]
+        out.append((label, sum(c.stuck for c, _ in onset_runs), sum(c.trials for c, _ in onset_runs),
+                    statistics_of([o for _, o in fig_runs])[0]))
+    return out
+
+
 def run(preset, workdir) -> Section:
     """The 'paper' part of the report (see the module docstring)."""
     setup = setup_for(preset)
@@ -325,134 +398,40 @@ def run(preset, workdir) -> Section:
     base = base_params(setup)
     root = preset.seed_sequence(KEY)
     grid_seed, quartz_seed, onset_seed, sens_seed, boot_seed, search_seed = root.spawn(6)
-    seeds = grid_seed.spawn(setup.runs)
-
-    # 1. jump numbers over density and start, at the Fig. 4 case
-    points = [(rho, name, start) for rho in setup.densities
-              for name, start in starts(base.replace(particle={"density": rho})).items()]
-    tasks, slices = [], []
-    for rho, _, start in points:
-        a = len(tasks)
-        tasks += point_tasks(base.replace(particle={"density": rho}), start, seeds)
-        slices.append(slice(a, len(tasks)))
+    boot_seeds = boot_seed.spawn(2)
     with Timer(section.timings, "jump numbers over density and start [s]"):
-        outcomes = run_outcomes(tasks, preset.processes)
-    grid = {(rho, name): statistics_of(outcomes[sl]) for (rho, name, _), sl in zip(points, slices)}
+        points, grid = jump_grid(base, setup.densities, grid_seed.spawn(setup.runs), preset.processes)
     start_names = list(dict.fromkeys(name for _, name, _ in points))
     by_start = {name: [grid[(rho, name)][0] for rho in setup.densities] for name in start_names}
     region = median_region(setup.densities, by_start)
-
     # the figure's assumptions: the release at rest, the density whose median is nearest 13
     fig_rho = min(setup.densities, key=lambda r: abs(np.nan_to_num(grid[(r, FIGURE_START)][0].median, nan=1e9)
                                                      - TARGET_JUMPS))
     fig_params = base.replace(particle={"density": fig_rho}, start=starts(base)[FIGURE_START])
-
-    # 2. quartz: the u* where the mean J is 13
-    quartz = base.replace(particle={"density": QUARTZ})
-    u_c = quartz.critical_shear_velocity
-    u_quartz = u_c * np.geomspace(*QUARTZ_STAGES, setup.quartz_points)
-    q_seeds = quartz_seed.spawn(setup.runs)
-    with Timer(section.timings, "quartz u* sweep [s]"):
-        q_out = run_outcomes([(quartz.replace(flow={"u_star": float(u)}), s) for u in u_quartz for s in q_seeds],
-                             preset.processes)
-    q_points = [q_out[i * setup.runs:(i + 1) * setup.runs] for i in range(len(u_quartz))]
-    q_stats = [statistics_of(o)[0] for o in q_points]
-    x = np.log(u_quartz)
-    per_run = [per_landing_counts(o) for o in q_points]
-    k_q, n_q = [pr[0].sum() for pr in per_run], [pr[1].sum() for pr in per_run]
-    estimator = mean_crossing()
-    boot_seeds = boot_seed.spawn(2)
-    with Timer(section.timings, "fits and bootstrap [s]"):
-        u13 = math.exp(estimator(x, k_q, n_q))
-        lo, hi, failed13 = bootstrap_midpoint(x, per_run, np.random.default_rng(boot_seeds[0]), setup.n_boot,
-                                              CONFIDENCE, estimator)
-        u13_lo, u13_hi = math.exp(lo), math.exp(hi)
-
-    # 4. the onset of sticking on the hexagonal and the cubic bed, same seeds and u*
+    with Timer(section.timings, "quartz u* sweep and bootstrap [s]"):
+        u_quartz, q_stats, (u13, u13_lo, u13_hi, failed13) = quartz_u13(base, setup, quartz_seed, boot_seeds[0],
+                                                                       preset.processes)
+    u_c = base.replace(particle={"density": QUARTZ}).critical_shear_velocity
     onset_base = base.replace(particle={"density": QUARTZ}, numerics={"max_jumps": 100, "t_max": 30.0})
-    u_onset = onset_base.critical_shear_velocity * np.geomspace(*ONSET_STAGES, setup.onset_points)
-    onsets = {}
-    with Timer(section.timings, "bed onset sweeps, hexagonal and cubic [s]"):
-        sweeps = {kind: run_sweep(onset_base.replace(bed={"kind": kind}), u_onset, setup.onset_runs, onset_seed)
-                  for kind in ("hexagonal", "cubic")}
-    replicates = {}
-    for kind, pts in sweeps.items():
-        xo = np.log([pt.u_star for pt in pts])
-        replicates[kind] = np.exp(paired_replicates(xo, [pt.per_run() for pt in pts], boot_seeds[1], setup.n_boot,
-                                                    logistic_midpoint))
-        u50 = math.exp(logistic_midpoint(xo, [pt.k for pt in pts], [pt.n for pt in pts]))
-        ok = np.isfinite(replicates[kind])
-        onsets[kind] = (u50, *np.percentile(replicates[kind][ok], [2.5, 97.5]), int((~ok).sum()))
-    ratios = replicates["cubic"] / replicates["hexagonal"]
-    ratios = ratios[np.isfinite(ratios)]
-    onsets["ratio"] = (onsets["cubic"][0] / onsets["hexagonal"][0], *np.percentile(ratios, [2.5, 97.5]))
-
-    # 5. numerics: near the onset (per-entry p) and at the chosen Fig. 4 case (jump numbers)
+    u_onset = u_c * np.geomspace(*ONSET_STAGES, setup.onset_points)
+    with Timer(section.timings, "bed onset sweeps, hexagonal and cubic, and bootstrap [s]"):
+        sweeps, onsets = bed_onsets(onset_base, u_onset, setup.onset_runs, onset_seed, boot_seeds[1], setup.n_boot)
     u50 = onsets["hexagonal"][0]
     near_onset = onset_base.replace(flow={"u_star": u50 if math.isfinite(u50) else float(u_onset[len(u_onset) // 2])})
-    variants = [("defaults", {})] + [(f"{name} x {f:g}", {name: getattr(base.numerics, name) * f})
-                                     for name in NUMERICS for f in (0.1, 10.0)]
-    s_seeds = sens_seed.spawn(setup.sensitivity_runs)
     with Timer(section.timings, "numerics sensitivity [s]"):
-        s_tasks = []
-        for _, change in variants:
-            s_tasks += [(near_onset.replace(numerics=change), s) for s in s_seeds]
-            s_tasks += [(fig_params.replace(numerics=change), s) for s in s_seeds]
-        s_runs = _entry_runs(s_tasks, preset.processes)
-    sens = []
-    m = setup.sensitivity_runs
-    for i, (label, _) in enumerate(variants):
-        onset_runs = s_runs[2 * i * m:(2 * i + 1) * m]
-        fig_runs = s_runs[(2 * i + 1) * m:(2 * i + 2) * m]
-        k_e = sum(c.stuck for c, _ in onset_runs)
-        n_e = sum(c.trials for c, _ in onset_runs)
-        sens.append((label, k_e, n_e, statistics_of([o for _, o in fig_runs])[0]))
-
-    # 3. the figure: a run that sticks at its 13th jump
+        sens = numerics_sensitivity(near_onset, fig_params, sens_seed.spawn(setup.sensitivity_runs),
+                                    preset.processes)
     with Timer(section.timings, "search for a run that sticks at its 13th jump [s]"):
         found = find_run(fig_params, search_seed, setup.search)
 
-    # -- figures, tables, checks ------------------------------------------------------------------------------
     with Timer(section.timings, "figures [s]"):
         section.figures.append(_median_figure(setup.densities, by_start, grid))
         section.figures.append(_survival_figure(fig_rho, {n: grid[(fig_rho, n)][0] for n in start_names}))
         section.figures.append(_quartz_figure(u_quartz, q_stats, u13, u13_lo, u13_hi, u_c))
-        section.figures.append(_onset_figure(sweeps, onsets, onset_base.critical_shear_velocity))
+        section.figures.append(_onset_figure(sweeps, onsets, u_c))
         if found is not None:
             section.figures.append(_fig4_figure(found[1], found[0], Path(workdir)))
-
-    section.tables.append(Table(
-        title=f"Jumps before sticking at the Fig. 4 case (u* = {FIG4_U_STAR} m/s), by density and start",
-        columns=["density [kg/m^3]", "T* = u*/u*c", "start", "runs", "stuck", "of them at the first landing",
-                 "censored", "starts not built", "median J [95 % CI] (Kaplan-Meier)",
-                 "mean J = sum J / stuck [95 % CI]", "distance to sticking [m], median (quartiles)"],
-        rows=[[f"{rho:g}", f"{base.replace(particle={'density': rho}).transport_stage:.2f}", name, jn.runs,
-               jn.stuck, jn.first_landing, jn.censored, skipped, fmt_median(jn), fmt_mean(jn), _fmt_dist(dist)]
-              for (rho, name, _) in points for jn, skipped, dist in [grid[(rho, name)]]],
-        caption="J: jumps made before the grain stuck (0: stuck at its first landing). A censored run ended "
-                "otherwise (mostly max_jumps): only J >= its jumps is known. The median's interval is read from "
-                "the 95 % log-log band of the Kaplan-Meier survival curve; the mean's from the Wilson interval of "
-                "the per-landing sticking probability. 'starts not built': saltating starts whose source run "
-                f"stuck before its jump {SOURCE_JUMP} (left out)."))
-    section.tables.append(Table(
-        title=f"Where the median J is {TARGET_JUMPS}",
-        columns=["start", f"densities whose median interval holds {TARGET_JUMPS} [kg/m^3]",
-                 f"density where the median crosses {TARGET_JUMPS} (interpolated) [kg/m^3]"],
-        rows=[[name, ", ".join(f"{d:g}" for d in r["inside"]) or "none",
-               f"{r['crossing']:.0f}" if math.isfinite(r["crossing"]) else "none"] for name, r in region.items()]))
-    section.tables.append(Table(
-        title="Quartz: jumps before sticking against u* (release at rest)",
-        columns=["u* [m/s]", "T*", "runs", "stuck", "censored", "mean J [95 % CI]", "median J [95 % CI]"],
-        rows=[[f"{u:.4f}", f"{u / u_c:.3f}", jn.runs, jn.stuck, jn.censored, fmt_mean(jn), fmt_median(jn)]
-              for u, jn in zip(u_quartz, q_stats)]))
-    section.tables.append(Table(
-        title="Numerics of the sticking verdict",
-        columns=["numerics", f"per-entry sticking at u* = {near_onset.flow.u_star:.4f} m/s [95 % Wilson]",
-                 "difference to the defaults [95 % Newcombe]",
-                 f"median J at {fig_rho:g} kg/m^3 [95 % CI]", "per-landing p [95 % Wilson]",
-                 "difference to the defaults [95 % Newcombe]"],
-        rows=_sensitivity_rows(sens)))
-
+    section.tables.extend(_tables(base, points, grid, region, u_quartz, q_stats, u_c, near_onset, fig_rho, sens))
     section.checks.extend(checks(region, by_start, setup, u13, u13_lo, u13_hi, failed13, u_quartz, onsets,
                                  u_onset, sens, found, fig_params, Path(workdir)))
     section.summary = _summary(region, fig_rho, grid, u13, u13_lo, u13_hi, onsets, sens, found, setup)
@@ -476,28 +455,48 @@ def run(preset, workdir) -> Section:
     return section
 
 
-def _entry_runs(tasks, processes):
-    """(entry counts, run outcome) of every (params, seed) task, in order (see :func:`run_outcomes`)."""
-    tasks = list(tasks)
-    out = [_entry_run(*tasks[0])]
-    step = max(1, math.ceil((len(tasks) - 1) / (4 * processes)))
-    chunks = [tasks[a:a + step] for a in range(1, len(tasks), step)]
-    if processes == 1:
-        return out + [r for c in chunks for r in _entry_chunk(c)]
-    with ProcessPoolExecutor(max_workers=processes) as pool:
-        for part in pool.map(_entry_chunk, chunks):
-            out.extend(part)
+def _tables(base, points, grid, region, u_quartz, q_stats, u_c, near_onset, fig_rho, sens) -> list[Table]:
+    out = []
+    out.append(Table(
+        title=f"Jumps before sticking at the Fig. 4 case (u* = {FIG4_U_STAR} m/s), by density and start",
+        columns=["density [kg/m^3]", "T* = u*/u*c", "start", "runs", "stuck", "of them at the first landing",
+                 "censored", "starts not built", "median J [95 % CI] (Kaplan-Meier)",
+                 "mean J = sum J / stuck [95 % CI]", "distance to sticking [m], median (quartiles)"],
+        rows=[[f"{rho:g}", f"{base.replace(particle={'density': rho}).transport_stage:.2f}", name, jn.runs,
+               jn.stuck, jn.first_landing, jn.censored, skipped, fmt_median(jn), fmt_mean(jn), _fmt_dist(dist)]
+              for (rho, name, _) in points for jn, skipped, dist in [grid[(rho, name)]]],
+        caption="J: jumps made before the grain stuck (0: stuck at its first landing). A censored run ended "
+                "otherwise (mostly max_jumps): only J >= its jumps is known. The median's interval is read from "
+                "the 95 % log-log band of the Kaplan-Meier survival curve; the mean's from the Wilson interval of "
+                "the per-landing sticking probability. 'starts not built': saltating starts whose source run "
+                f"stuck before its jump {SOURCE_JUMP} (left out)."))
+    out.append(Table(
+        title=f"Where the median J is {TARGET_JUMPS}",
+        columns=["start", f"densities whose median interval holds {TARGET_JUMPS} [kg/m^3]",
+                 f"density where the median crosses {TARGET_JUMPS} (interpolated) [kg/m^3]"],
+        rows=[[name, ", ".join(f"{d:g}" for d in r["inside"]) or "none",
+               f"{r['crossing']:.0f}" if math.isfinite(r["crossing"]) else "none"] for name, r in region.items()]))
+    out.append(Table(
+        title="Quartz: jumps before sticking against u* (release at rest)",
+        columns=["u* [m/s]", "T*", "runs", "stuck", "censored", "mean J [95 % CI]", "median J [95 % CI]"],
+        rows=[[f"{u:.4f}", f"{u / u_c:.3f}", jn.runs, jn.stuck, jn.censored, fmt_mean(jn), fmt_median(jn)]
+              for u, jn in zip(u_quartz, q_stats)]))
+    out.append(Table(
+        title="Numerics of the sticking verdict",
+        columns=["numerics", f"per-entry sticking at u* = {near_onset.flow.u_star:.4f} m/s [95 % Wilson]",
+                 "difference to the defaults [95 % Newcombe]",
+                 f"median J at {fig_rho:g} kg/m^3 [95 % CI]", "per-landing p [95 % Wilson]",
+                 "difference to the defaults [95 % Newcombe]"],
+        rows=_sensitivity_rows(sens)))
+
     return out
 
 
-def _entry_run(params, seed):
+def entry_run(params, seed):
+    """(entry counts, run outcome) of one run with ``numpy.random.default_rng(seed)``."""
     from salt_core.saltation import simulate
     run = simulate(params, np.random.default_rng(seed), record_path=False)
     return entry_counts(run), RunOutcome(run.status, int(len(run.jumps)), float(run.final_state[0]))
-
-
-def _entry_chunk(tasks):
-    return [_entry_run(p, s) for p, s in tasks]
 
 
 def find_run(params, seed_sequence, tries: int):

@@ -70,7 +70,8 @@ def test_saltating_start_is_the_source_take_off(jump, seed):
     p = P.replace(start={"kind": "saltating", "source_u_star": 0.1, "source_jump": jump, "source_seed": seed})
     src, entry, exit_state = _source_takeoff(p, jump)
     t_exit = src.sectors[entry, SECTOR_COLUMNS.index("t_exit")]
-    assert src.jumps[jump - 1, JUMP_COLUMNS.index("t_start")] < t_exit < src.jumps[jump - 1, JUMP_COLUMNS.index("t_end")]
+    takeoff, landing = src.jumps[jump - 1, [JUMP_COLUMNS.index("t_start"), JUMP_COLUMNS.index("t_end")]]
+    assert takeoff < t_exit < landing
     s = initial_state(p)
     y_high = bed_zone(p)[1]
     assert s[:3].tolist() == [0.0, y_high, 0.0]
