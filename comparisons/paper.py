@@ -533,11 +533,15 @@ def _sensitivity_rows(sens):
 
 def cited_beds_check(workdir: Path):
     """The ``beds`` part's sigma check as this report wrote it (sections/beds.json beside this part's work
-    directory), or None when that part did not run in this report."""
-    path = Path(workdir).parent.parent / "sections" / "beds.json"
+    directory), or None when that part did not run in this report (report.json lists the parts of this report
+    with their states, so an older report's beds.json in the same directory is not cited)."""
+    out = Path(workdir).parent.parent
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        parts = json.loads((out / "report.json").read_text(encoding="utf-8")).get("parts", [])
+        if not any(p.get("key") == "beds" and p.get("state") in ("passed", "failed") for p in parts):
+            return None
+        data = json.loads((out / "sections" / "beds.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError, AttributeError):
         return None
     return next((c for c in data.get("checks", []) if c.get("name", "").startswith("sticking per entry increases "
                                                                                    "with sigma")), None)
@@ -718,6 +722,7 @@ def _onset_figure(sweeps, onsets, u_c) -> Figure:
 
 def _fig4_figure(run, k, workdir: Path) -> Figure:
     from salt_core.io import _plot_trajectory
+    from salt_core.saltation import bed_zone
     path = workdir / "fig4.png"
     _plot_trajectory(path, run)
     p = run.params
@@ -725,4 +730,6 @@ def _fig4_figure(run, k, workdir: Path) -> Figure:
                   path.read_bytes(),
                   f"{p.particle.density:g} kg/m^3 grain released at rest, d_s = d_b = 5 mm, sigma = d_b/3, "
                   f"u* = {p.flow.u_star} m/s; side and plan views with every sector drawn; dark spheres took part "
-                  f"in collisions. Figure-search child {k}.")
+                  f"in collisions. A jump counts only if the grain left the bed zone (top at y = "
+                  f"{bed_zone(p)[1] * 1e3:.1f} mm): the lower arcs are hops within one bed entry. Figure-search "
+                  f"child {k}.")

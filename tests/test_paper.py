@@ -123,4 +123,9 @@ def test_the_beds_result_is_cited_from_this_report_when_it_ran(tmp_path):
     check = {"name": "sticking per entry increases with sigma (paper §2.4: ...)", "value": "v", "tolerance": "t",
              "passed": True, "detail": ""}
     (tmp_path / "sections" / "beds.json").write_text(json.dumps({"checks": [{"name": "other"}, check]}))
+    # an older report's beds.json is not cited: this report did not run the beds part
+    (tmp_path / "report.json").write_text(json.dumps({"parts": [{"key": "paper", "state": "pending"}]}))
+    assert paper.cited_beds_check(work) is None
+    (tmp_path / "report.json").write_text(json.dumps({"parts": [{"key": "beds", "state": "failed"},
+                                                                {"key": "paper", "state": "pending"}]}))
     assert paper.cited_beds_check(work) == check
