@@ -202,6 +202,7 @@ CONFIG = Layout("run configuration", "P", (
     ("record_path", "", "record the path (1.0) or not"),
     ("h_max", "s", "largest step"),
     ("max_steps", "", "safety limit: integrator steps"),
+    ("keep_all", "", "keep every record (1.0), or the jump records alone (0.0: bounded memory)"),
     ("jump_flight", "m", "least horizontal flight between impacts that is a jump (0: a jump leaves the bed zone)"),
 ), count="N_CFG")
 
@@ -246,6 +247,8 @@ RUN = Layout("loop state", "R", (
     ("z_event", "f8", "m", "centre at the last event"),
     ("drag_rule", "i8", "", "how the drag branch is chosen in free flight (DRAG_OWN, DRAG_BY_SIDE, DRAG_HELD)"),
     ("sector", "i8", "", "current bed entry (-1: none yet)"),
+    ("entry_row", "i8", "", "its row in the bed-entry records (0 when they are not kept)"),
+    ("entry_spheres", "i8", "", "spheres drawn in the current entry (the next sphere's number in its sector)"),
     ("n_sites", "i8", "", "spheres in the current sector's window (salt_core.sectors)"),
     ("entry_dropped", "i8", "", "spheres of the current entry dropped from its window"),
     ("window_radius", "f8", "m", "a full window drops the spheres farther than this from the particle"),
@@ -279,6 +282,7 @@ RUN = Layout("loop state", "R", (
     ("n_jumps", "i8", "", "jumps (records: at most the buffer's rows)"),
     ("n_sect", "i8", "", "bed entries"),
     ("n_sph", "i8", "", "sphere records"),
+    ("n_drawn", "i8", "", "bed spheres drawn (each recorded, when the records are kept)"),
     ("n_path", "i8", "", "path points"),
     ("n_steps", "i8", "", "accepted steps"),
     ("n_rej", "i8", "", "rejected steps"),

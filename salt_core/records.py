@@ -15,13 +15,16 @@ from salt_core.layouts import (COLL_MODE, COLL_NX, COLL_NY, COLL_NZ, COLL_RESTIT
                                JUMP_HEIGHT, JUMP_IMPACT_ANGLE, JUMP_LATERAL_SHIFT, JUMP_LENGTH, JUMP_MEAN_VELOCITY,
                                JUMP_REBOUND_ANGLE, JUMP_SECTOR, JUMP_T_END, JUMP_T_START, JUMP_TAKEOFF_COLLISIONS,
                                JUMP_X_END, JUMP_X_START, MODE_FREE, MODE_ROLL, MODE_SLIDE, RUNNING, SECT_COLLISIONS,
-                               SECT_EXTENSIONS, SECT_OUTCOME)
+                               SECT_OUTCOME)
 
 
 @kernel
 def record_collisions(st, coll, touch, ids, normals, n_t, y, v_in, w_in, v_out, w_out, e):
     """One row per sphere ``touch[:n_t]`` (window indices; ``ids`` gives their numbers in the entry's sector) of a
     collision at ``y``; returns False if the buffer is full."""
+    if coll.shape[0] == 0:   # not kept: counted
+        st.n_coll += n_t
+        return True
     if st.n_coll + n_t > coll.shape[0]:
         return False
     for p in range(n_t):
@@ -120,17 +123,12 @@ def record_path_point(st, path, t, y):
 
 @kernel
 def finish_run(st, sects, jumps, y, final):
-    """Close the open entry, total the extensions, clip the jump count to its records, and store the final time
-    and state in ``final`` (t, then the nine of the state)."""
-    if st.status != RUNNING and st.sector >= 0 and sects[st.sector, SECT_OUTCOME] == ENTRY_OPEN:
-        sects[st.sector, SECT_OUTCOME] = ENTRY_ENDED
-        sects[st.sector, SECT_COLLISIONS] = st.entry_coll
+    """Close the open entry, account the motion to its end, and store the final time and state in ``final`` (t,
+    then the nine of the state)."""
+    if st.status != RUNNING and st.sector >= 0 and sects[st.entry_row, SECT_OUTCOME] == ENTRY_OPEN:
+        sects[st.entry_row, SECT_OUTCOME] = ENTRY_ENDED
+        sects[st.entry_row, SECT_COLLISIONS] = st.entry_coll
     account(st, st.t, y[0])
-    st.n_jumps = min(st.n_jumps, jumps.shape[0])
-    n_ext_total = 0
-    for k in range(st.n_sect):
-        n_ext_total += int(sects[k, SECT_EXTENSIONS])
-    st.n_ext = n_ext_total
     final[0] = st.t
     for i in range(9):
         final[1 + i] = y[i]

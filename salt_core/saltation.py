@@ -47,7 +47,7 @@ SECTOR_COLUMNS = _lay.SECTOR.names
 ENTRY_OUTCOMES = dict(enumerate(_lay.ENTRY_NAMES))
 
 #: Trajectory.counters: name -> field of the loop state (salt_core.layouts.RUN)
-RUN_COUNTERS = {"collisions": "n_coll", "jumps": "n_jumps", "sectors": "n_sect", "spheres": "n_sph",
+RUN_COUNTERS = {"collisions": "n_coll", "jumps": "n_jumps", "sectors": "n_sect", "spheres": "n_drawn",
                 "steps": "n_steps", "rejected_steps": "n_rej", "rhs_evaluations": "n_rhs", "extensions": "n_ext",
                 "dropped_spheres": "n_dropped"}
 
@@ -77,7 +77,8 @@ def bed_zone(params: SaltationParams) -> tuple[float, float]:
                          params.bed.y0_half_range_rel * params.bed.diameter)
 
 
-def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=math.inf) -> np.ndarray:
+def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=math.inf,
+                  keep_all=True) -> np.ndarray:
     """The packed configuration vector of :func:`salt_core.trajectory.run_trajectory`."""
     cfg = np.zeros(_lay.N_CFG)
     d_s = params.particle.diameter
@@ -106,6 +107,7 @@ def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=ma
     cfg[_lay.P_RECORD_PATH] = float(record_path)
     cfg[_lay.P_H_MAX] = h_max
     cfg[_lay.P_MAX_STEPS] = params.numerics.max_steps
+    cfg[_lay.P_KEEP_ALL] = float(keep_all)
     if params.jumps.definition == "flight":
         cfg[_lay.P_JUMP_FLIGHT] = params.jumps.flight_min_rel * d_s
     return cfg
@@ -265,8 +267,11 @@ def fixed_bed(centres, params: SaltationParams) -> np.ndarray:
     return np.ascontiguousarray(c)
 
 
+RECORDS = ("all", "jumps")
+
+
 def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_max=math.inf,
-             bed=None) -> Trajectory:
+             bed=None, records="all") -> Trajectory:
     """Run one trajectory.
 
     Parameters
@@ -283,6 +288,10 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     bed : array_like (n, 3), optional
         A fixed bed: these sphere centres [m] at every bed entry, never drawn and never extended (scenes of known
         geometry: pockets, crests, tests). Default: the random sectors of the paper.
+    records : str
+        ``"all"``: every record (jumps, collisions, bed entries, spheres, the path if asked). ``"jumps"``: the
+        jump records alone, with the counters and regimes: memory then does not grow with the time in the bed
+        zone, the collisions or the spheres drawn (long runs, long stays in the zone).
     """
     if not isinstance(params, SaltationParams):
         raise TypeError(f"`params` must be a SaltationParams (got {type(params).__name__})")
@@ -292,7 +301,10 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
         raise ValueError(f"`state0` must be 9 finite numbers (x, y, z [m], v [m/s], omega [rad/s]) (got {y0!r})")
     if not (isinstance(h_max, (int, float, np.integer, np.floating)) and h_max > 0):
         raise ValueError(f"`h_max` must be a step size > 0 s, or math.inf for no limit (got {h_max!r})")
-    cfg = config_vector(params, record_path=record_path, h_max=h_max)
+    if records not in RECORDS:
+        raise ValueError(f"`records` must be one of {', '.join(map(repr, RECORDS))} (got {records!r})")
+    keep = records == "all"
+    cfg = config_vector(params, record_path=record_path and keep, h_max=h_max, keep_all=keep)
     y_low = cfg[_lay.P_Y_LOW]
     if y0[1] < y_low:
         raise ValueError(f"`state0` y = {y0[1]:.6g} m is below the bed: the particle centre must lie above the "
@@ -308,7 +320,9 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     cap_sph = cap_sect * n_base + 10 * (2 * params.bed.rings + 1) * (num.max_extensions + 8 * num.max_jumps + 64)
     cap_coll = 32 * num.max_jumps + 2 * num.max_collisions + 64
     jumps = np.empty((num.max_jumps + 1, _lay.N_JUMP))
-    path = np.empty((400 * num.max_jumps + 2000 if record_path else 0, _lay.N_PATH))
+    path = np.empty((400 * num.max_jumps + 2000 if record_path and keep else 0, _lay.N_PATH))
+    if not keep:   # one bed-entry row, reused; no collision or sphere rows
+        cap_coll, cap_sect, cap_sph = 0, 1, 0
     final = np.empty(1 + _lay.N_STATE)
     model, atol = model_vector(params), absolute_tolerances(params)
     start = rng.bit_generator.state
@@ -327,8 +341,8 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     regimes = {name: (float(out[f"t_{name}"]), float(out[f"x_{name}"])) for name, _ in _lay.REGIMES}
     return Trajectory(status=STATUS_NAMES[int(out["status"])], reason=FAIL_MESSAGES[int(out["reason"])],
                       t_end=float(final[0]), final_state=final[1:].copy(),
-                      jumps=jumps[:out["n_jumps"]], collisions=coll[:out["n_coll"]],
-                      sectors=sects[:out["n_sect"]], spheres=sph[:out["n_sph"]],
+                      jumps=jumps[:out["n_jumps"]], collisions=coll[:out["n_coll"] if keep else 0],
+                      sectors=sects[:out["n_sect"] if keep else 0], spheres=sph[:out["n_sph"]],
                       path=path[:out["n_path"]], counters=counters, regimes=regimes, params=params, state0=y0,
                       fixed_bed=bed is not None)
 

@@ -20,7 +20,7 @@ from salt_core.detect import chord_deviation, fixed_candidates, near_sites
 from salt_core.events import time_to_level
 from salt_core.records import account
 from salt_core.layouts import (ENTRY_LEFT, ENTRY_OPEN, FAIL_BUFFER, FAIL_EXTENSION_CAP, FAIL_NONE, P_DB, P_KIND,
-                               P_SIGMA, P_Y0H, SECT_CENTRE_X, SECT_CENTRE_Z, SECT_COLLISIONS,
+                               P_KEEP_ALL, P_SIGMA, P_Y0H, SECT_CENTRE_X, SECT_CENTRE_Z, SECT_COLLISIONS,
                                SECT_EXTENSIONS, SECT_FIRST_SPHERE, SECT_FOOTPRINT_I, SECT_FOOTPRINT_J,
                                SECT_N_SPHERES, SECT_ORIGIN_X, SECT_ORIGIN_Z, SECT_OUTCOME, SECT_SHIFT_X,
                                SECT_SHIFT_Z, SECT_T_ENTRY, SECT_T_EXIT, SECT_THETA, SECT_X, SECT_X_EXIT, SECT_Y0,
@@ -31,13 +31,17 @@ MAX_EXTENSIONS_AT_ONCE = 4096
 
 
 @kernel
-def record_spheres(st, sph, sites, centres, ids, lo, hi, first):
+def record_spheres(st, sph, sites, centres, ids, lo, hi):
     """Number the new spheres lo..hi-1 of the window (``ids[k] = -1``; a sphere brought back keeps its id) in the
-    order drawn, and append them to the sphere records of the current entry (its rows start at ``first``)."""
+    order drawn, and append them to the sphere records (unless those have no rows: not kept)."""
     for k in range(lo, hi):
         if ids[k] >= 0:
             continue
-        ids[k] = st.n_sph - first
+        ids[k] = st.entry_spheres
+        st.entry_spheres += 1
+        st.n_drawn += 1
+        if sph.shape[0] == 0:
+            continue
         row = sph[st.n_sph]
         row[SPH_SECTOR] = st.sector
         row[SPH_I] = sites[k, 0]
@@ -115,10 +119,12 @@ def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, ids, grid,
     st.fj = 0
     for k in range(n_sites):
         ids[k] = -1
-    if st.n_sect >= sects.shape[0] or st.n_sph + n_sites > sph.shape[0]:
+    keep = cfg[P_KEEP_ALL] != 0.0
+    if keep and (st.n_sect >= sects.shape[0] or st.n_sph + n_sites > sph.shape[0]):
         return False
     sector = st.n_sect
-    row = sects[sector]
+    st.entry_row = sector if keep else 0
+    row = sects[st.entry_row]
     row[SECT_T_ENTRY] = st.t
     row[SECT_CENTRE_X] = x_c
     row[SECT_CENTRE_Z] = z_c
@@ -140,7 +146,8 @@ def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, ids, grid,
         row[SECT_X_EXIT + i] = math.nan
     row[SECT_T_EXIT] = math.nan
     st.sector = sector
-    record_spheres(st, sph, sites, centres, ids, 0, n_sites, st.n_sph)
+    st.entry_spheres = 0
+    record_spheres(st, sph, sites, centres, ids, 0, n_sites)
     st.n_sect += 1
     st.n_ext_entry = 0
     st.entry_coll = 0
@@ -163,7 +170,7 @@ def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, ids, grid, 
     c = st.cos_theta
     s = st.sin_theta
     pu, pw = _lattice._to_turned_frame(d_b, ox, oz, c, s, x, z)
-    first = int(sects[st.sector, SECT_FIRST_SPHERE])
+    first = int(sects[st.entry_row, SECT_FIRST_SPHERE])
     n_ext = 0
     while True:
         n_cand, missing, mi, mj, stale = near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, cand)
@@ -183,7 +190,7 @@ def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, ids, grid, 
             if st.n_sites + base.shape[0] > sites.shape[0]:
                 return n_cand, FAIL_BUFFER
             continue   # the candidates' window indices have changed
-        if st.n_sph + base.shape[0] > sph.shape[0]:
+        if sph.shape[0] > 0 and st.n_sph + base.shape[0] > sph.shape[0]:
             return n_cand, FAIL_BUFFER
         fx_c, fz_c = _lattice._site_xz_turned(kind, d_b, ox, oz, c, s, st.fi, st.fj)
         mx, mz = _lattice._site_xz_turned(kind, d_b, ox, oz, c, s, mi, mj)
@@ -194,13 +201,14 @@ def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, ids, grid, 
         st.n_sites = n_sites
         st.fi = fi
         st.fj = fj
-        record_spheres(st, sph, sites, centres, ids, n_old, n_sites, first)
+        record_spheres(st, sph, sites, centres, ids, n_old, n_sites)
         st.n_ext_entry += 1
+        st.n_ext += 1
         n_ext += 1
-        sects[st.sector, SECT_N_SPHERES] = st.n_sph - first
-        sects[st.sector, SECT_EXTENSIONS] = st.n_ext_entry
-        sects[st.sector, SECT_FOOTPRINT_I] = fi
-        sects[st.sector, SECT_FOOTPRINT_J] = fj
+        sects[st.entry_row, SECT_N_SPHERES] = st.entry_spheres
+        sects[st.entry_row, SECT_EXTENSIONS] = st.n_ext_entry
+        sects[st.entry_row, SECT_FOOTPRINT_I] = fi
+        sects[st.entry_row, SECT_FOOTPRINT_J] = fj
 
 
 @kernel(inline=True)
@@ -227,27 +235,40 @@ def leave_zone(st, t_exit, state, sects, grid, sites, fixed, sph):
     every sphere) and the sector is dropped, with the grid's marks of the spheres its window had dropped."""
     account(st, t_exit, state[0])
     st.in_zone = False
-    sector = st.sector
+    row = st.entry_row
     if fixed.shape[0] == 0:
         _lattice.grid_clear(grid, sites, st.n_sites)
         if st.entry_dropped > 0:
-            mask = grid.shape[0] - 1
-            for row in range(int(sects[sector, SECT_FIRST_SPHERE]), st.n_sph):
-                ci = int(sph[row, SPH_I]) & mask
-                cj = int(sph[row, SPH_J]) & mask
-                if grid[ci, cj] <= -2:
-                    grid[ci, cj] = -1
-    sects[sector, SECT_OUTCOME] = ENTRY_LEFT
-    sects[sector, SECT_COLLISIONS] = st.entry_coll
-    sects[sector, SECT_T_EXIT] = t_exit
+            clear_marks(grid, sph, int(sects[row, SECT_FIRST_SPHERE]), st.n_sph)
+    sects[row, SECT_OUTCOME] = ENTRY_LEFT
+    sects[row, SECT_COLLISIONS] = st.entry_coll
+    sects[row, SECT_T_EXIT] = t_exit
     for i in range(9):
-        sects[sector, SECT_X_EXIT + i] = state[i]
+        sects[row, SECT_X_EXIT + i] = state[i]
     if st.entry_coll > 0:
         st.left_zone = True
 
 
 @kernel
+def clear_marks(grid, sph, first, n):
+    """Empty the grid cells that mark dropped spheres: those of the sphere records first..n-1, or (records not
+    kept) the whole grid."""
+    if sph.shape[0] == 0:
+        for i in range(grid.shape[0]):
+            for j in range(grid.shape[1]):
+                if grid[i, j] <= -2:
+                    grid[i, j] = -1
+        return
+    mask = grid.shape[0] - 1
+    for row in range(first, n):
+        ci = int(sph[row, SPH_I]) & mask
+        cj = int(sph[row, SPH_J]) & mask
+        if grid[ci, cj] <= -2:
+            grid[ci, cj] = -1
+
+
+@kernel
 def close_entry(st, sects, outcome):
     """The current entry ends with ``outcome`` (an ENTRY_* code)."""
-    sects[st.sector, SECT_OUTCOME] = outcome
-    sects[st.sector, SECT_COLLISIONS] = st.entry_coll
+    sects[st.entry_row, SECT_OUTCOME] = outcome
+    sects[st.entry_row, SECT_COLLISIONS] = st.entry_coll

@@ -413,7 +413,7 @@ def impact(st, y, model, cfg, ctx, centres, ids, cand, ev_k, coll, jumps, sects,
             st.status = MAX_JUMPS
     st.left_zone = False
     st.entry_coll += 1
-    sects[st.sector, SECT_COLLISIONS] = st.entry_coll
+    sects[st.entry_row, SECT_COLLISIONS] = st.entry_coll
     # bouncing that does not get on is an inelastic collapse the hand-over to enduring contact missed: a safety
     # limit on the collisions within one bed-sphere diameter of travel, never on an entry's length
     if st.anchor_coll == 0 or (y[0] - st.anchor_x) ** 2 + (y[2] - st.anchor_z) ** 2 > cfg[P_DB] ** 2:

@@ -130,3 +130,50 @@ def test_the_jump_definition_is_validated():
 def test_the_regimes_are_declared_once():
     assert [name for name, _ in L.REGIMES] == ["hops", "flight", "rolling", "sliding", "groove"]
     assert all(f"t_{name}" in L.RUN.names and f"x_{name}" in L.RUN.names for name, _ in L.REGIMES)
+
+
+MEMORY_SCRIPT = r"""
+import json, resource, sys, warnings
+import numpy as np
+warnings.simplefilter("ignore")
+sys.path.insert(0, sys.argv[1])
+from test_robust import NAMED
+from salt_core.params import SaltationParams
+from salt_core.saltation import simulate
+seed, overrides = NAMED["coarse_rolls"]
+def run(t_max):
+    p = SaltationParams().replace(**{**overrides, "numerics": {"max_jumps": 200, "t_max": t_max}})
+    return simulate(p, np.random.default_rng(seed), record_path=False, records=sys.argv[2])
+def resident_kb():   # now, not the peak: compiling the kernels may have set that
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * resource.getpagesize() // 1024
+run(1.0)
+before = resident_kb()
+r = run(float(sys.argv[3]))   # held: its records stay resident
+after = resident_kb()
+print(json.dumps({"grown_kb": after - before, "spheres": r.counters["spheres"], "collisions": r.counters["collisions"],
+                  "t_end": r.t_end, "status": r.status, "rolling_s": r.regimes["rolling"][0]}))
+"""
+
+
+@pytest.mark.slow
+def test_a_long_stay_in_the_zone_needs_a_fixed_memory_with_the_jump_records_alone(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    def grown(records, t_max):
+        out = subprocess.run([sys.executable, "-c", MEMORY_SCRIPT, str(Path(__file__).parent), records, str(t_max)],
+                             capture_output=True, text=True, timeout=600)
+        assert out.returncode == 0, out.stderr[-2000:]
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    long_jumps = grown("jumps", 600.0)
+    long_all = grown("all", 600.0)
+    # ten minutes rolling, sliding and hopping along the bed: some 10^5 spheres drawn and 10^5 collisions
+    assert long_jumps["t_end"] == 600.0 and long_jumps["rolling_s"] > 60.0
+    assert long_jumps["spheres"] == long_all["spheres"] > 50_000 and long_jumps["collisions"] > 50_000
+    # the records of every sphere and collision take their room (48 and 192 bytes); without them, nothing more
+    assert long_all["grown_kb"] > 10_000
+    assert long_jumps["grown_kb"] < 2_000, long_jumps
