@@ -431,8 +431,9 @@ def run_sweep(cfg: SweepConfig, out, executor, *, resume: bool = False, progress
 
 def point_rows(cfg: SweepConfig, records: list) -> dict:
     """The points table as {column: values}: parameters, run counts and statistics with intervals."""
-    from comparisons.literature import point_statistics
+    from comparisons.literature import mean_interval, point_statistics
     from salt_core.analysis import wilson_interval
+    from salt_core.layouts import REGIMES
     from salt_core.ensemble import RunSummary
     by_point = [[] for _ in range(cfg.n_points)]
     failed = [0] * cfg.n_points
@@ -455,6 +456,9 @@ def point_rows(cfg: SweepConfig, records: list) -> dict:
         row.update(_interval_columns("collisions_per_entry", s["collisions_per_entry"]))
         row.update(_interval_columns("sticking_per_entry", s["sticking_per_entry"], "entries"))
         row.update(_interval_columns("sticking_per_landing", (*landing, s["jumps"] + stuck), "landings"))
+        for regime, _ in REGIMES:   # the share of a run's time in each regime of motion, over the runs
+            row.update(_interval_columns(f"{regime}_time_share",
+                                         mean_interval([getattr(r, f"{regime}_share") for r in runs], cfg.confidence)))
         rows.append(row)
     for key in rows[0]:
         cols[key] = [r[key] for r in rows]
@@ -469,7 +473,8 @@ def _interval_columns(stem, stat, count="n") -> dict:
 
 def run_rows(cfg: SweepConfig, records: list) -> dict:
     """The runs table as {column: values}: point, run, its seed, its summary."""
-    names = ("status", "jumps", "kept", "length", "height", "velocity", "entries", "stuck_entries", "collisions")
+    names = ("status", "jumps", "kept", "length", "height", "velocity", "entries", "stuck_entries", "collisions",
+             "hops_share", "flight_share", "rolling_share", "sliding_share", "groove_share")
     renamed = {"length": "length_over_d_s", "height": "height_over_d_s", "velocity": "velocity_over_u_star"}
     cols = {"point": [], "run": [], "seed_entropy": [], "spawn_key": []}
     cols.update({renamed.get(n, n): [] for n in names})

@@ -334,6 +334,24 @@ def after_collision(st, y, model, ctx, centres, touch, normals, n_t, mu, v_rest,
 
 
 @kernel
+def groove_lets_go(st, y, model, ctx, centres, touch, mu, v_rest, a, slip, tmp, work):
+    """A groove contact whose normal force on one sphere has vanished goes on on the other sphere alone (rolling
+    or sliding; the sphere let go is its neighbour in ``touch``), if that sphere still pushes and the motion does
+    not run into the one let go. Returns True if it does, False if the particle flies."""
+    n1, n2, gfx, gfy, gfz, gtx, gty, gtz = groove_forces(y, model, ctx)
+    keep = st.contact_k if n1 > n2 else st.contact_k2
+    touch[0] = st.contact_k2 if n1 > n2 else st.contact_k
+    # (a motion refused leaves y as it was; one taken has projected y onto sphere keep, where it touches)
+    mode, q = single_contact(y, model, ctx, centres, keep, touch, 1, mu, v_rest, a, slip, tmp, work)
+    if mode < 0 or contact_forces(mode, y, model, ctx)[0] <= 0.0:
+        return False
+    st.mode = mode
+    st.contact_k = keep
+    st.contact_k2 = -1
+    return True
+
+
+@kernel
 def stick_in_wedge(y, model, ctx):
     """The contacts of a groove stick: a plastic impact without slip at either contact point. Of the particle's
     motion only the rotation about the axis through both contact points is left (the projection of velocity and

@@ -168,8 +168,9 @@ def first_gap_root(y0, Q, cx, cy, cz, rc, reach, tmp):
         gb, rb = gap_and_rate(tmp, cx, cy, cz, rc)
         gb -= off
         if gb < -dip:
-            if sa == 0.0 and off < 0.0:
-                # the measured gap starts at zero and opens first: bracket its return from an open point
+            if sa == 0.0 and dip > 0.0:
+                # the measured gap starts at zero (touching) and opens first: bracket its return from an open
+                # point, or the locator would stop at the start, where the gap is already within its tolerance
                 s_open = sb
                 for _ in range(60):
                     s_open *= 0.5

@@ -37,6 +37,12 @@ class RunSummary:
     entries: int
     stuck_entries: int
     collisions: int         # collisions in the counted entries
+    # shares of the run's time in each regime of motion (salt_core.layouts.REGIMES)
+    hops_share: float = math.nan
+    flight_share: float = math.nan
+    rolling_share: float = math.nan
+    sliding_share: float = math.nan
+    groove_share: float = math.nan
 
     @property
     def saltates(self) -> bool:
@@ -59,11 +65,13 @@ def summarize_run(params, seed, discard: int = DISCARD_JUMPS) -> RunSummary:
 
     outcomes, collisions = entry_outcomes(run.sectors)
     counted = [i for i, o in enumerate(outcomes) if collisions[i] > 0 and o in ("left_zone", "stuck", "passed_through")]
+    total = sum(t for t, _ in run.regimes.values())
+    shares = {f"{name}_share": (t / total if total > 0 else math.nan) for name, (t, _) in run.regimes.items()}
     return RunSummary(status=run.status, jumps=len(run.jumps), kept=len(kept),
                       length=mean("length", d_s), height=mean("height", d_s),
                       velocity=mean("mean_velocity", u_star) if u_star > 0 else math.nan,
                       entries=len(counted), stuck_entries=sum(outcomes[i] == "stuck" for i in counted),
-                      collisions=int(sum(collisions[i] for i in counted)))
+                      collisions=int(sum(collisions[i] for i in counted)), **shares)
 
 
 def _run_chunk(params, seeds, discard):

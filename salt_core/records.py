@@ -72,6 +72,37 @@ def record_jump(st, jumps, y, v_in, d_s, d_b):
     st.n_jumps += 1
 
 
+# collisions in a row within RATTLE_MOVE d_s of each other after which the particle rattles in place (a pocket, a
+# wedge): however slowly the bouncing dies away (e near 1, a flow that feeds it), it is a contact
+RATTLE_MOVE = 1e-3
+MAX_RATTLE = 32
+
+
+@kernel
+def rattles(st, y, d_s):
+    """Count a collision at ``y``; whether the last MAX_RATTLE collisions all came within RATTLE_MOVE d_s [m] of
+    the first of them."""
+    if st.rattle_n == 0 or (y[0] - st.rattle_x) ** 2 + (y[2] - st.rattle_z) ** 2 > (RATTLE_MOVE * d_s) ** 2:
+        st.rattle_x = y[0]
+        st.rattle_z = y[2]
+        st.rattle_n = 0
+    st.rattle_n += 1
+    return st.rattle_n >= MAX_RATTLE
+
+
+@kernel
+def bouncing_in_place(st, y, d_b, max_collisions):
+    """Count a collision at ``y``; whether more than ``max_collisions`` collisions came while the particle
+    travelled less than ``d_b`` [m]: bouncing that does not get on, an inelastic collapse the hand-over to enduring
+    contact missed (a safety limit; never one on the length of a bed entry)."""
+    if st.anchor_coll == 0 or (y[0] - st.anchor_x) ** 2 + (y[2] - st.anchor_z) ** 2 > d_b * d_b:
+        st.anchor_x = y[0]
+        st.anchor_z = y[2]
+        st.anchor_coll = 0
+    st.anchor_coll += 1
+    return st.anchor_coll > max_collisions
+
+
 @kernel
 def record_takeoff(st, y):
     """The state ``y`` at time ``st.t`` is the take-off of the next jump."""

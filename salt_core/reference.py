@@ -75,7 +75,7 @@ from salt_core.detect import MAX_TOUCHING, TOUCH_TOL, gather_touching
 from salt_core.dynamics import derivatives_py, history_size
 from salt_core.flow import log_law_velocity
 from salt_core.layouts import MODE_FREE
-from salt_core.records import record_collisions, record_jump, record_takeoff
+from salt_core.records import bouncing_in_place, record_collisions, record_jump, record_takeoff
 from salt_core.saltation import (COLLISION_COLUMNS, JUMP_COLUMNS, Trajectory, absolute_tolerances, bed_zone,
                                  config_vector, model_vector)
 
@@ -414,7 +414,7 @@ class _Replay:
         def enter(t, y):
             nonlocal sec
             st.sector += 1
-            st.entry_coll = 0
+            st.entry_coll = st.anchor_coll = 0
             if st.sector >= len(run.sectors):
                 return "no_replayed_sector"
             sec = _Sector(run.sector(st.sector), self.rc, run.fixed_bed)
@@ -526,7 +526,7 @@ class _Replay:
             hit = tuple(touched)
             st.left_zone = False
             st.entry_coll += 1
-            if st.entry_coll > self.max_coll and status is None:
+            if bouncing_in_place(st, y, self.d_b, self.max_coll) and status is None:
                 status = "failed"
             st.have_takeoff = True
             st.t = t

@@ -153,6 +153,7 @@ def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, ids, grid,
     st.entry_coll = 0
     st.entry_dropped = 0
     st.anchor_coll = 0
+    st.rattle_n = 0
     return True
 
 

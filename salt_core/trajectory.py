@@ -25,7 +25,7 @@ import numpy as np
 from salt_core import lattice as _lattice
 from salt_core._jit import kernel
 from salt_core.collision import impact_restitution, resolve_contacts_into
-from salt_core.contact_modes import after_collision, at_rest_in_contact, follow_contact
+from salt_core.contact_modes import after_collision, at_rest_in_contact, follow_contact, groove_lets_go
 from salt_core.detect import (MAX_CANDIDATES, MAX_TOUCHING, STEP_REACH, TOUCH_TOL, TRAVEL_FRACTION,
                               first_gap_root, gather_touching, lift_clear, path_misses, path_speed_bound)
 from salt_core.dynamics import history_size
@@ -45,8 +45,8 @@ from salt_core.layouts import (C_MU, C_RC, C_UREG, ENTRY_PASSED, ENTRY_STUCK, FA
                                P_T_MAX, P_V_REST, P_WET, P_Y_HIGH, P_Y_LOW, PASSED_THROUGH, RUNNING, SECT_COLLISIONS,
                                SECT_Y, STUCK, SUSPENDED, TIME_LIMIT)
 from salt_core.motion import contact_forces, project_onto_contact
-from salt_core.records import (account, finish_run, record_collisions, record_jump, record_path_point,
-                               record_takeoff)
+from salt_core.records import (MAX_RATTLE, account, bouncing_in_place, finish_run, rattles, record_collisions,
+                               record_jump, record_path_point, record_takeoff)
 from salt_core.sectors import close_entry, extend_to_hold, leave_zone, open_sector, step_candidates
 
 
@@ -414,20 +414,15 @@ def impact(st, y, model, cfg, ctx, centres, ids, cand, ev_k, coll, jumps, sects,
     st.left_zone = False
     st.entry_coll += 1
     sects[st.entry_row, SECT_COLLISIONS] = st.entry_coll
-    # bouncing that does not get on is an inelastic collapse the hand-over to enduring contact missed: a safety
-    # limit on the collisions within one bed-sphere diameter of travel, never on an entry's length
-    if st.anchor_coll == 0 or (y[0] - st.anchor_x) ** 2 + (y[2] - st.anchor_z) ** 2 > cfg[P_DB] ** 2:
-        st.anchor_x = y[0]
-        st.anchor_z = y[2]
-        st.anchor_coll = 0
-    st.anchor_coll += 1
-    if st.anchor_coll > int(cfg[P_MAX_COLL]) and st.status == RUNNING:
+    if bouncing_in_place(st, y, cfg[P_DB], int(cfg[P_MAX_COLL])) and st.status == RUNNING:
         st.status = FAILED
         st.reason = FAIL_COLLISION_CAP
     st.have_takeoff = True
     record_takeoff(st, y)
     st.to_entry_coll = st.entry_coll
     dt_prev = st.t - st.last_coll_t
+    if rattles(st, y, d_s):
+        dt_prev = 0.0   # bouncing in place is an inelastic collapse, however slowly it dies away
     st.last_coll_t = st.t
     st.t_last_bed = st.t
     if st.status == RUNNING:
@@ -451,7 +446,7 @@ def take_event(st, y, f0, K, Q, tmp, model, flight, cfg, err, s_ev, ev, ev_k, q_
     # events that follow each other while nothing happens: the contact modes are cycling (measured from the last
     # event, not from the step's start: the steps between such events are as short as they); so do collisions
     # closer in time than an inelastic collapse's bounces (between two spheres whose groove the modes refuse)
-    quick = ev == EV_CONTACT and st.t - st.last_coll_t < cfg[P_COLLAPSE_DT]
+    quick = ev == EV_CONTACT and (st.t - st.last_coll_t < cfg[P_COLLAPSE_DT] or st.rattle_n >= MAX_RATTLE)
     st.stalled = st.stalled + 1 if quick or no_progress(tmp, st.x_event, st.y_event, st.z_event, model[M_D]) else 0
     if ev == EV_DRAG_BREAK and st.stalled >= MAX_STALLED:
         st.drag_rule = DRAG_HELD
@@ -471,8 +466,9 @@ def take_event(st, y, f0, K, Q, tmp, model, flight, cfg, err, s_ev, ev, ev_k, q_
     elif ev == EV_BOTTOM:
         st.status = PASSED_THROUGH
         close_entry(st, sects, ENTRY_PASSED)
-    elif ev == EV_LIFT:
-        # a groove contact that lets go leaves the other touching: the next step finds it at once
+    elif ev == EV_LIFT and not (st.mode == MODE_GROOVE
+                                and groove_lets_go(st, y, model, ctx, centres, touch, cfg[P_MU], cfg[P_V_REST],
+                                                   0.5 * model[M_D], slip, tmp, work)):
         st.mode = MODE_FREE
         st.contact_k = -1
         st.contact_k2 = -1

@@ -10,15 +10,15 @@ import pytest
 from run_digest import runs, run_digest
 
 DIGESTS = {
-    "hexagonal": "d8885a5eea737e1aa6ac6349d8d4ce1f0c72895b610cbf751e6e7ba11c4c6706",
+    "hexagonal": "9a77f90ab56dfafb81de25cf6d80c5e33042b2ef829f3ce0564d572c50e0609a",
     "cubic": "d5f048b0e31356ac63203682f1f95652386043d71f97063aa0d52e6bec79a564",
     "basset": "da0945fc769e1f70970321c13ad4ecf11605d2f33579ae8d80dbfeae6db64322",
-    "wet": "dc9068990d0d6e05049605a37b26e4cf1f2a72d0cf63c241eed7f8ef208435c0",
-    "fig4_sticks": "a18c7801991716cbf40c3f6e54dc214e3b70fad8b475f4eaf85cd005faaf73bc",
-    "sand_rolls": "44d4e8fa955abaf38b2cb3764e1a33805c40c5dd70f1523e9c1f422e836ed6a2",
+    "wet": "2ed1e5f3b49c51ba274d4af347765c02f77e7210ff441c345f24aafa50443004",
+    "fig4_sticks": "66b69ef49db15ac6615a597f4188132f4c96bc2d2e1e94fbd1becc08248d38f2",
+    "sand_rolls": "ec2c974bbe15f018dc85d64216636791846b7dee6c9a857d840f9a4bab8b4386",
     "yen_slope": "eb0ce12a8660f80db15aa323aaf634391023bef80c02759fd13b00cf51733540",
     "light_no_magnus": "c35085aae7f4a2471db3d7ba9d9911e2c53872b18d71dd446116bc3f1802a092",
-    "fixed_pocket": "02b79270248e6f62a5b50413f0c87c39d47ac21afda5fdd1cf3a0c4c52820baf",
+    "fixed_pocket": "fa4e009c2d20d3d15a1d0c1357ba464a25e2761a5514f49667220602f3c5bc11",
 }
 
 

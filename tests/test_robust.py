@@ -78,12 +78,13 @@ def test_the_rolling_grain_rolls_and_slides_and_its_records_name_the_spheres_it_
     p, run = runs["coarse_rolls"]
     assert run.regimes["rolling"][0] > 1.0 and run.regimes["sliding"][0] > 0.5
     rc = 0.5 * (p.particle.diameter + p.bed.diameter)
-    # through every drop from the window a collision names the entry's sphere it touched: at contact distance
+    # through every drop from the window a collision names the entry's sphere it touched: at contact distance (an
+    # enduring contact's sphere to within its projection, a wrong sphere a good part of d_b away)
     for i in range(len(run.sectors)):
         coll = run.collisions[run.collisions[:, C("sector")] == i]
         centres = run.sector(i).centres
         gap = np.linalg.norm(coll[:, C("x"):C("z") + 1] - centres[coll[:, C("sphere")].astype(int)], axis=1) - rc
-        assert np.abs(gap).max() < 1e-6 * rc
+        assert np.abs(gap).max() < 1e-5 * rc
 
 
 def test_a_site_the_window_dropped_is_given_back_the_same_sphere(runs):
@@ -100,18 +101,42 @@ def test_a_crest_where_the_normal_force_vanishes_is_no_chatter(runs):
     p, run = runs["grazes_crest"]
     t = run.collisions[:, C("t")]
     assert np.sum(np.diff(t) == 0.0) <= np.sum(run.collisions[:, C("simultaneous")] > 1)
-    assert run.status == "max_jumps"
+    assert len(run.collisions) < 20 * max(1, len(run.jumps) + len(run.sectors))
 
 
-@pytest.mark.parametrize("index", [164, 325])
-def test_a_wedge_with_high_friction_and_a_creeping_groove_end_physically(index):
+@pytest.mark.parametrize("index, max_jumps", [(164, 200), (325, 200), (403, 200), (887, 200), (1439, 300),
+                                              (4736, 300)])
+def test_wedges_rattles_creeping_grooves_and_touches_end_physically(index, max_jumps):
     # 164: a grain between two spheres, mu = 0.91, whose groove pulls off one and whose slide on either runs into
     # the other (Painleve's paradox): the contacts stick and the wedge holds it. 325: a groove that creeps for
-    # seconds at mu = 0.97 (many steps, no failure)
-    case = _one((index, 0, 200, 30.0))
+    # seconds at mu = 0.97 (many steps). 403: e = 0.996, a 15 mm grain rattling in a pocket of 40 mm spheres with
+    # hops of 50 nm that the flow keeps up: bouncing in place is a contact. 887: a groove that lets go of one
+    # sphere every 0.1 us goes on on the other. 1439, 4736: touching a sphere while leaving it is no new contact
+    case = _one((index, 0, max_jumps, 30.0))
     assert case.status != "failed" and not case.error, case.reason
     if index == 164:
         assert case.status == "stuck"
+
+
+def test_a_touch_that_opens_is_no_contact_before_the_path_returns():
+    from salt_core.detect import first_gap_root
+    # a parabola that starts touching the top of a sphere (gap 1e-18 m), rises and comes down past it
+    rc, h = 1e-3, 0.02
+    y0 = np.zeros(9)
+    y0[1] = rc + 1e-18
+    y0[3], y0[4] = 0.01, 0.02   # m/s
+    g = -9.81
+    q = np.zeros((9, 4))
+    q[0, 0] = y0[3] * h
+    q[1, 0], q[1, 1] = y0[4] * h, 0.5 * g * h * h
+    q[4, 0] = g * h
+    s = first_gap_root(y0, q, 0.0, 0.0, 0.0, rc, 1.0, np.empty(6))
+    t = s * h
+    # where the centre is back at the contact distance: |(x, y)| = rc on the parabola
+    ts = np.linspace(1e-6, h, 200001)
+    r = np.hypot(y0[3] * ts, rc + y0[4] * ts + 0.5 * g * ts * ts)
+    t_return = ts[np.argmax(r < rc)]
+    assert 0.5 * t_return < t <= t_return + 1e-6
 
 
 def test_random_parameter_sets_end_physically():
