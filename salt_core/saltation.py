@@ -267,7 +267,7 @@ def fixed_bed(centres, params: SaltationParams) -> np.ndarray:
     return np.ascontiguousarray(c)
 
 
-RECORDS = ("all", "jumps")
+RECORDS = ("all", "jumps", "none")
 
 
 def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_max=math.inf,
@@ -291,7 +291,8 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     records : str
         ``"all"``: every record (jumps, collisions, bed entries, spheres, the path if asked). ``"jumps"``: the
         jump records alone, with the counters and regimes: memory then does not grow with the time in the bed
-        zone, the collisions or the spheres drawn (long runs, long stays in the zone).
+        zone, the collisions or the spheres drawn (long runs, long stays in the zone). ``"none"``: the counters and
+        regimes alone, in a memory that does not grow with the run.
     """
     if not isinstance(params, SaltationParams):
         raise TypeError(f"`params` must be a SaltationParams (got {type(params).__name__})")
@@ -319,7 +320,7 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     cap_sect = 4 * num.max_jumps + 64
     cap_sph = cap_sect * n_base + 10 * (2 * params.bed.rings + 1) * (num.max_extensions + 8 * num.max_jumps + 64)
     cap_coll = 32 * num.max_jumps + 2 * num.max_collisions + 64
-    jumps = np.empty((num.max_jumps + 1, _lay.N_JUMP))
+    jumps = np.empty((num.max_jumps + 1 if records != "none" else 0, _lay.N_JUMP))
     path = np.empty((400 * num.max_jumps + 2000 if record_path and keep else 0, _lay.N_PATH))
     if not keep:   # one bed-entry row, reused; no collision or sphere rows
         cap_coll, cap_sect, cap_sph = 0, 1, 0

@@ -202,3 +202,22 @@ def test_a_long_stay_in_the_zone_needs_a_fixed_memory_with_the_jump_records_alon
     # the records of every sphere and collision take their room (48 and 192 bytes); without them, nothing more
     assert long_all["grown_kb"] > 10_000
     assert long_jumps["grown_kb"] < 2_000, long_jumps
+
+
+@pytest.mark.parametrize("name", ["coarse_rolls", "light_hops"])
+def test_what_is_recorded_does_not_change_the_run(name):
+    seed, overrides = NAMED[name]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = SaltationParams().replace(**{**overrides, "numerics": {"max_jumps": 200, "t_max": 10.0}},
+                                      jumps={"definition": "flight"})
+    runs = {rec: simulate(p, np.random.default_rng(seed), record_path=False, records=rec)
+            for rec in ("all", "jumps", "none")}
+    for rec in ("jumps", "none"):
+        assert runs[rec].counters == runs["all"].counters
+        assert runs[rec].regimes == runs["all"].regimes
+        assert np.array_equal(runs[rec].final_state, runs["all"].final_state)
+    assert np.array_equal(runs["jumps"].jumps, runs["all"].jumps) and len(runs["all"].jumps) > 0
+    assert len(runs["none"].jumps) == 0 and len(runs["jumps"].collisions) == len(runs["jumps"].sectors) == 0
+    with pytest.raises(ValueError, match="`records` must be one of 'all', 'jumps', 'none'"):
+        simulate(p, 0, records="some")
