@@ -9,6 +9,7 @@ import sys
 
 def main(argv=None):
     try:
+        from comparisons.compare import register as register_compare
         from comparisons.report import register as register_report
         from comparisons.sweep import register as register_sweep
         from salt_core.cli import build_parser, run
@@ -16,7 +17,8 @@ def main(argv=None):
     except KeyboardInterrupt:   # Ctrl-C while the packages load: nothing has started
         print("saltation: interrupted (Ctrl-C); nothing was written", file=sys.stderr)
         sys.exit(130)
-    sys.exit(run(argv, build_parser(extra_commands=(register_yade, register_report, register_sweep))))
+    sys.exit(run(argv, build_parser(extra_commands=(register_yade, register_report, register_sweep,
+                                                                  register_compare))))
 
 
 if __name__ == "__main__":

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["U_STAR", "DT_FRACTION", "SWEEP_LEAD", "MARGIN_TRIES", "DemSetup", "EntryRecord", "DemPair", "DemRun",
-           "SweepRun", "fixed_bed_run", "identical_bed_pair", "widen_and_rerun", "dem_path", "dem_params",
+           "SweepRun", "fixed_bed_run", "polyline_distance", "identical_bed_pair", "widen_and_rerun", "dem_path", "dem_params",
            "setup_for", "cache_dir", "entry_run", "timed_entry_run", "record_timings", "tc_sweep", "sweep_scene",
            "first_contact", "contact_sequence_records"]
 
@@ -46,7 +46,7 @@ DT_FRACTION = 50.0
 #: Travel before the analytic first contact at which a sweep scene starts, in particle diameters.
 SWEEP_LEAD = 0.02
 #: How often an entry's exported bed is widened along the path of a grain that went over its edge, per model.
-MARGIN_TRIES = 3
+MARGIN_TRIES = 6
 #: Seed-sequence key shared by both DEM parts (one set of entries).
 SEED_KEY = "dem_runs"
 CACHE_FORMAT = "saltation-dem-pairs/2"
@@ -127,16 +127,19 @@ def dem_params(u_star: float = U_STAR):
 
 
 def setup_for(preset) -> DemSetup:
-    """The DEM setup of a preset (the quick preset: 300 entries; the full preset ten times that)."""
+    """The DEM setup of a preset (the quick preset: 300 entries; the full preset ten times that), with the settings
+    of its config's [dem] table over it."""
+    over = preset.overrides("dem")
+    n_entries = over.pop("n_entries", preset.pick(tiny=4, quick=300, full=3000))
     return DemSetup(
-        preset=preset.name, seed=preset.seed, u_star=U_STAR,
-        n_entries=preset.pick(tiny=4, quick=300, full=3000),
-        tc=preset.pick(tiny=3e-5, quick=3e-5, full=2e-5),
-        t_max=preset.pick(tiny=0.25, quick=0.5, full=0.5),
+        preset=preset.name, seed=preset.seed, u_star=over.pop("u_star", U_STAR),
+        n_entries=n_entries,
+        tc=over.pop("tc", preset.pick(tiny=3e-5, quick=3e-5, full=2e-5)),
+        t_max=over.pop("t_max", preset.pick(tiny=0.25, quick=0.5, full=0.5)),
         sweep_tcs=preset.pick(tiny=(1e-4, 1e-5), quick=(1e-4, 3e-5, 1e-5, 3e-6),
                               full=(1e-4, 3e-5, 1e-5, 3e-6)),
-        n_sweep=preset.pick(tiny=2, quick=12, full=60),
-    )
+        n_sweep=min(n_entries, preset.pick(tiny=2, quick=12, full=60)),
+        **over)
 
 
 # --- what the analytic model saw -------------------------------------------------------------------------------
@@ -287,9 +290,13 @@ def fixed_bed_run(entry, spec, params, path=()):
     kept = [b for b in spec.bed if b.centre[1] - rc >= lo and b.centre[1] + rc <= hi]
     if len(kept) > MAX_CANDIDATES:
         col = COLLISION_COLUMNS.index
-        near = np.vstack([np.asarray(entry.state0)[[0, 2]], np.asarray(entry.collisions)[:, [col("x"), col("z")]],
-                          np.asarray(path, dtype=float).reshape(-1, 2)])
-        far = [float(np.hypot(near[:, 0] - b.centre[0], near[:, 1] - b.centre[2]).min()) for b in kept]
+        # the random-bed run's path as the line through its entry point and collisions (its hops between them
+        # pass over spheres as near to that line as to the collisions), the margin path as its dense points
+        hops = np.vstack([np.asarray(entry.state0)[[0, 2]], np.asarray(entry.collisions)[:, [col("x"), col("z")]]])
+        points = np.asarray(path, dtype=float).reshape(-1, 2)
+        far = [min(polyline_distance(hops, b.centre[0], b.centre[2]),
+                   float(np.hypot(points[:, 0] - b.centre[0], points[:, 1] - b.centre[2]).min(initial=math.inf)))
+               for b in kept]
         keep = set(np.argsort(far, kind="stable")[:MAX_CANDIDATES].tolist())
         kept = [b for k, b in enumerate(kept) if k in keep]
     dropped = [b.index for b in spec.bed if b not in kept]
@@ -308,6 +315,19 @@ def fixed_bed_run(entry, spec, params, path=()):
                      exit_state=run.exit_state(0) if outcomes else np.full(9, math.nan))
     path = run.path[run.path[:, 0] <= t_end][:, [1, 3]]
     return spec, fixed, dropped, path
+
+
+def polyline_distance(points, x: float, z: float) -> float:
+    """Horizontal distance [m] from (x, z) to the polyline through ``points`` ((k, 2) of (x, z) [m], k >= 1)."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(p) == 1:
+        return float(math.hypot(p[0, 0] - x, p[0, 1] - z))
+    a, b = p[:-1], p[1:]
+    ab = b - a
+    length2 = np.einsum("ij,ij->i", ab, ab)
+    s = np.clip(np.einsum("ij,ij->i", np.array([x, z]) - a, ab) / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)
+    nearest = a + s[:, None] * ab
+    return float(np.hypot(nearest[:, 0] - x, nearest[:, 1] - z).min())
 
 
 def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=(), widenings=0):

@@ -186,6 +186,8 @@ def collect_environment(preset: Preset, yade: str | None = None) -> dict:
     env["preset"] = preset.name
     env["seed"] = str(preset.seed)
     env["processes"] = str(preset.processes)
+    if preset.config is not None:
+        env["config"] = json.dumps(preset.config.to_json(), sort_keys=True)
     return env
 
 
@@ -353,6 +355,11 @@ def _check_resumable(out: Path, preset: Preset) -> None:
     if old != (preset.name, str(preset.seed)):
         raise ValueError(f"`--resume`: {str(out)!r} holds a report of preset {old[0]!r}, seed {old[1]} (now "
                          f"{preset.name!r}, seed {preset.seed}); resume with those, or choose another `--out`")
+    now = json.dumps(preset.config.to_json(), sort_keys=True) if preset.config is not None else None
+    if env.get("config") != now:
+        raise ValueError(f"`--resume`: {str(out)!r} holds a report of another `--config` (there: "
+                         f"{env.get('config') or 'none'}; now: {now or 'none'}); resume with that, or choose another "
+                         f"`--out`")
 
 
 def write_report(preset: Preset, out: Path, parts=PARTS, progress=print, *, resume: bool = False,
@@ -457,6 +464,10 @@ def register(subparsers) -> None:
                         f"{','.join(map(_provisional_key, PARTS))})")
     p.add_argument("--resume", action="store_true",
                    help="keep the parts an earlier report in DIR finished (same preset and seed); run the others")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="TOML file setting the DEM parts' sizes and numerics over the preset's ([dem]: n_entries, "
+                        "u_star, tc, t_max; [sticking]: runs, yade_entries, yade_u_stars, tc, tc_check, t_max; "
+                        "see comparisons/config.py)")
     from comparisons.executors import add_executor_arguments
     add_executor_arguments(p, None)
     p.set_defaults(func=report_command)
@@ -480,7 +491,11 @@ def report_command(args) -> int:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise UsageError(f"`--out` must be a directory (got {args.out!r}, which is a file)")
-    preset = Preset(args.preset, seed=args.seed, processes=args.processes)
+    config = None
+    if args.config is not None:
+        from comparisons.config import load_report_config
+        config = load_report_config(args.config)
+    preset = Preset(args.preset, seed=args.seed, processes=args.processes, config=config)
     if args.resume:
         _check_resumable(out, preset)
     executor = None

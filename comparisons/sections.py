@@ -21,6 +21,7 @@ class Preset:
     name: str = "quick"
     seed: int = 20261212
     processes: int = 2
+    config: object = None   # comparisons.config.ReportConfig: the DEM parts' sizes and numerics over the preset's
 
     def __post_init__(self):
         if self.name not in PRESET_NAMES:
@@ -31,6 +32,10 @@ class Preset:
     def pick(self, *, tiny, quick, full):
         """The value for this preset's size."""
         return {"tiny": tiny, "quick": quick, "full": full}[self.name]
+
+    def overrides(self, table: str) -> dict:
+        """The config's settings of ``table`` ("dem", "sticking"), empty without a config."""
+        return dict(getattr(self.config, table, {}) or {})
 
     def seed_sequence(self, key: str) -> np.random.SeedSequence:
         """One independent, reproducible stream per report part (does not depend on which parts run)."""

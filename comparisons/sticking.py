@@ -34,7 +34,8 @@ from __future__ import annotations
 import functools
 import math
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -45,7 +46,8 @@ from .sections import Check, Figure, Section, Table, Timer, figure_png
 __all__ = ["KEY", "TITLE", "FIG4_U_STAR", "SIGMA_RELS", "StickingSetup", "setup_for", "EntryCounts", "SweepPoint",
            "LogisticFit", "Onset", "YadePoint", "entry_counts", "u_star_grid", "run_sweep", "crossing",
            "refined_sweep", "fit_logistic", "logistic_midpoint", "interpolated_crossing", "bootstrap_midpoint",
-           "newcombe_interval", "monotone_decrease", "yade_grid_indices", "yade_verdict", "run"]
+           "newcombe_interval", "monotone_decrease", "yade_grid_indices", "yade_verdict", "yade_point", "agreement",
+           "tc_difference", "run"]
 
 KEY = "sticking"
 TITLE = "Sticking: analytic model vs DEM"
@@ -92,6 +94,9 @@ class StickingSetup:
         (comparisons.dem_runs.identical_bed_pair), and salt_core's verdict is its run on exactly those spheres.
     dt_free, force_interval, near_force_steps : the scenes' free-flight step and fluid-force refresh (SceneSpec);
     sample_dt : DEM path sampling [s] (the path along which a bed is widened).
+    yade_u_stars : the u* [m/s] compared with YADE; empty: ``yade_points`` of the grid, chosen around the onset.
+    tc_check : contact time [s] of the tc-sensitivity row: the entries of one u* (the YADE point nearest the onset)
+        run again in YADE at this tc, dt = tc_check / dt_fraction; 0: no row.
     """
 
     n_grid: int
@@ -103,12 +108,14 @@ class StickingSetup:
     yade_entries: int
     tc: float = 2e-4
     dt_fraction: float = 25.0
-    t_max: float = 1.0
+    t_max: float = 3.0
     margin_rings: int = 1
     dt_free: float = 5e-5
     force_interval: float = 5e-5
     near_force_steps: int = 4
     sample_dt: float = 2e-3
+    yade_u_stars: tuple = ()
+    tc_check: float = 0.0
 
     @property
     def dt(self) -> float:
@@ -117,14 +124,15 @@ class StickingSetup:
 
 
 def setup_for(preset) -> StickingSetup:
-    """The sizes of ``preset`` (tiny: tests, quick: the default report, full: a longer run)."""
-    return preset.pick(
+    """The sizes of ``preset`` (tiny: tests, quick: the default report, full: a longer run), with the settings of its
+    config's [sticking] table over them."""
+    return replace(preset.pick(
         tiny=StickingSetup(n_grid=5, n_refine=2, runs=10, sigma_runs=6, n_boot=100, yade_points=2, yade_entries=6,
-                           tc=1e-3),
+                           tc=1e-3, tc_check=2e-3, t_max=1.0),
         quick=StickingSetup(n_grid=9, n_refine=3, runs=50, sigma_runs=30, n_boot=400, yade_points=5,
-                            yade_entries=100),
+                            yade_entries=100, tc_check=1e-4),
         full=StickingSetup(n_grid=13, n_refine=5, runs=150, sigma_runs=80, n_boot=2000, yade_points=7,
-                           yade_entries=1000, dt_fraction=50.0))
+                           yade_entries=1000, dt_fraction=50.0, tc_check=1e-4)), **preset.overrides("sticking"))
 
 
 # -- salt_core: entries, sweeps ---------------------------------------------------------------------------------
@@ -510,6 +518,31 @@ class YadePoint:
         return int(both[0].sum()), int(both[:, 0].sum()), int(both.sum())
 
 
+def yade_point(u_star: float, u_c: float, pairs) -> YadePoint:
+    """The verdicts of (EntryRecord, SceneResult) ``pairs`` at ``u_star`` [m/s] (u*c = ``u_c``)."""
+    return YadePoint(u_star=u_star, stage=u_star / u_c,
+                     entry_verdicts=[ENTRY_VERDICT.get(rec.outcome) for rec, _ in pairs],
+                     yade_verdicts=[yade_verdict(r.status) for _, r in pairs],
+                     yade_statuses=[r.status for _, r in pairs], wall_times=[r.wall_time for _, r in pairs])
+
+
+def agreement(point: YadePoint):
+    """(salt_core p, YADE p, each (p, lo, hi) Wilson; d = p_salt_core - p_YADE with Newcombe's (d, lo, hi);
+    entries decided in both) of one YadePoint."""
+    from salt_core.analysis import wilson_interval
+
+    k_a, k_y, n = point.decided()
+    return wilson_interval(k_a, n), wilson_interval(k_y, n), newcombe_interval(k_a, n, k_y, n), n
+
+
+def tc_difference(main: YadePoint, check: YadePoint):
+    """YADE's sticking probability at the main tc minus that at the check tc, on the entries YADE decided at both
+    (the same entries, in the same order): Newcombe's (d, lo, hi) and that number of entries."""
+    both = [(a, b) for a, b in zip(main.yade_verdicts, check.yade_verdicts) if a is not None and b is not None]
+    n = len(both)
+    return newcombe_interval(sum(a for a, _ in both), n, sum(b for _, b in both), n), n
+
+
 def _scene_name(grid_index: int, entry) -> str:
     return f"u{grid_index}-e{entry.index}"
 
@@ -548,7 +581,8 @@ def dem_setup(setup: StickingSetup, u_star: float):
     return dem_runs.DemSetup(preset="sticking", seed=0, u_star=u_star, n_entries=1, tc=setup.tc, t_max=setup.t_max,
                              sweep_tcs=(), n_sweep=0, dt_fraction=setup.dt_fraction,
                              margin_rings=setup.margin_rings, contact_inertia="M", sample_dt=setup.sample_dt,
-                             timeout=SCENE_TIMEOUT, dt_free=setup.dt_free, force_interval=setup.force_interval,
+                             timeout=SCENE_TIMEOUT, dt_free=max(setup.dt_free, setup.dt),
+                             force_interval=max(setup.force_interval, setup.dt),
                              near_force_steps=setup.near_force_steps)
 
 
@@ -562,6 +596,32 @@ def _run_yade(specs, records, builders, workdir, processes, timing: dict):
         dem_runs.widen_and_rerun(specs, records, results, lambda k, name, path, n: builders[k](name, path, n),
                                  workdir, processes, SCENE_TIMEOUT)
         return results
+
+
+def _tc_check_run(setup: StickingSetup, u_star, specs, records, builders, prefix, workdir, processes, timing):
+    """The entries of one u* (scene names starting with ``prefix``) again in YADE at ``setup.tc_check``, each on the
+    bed its main run ended on (widened again where a grain goes over its edge): (records, results) of those
+    entries, records as salt_core ran them on the tc-check beds."""
+    mine = [k for k, sp in enumerate(specs) if sp.name.startswith(prefix)]
+    alt = dem_setup(replace(setup, tc=setup.tc_check), u_star)
+    rebuild = [functools.partial(builders[k], dem=alt) for k in mine]
+    made = [b(f"{specs[k].name.split('_m')[0]}-tc", records[k].margin_path, records[k].widenings)
+            for b, k in zip(rebuild, mine)]
+    tc_specs, tc_records = [m[0] for m in made], [m[1] for m in made]
+    results = _run_yade(tc_specs, tc_records, rebuild, workdir, processes, timing)
+    return tc_records, results
+
+
+def _run_all_yade(setup, specs, records, builders, workdir, processes, timing, tc_point):
+    """The main YADE run, then (``tc_point`` = (u*, scene-name prefix), or None) the tc-sensitivity run."""
+    results = _run_yade(specs, records, builders, workdir, processes, timing)
+    if tc_point is None:
+        return results, None
+    check_timing = {}
+    check = _tc_check_run(setup, tc_point[0], specs, records, builders, tc_point[1], Path(workdir) / "tc_check",
+                          processes, check_timing)
+    timing["tc check wall"] = check_timing["wall"]
+    return results, check
 
 
 # -- the part ---------------------------------------------------------------------------------------------------
@@ -628,35 +688,38 @@ def run(preset, workdir) -> Section:
         main = refined_sweep(base, grid, setup.runs, setup.n_refine, sigma_seeds[0])
     u_main = np.array([pt.u_star for pt in main])
     probs = [pt.probability() for pt in main]
-    chosen = yade_grid_indices(u_main, [p for p, _, _ in probs], setup.yade_points)
+    if setup.yade_u_stars:
+        yade_u, chosen = np.array(setup.yade_u_stars, dtype=float), list(range(len(setup.yade_u_stars)))
+    else:
+        yade_u, chosen = u_main, yade_grid_indices(u_main, [p for p, _, _ in probs], setup.yade_points)
 
     with Timer(section.timings, "bed entries for YADE [s]"):
-        specs, records, builders, _ = _yade_specs(base, u_main, chosen, setup, yade_seed)
+        specs, records, builders, _ = _yade_specs(base, yade_u, chosen, setup, yade_seed)
     # YADE works in its own processes; the other sigma sweeps run in this thread meanwhile
+    # the tc-sensitivity row at the YADE point whose salt_core probability is nearest 1/2 (the steepest one)
+    tc_index = (min(chosen, key=lambda i: abs(probs[i][0] - 0.5)) if not setup.yade_u_stars else chosen[0]) \
+        if setup.tc_check else None
+    tc_point = None if tc_index is None else (float(yade_u[tc_index]), f"u{tc_index}-")
     yade_timing = {}
     with ThreadPoolExecutor(max_workers=1) as pool:
-        future = pool.submit(_run_yade, specs, records, builders, Path(workdir) / "yade", preset.processes,
-                             yade_timing)
+        future = pool.submit(_run_all_yade, setup, specs, records, builders, Path(workdir) / "yade",
+                             preset.processes, yade_timing, tc_point)
         sweeps = {SIGMA_RELS[0]: main}
         with Timer(section.timings, "salt_core sweeps, other sigma (beside YADE) [s]"):
             for s_rel, seed in zip(SIGMA_RELS[1:], sigma_seeds[1:]):
                 sweeps[s_rel] = refined_sweep(base.replace(bed={"sigma_rel": s_rel}), grid, setup.sigma_runs,
                                               setup.n_refine, seed)
-        results = future.result()
+        results, tc_check = future.result()
     section.timings["YADE scenes [s]"] = yade_timing["wall"]
+    if tc_check is not None:
+        section.timings[f"YADE scenes of the tc check, tc = {setup.tc_check:g} s [s]"] = yade_timing["tc check wall"]
 
     with Timer(section.timings, "fits and bootstrap [s]"):
         onsets = {s: _onset(sweeps[s], rng, setup.n_boot) for s, rng in zip(SIGMA_RELS, boot_rngs)}
 
     by_scene = {spec.name.split("_m")[0]: (rec, res) for spec, rec, res in zip(specs, records, results)}
-    yade_points = []
-    for gi in chosen:
-        got = [v for name, v in by_scene.items() if name.startswith(f"u{gi}-")]
-        found, res = [g[0] for g in got], [g[1] for g in got]
-        yade_points.append(YadePoint(u_star=float(u_main[gi]), stage=float(u_main[gi] / u_c),
-                                     entry_verdicts=[ENTRY_VERDICT.get(e.outcome) for e in found],
-                                     yade_verdicts=[yade_verdict(r.status) for r in res],
-                                     yade_statuses=[r.status for r in res], wall_times=[r.wall_time for r in res]))
+    yade_points = [yade_point(float(yade_u[gi]), u_c, [v for name, v in by_scene.items()
+                                                      if name.startswith(f"u{gi}-")]) for gi in chosen]
 
     # -- checks ------------------------------------------------------------------------------------------------
     p_arr = np.array([p for p, _, _ in probs])
@@ -698,10 +761,7 @@ def run(preset, workdir) -> Section:
                f"interpolated crossing {on.u50_interp:.4f} m/s ({on.lo_interp:.4f} to {on.hi_interp:.4f} m/s)"))
 
     for yp in yade_points:
-        k_a, k_y, n_both = yp.decided()
-        d, d_lo, d_hi = newcombe_interval(k_a, n_both, k_y, n_both)
-        pa = wilson_interval(k_a, n_both)
-        py = wilson_interval(k_y, n_both)
+        pa, py, (d, d_lo, d_hi), n_both = agreement(yp)
         enough = n_both >= max(1, math.ceil(DECIDED_MIN * len(yp.yade_verdicts)))
         t = yp.table()
         section.checks.append(Check(
@@ -713,6 +773,30 @@ def run(preset, workdir) -> Section:
                       f"with at least {_pct(DECIDED_MIN)} of the entries decided in both",
             passed=bool(enough and d_lo <= 0.0 <= d_hi and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH),
             detail=f"discordant entries: salt_core stuck/YADE not {t[0, 1]}, YADE stuck/salt_core not {t[1, 0]}"))
+
+    tc_rows = []
+    if tc_check is not None:
+        main_tc = next(yp for yp in yade_points if yp.u_star == tc_point[0])
+        check_tc = yade_point(tc_point[0], u_c, list(zip(*tc_check)))
+        (d, d_lo, d_hi), n_tc = tc_difference(main_tc, check_tc)
+        section.checks.append(Check(
+            name=f"YADE per-entry sticking, tc = {setup.tc:g} s against tc = {setup.tc_check:g} s at u* = "
+                 f"{tc_point[0]:.4f} m/s (the same entries)",
+            value=f"difference {d:+.3f}, 95 % interval [{d_lo:+.3f}, {d_hi:+.3f}] ({n_tc} of "
+                  f"{len(main_tc.yade_verdicts)} entries decided at both tc)",
+            tolerance=f"the 95 % interval (Newcombe) contains 0 and lies within ±{DIFFERENCE_HALF_WIDTH:g} of the "
+                      f"difference, with at least {_pct(DECIDED_MIN)} of the entries decided at both tc",
+            passed=bool(n_tc >= max(1, math.ceil(DECIDED_MIN * len(main_tc.yade_verdicts))) and d_lo <= 0.0 <= d_hi
+                        and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH)))
+        for tc, yp in ((setup.tc, main_tc), (setup.tc_check, check_tc)):
+            pa, py, (dd, lo, hi), n = agreement(yp)
+            undecided = [st for st, v in zip(yp.yade_statuses, yp.yade_verdicts) if v is None]
+            tc_rows.append([f"{tc:g}", f"{tc / setup.dt_fraction:g}", len(yp.yade_verdicts), n, _fmt_p(*pa),
+                            _fmt_p(*py), f"{dd:+.3f} [{lo:+.3f}, {hi:+.3f}]" if math.isfinite(dd) else "n/a",
+                            ", ".join(f"{st} {undecided.count(st)}" for st in sorted(set(undecided))) or "none",
+                            f"{np.mean(yp.wall_times):.2f}"])
+        tc_rows.append([f"{setup.tc:g} against {setup.tc_check:g}", "", len(main_tc.yade_verdicts), n_tc, "",
+                        f"difference {d:+.3f} [{d_lo:+.3f}, {d_hi:+.3f}]", "", "", ""])
 
     # -- tables ------------------------------------------------------------------------------------------------
     rows = []
@@ -762,6 +846,17 @@ def run(preset, workdir) -> Section:
             caption="YADE statuses: " + ", ".join(f"{s} {yp.yade_statuses.count(s)}"
                                                   for s in sorted(set(yp.yade_statuses)))
                     + f"; YADE wall time per scene {np.mean(yp.wall_times):.2f} s on average."))
+
+    if tc_rows:
+        section.tables.append(Table(
+            title=f"YADE contact-time sensitivity at u* = {tc_point[0]:.4f} m/s (u*/u*c = {tc_point[0] / u_c:.2f})",
+            columns=["YADE tc [s]", "dt [s]", "entries", "decided in both models", "salt_core p [95 % Wilson]",
+                     "YADE p [95 % Wilson]", "salt_core - YADE [95 % Newcombe]", "YADE undecided",
+                     "YADE wall time per scene [s]"],
+            rows=tc_rows,
+            caption="The same bed entries run in YADE at two contact times, each on the bed its main run ended on "
+                    "(widened again where a grain went over its edge; salt_core's verdict is its run on that bed). "
+                    "Last row: YADE at the main tc minus YADE at the other, on the entries decided at both."))
 
     jumps_stuck = np.array([j for s, j in zip(fig4.statuses, fig4.jumps) if s == "stuck"], dtype=int)
     values, counts = np.unique(jumps_stuck, return_counts=True)

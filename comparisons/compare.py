@@ -1,0 +1,102 @@
+"""``saltation compare DIR``: the comparison tables and checks of a finished report, printed without rerunning.
+
+DIR is a report's output directory (``saltation report --out DIR``). The DEM parts it finished (rebound,
+sequences, sticking, speed) are read back from DIR/sections/<key>.json, which hold every table and check as the
+report wrote them, and printed as plain text.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+__all__ = ["DEM_PARTS", "read_sections", "format_table", "format_section", "register", "compare_command"]
+
+#: The parts whose tables set salt_core against YADE (or time them side by side).
+DEM_PARTS = ("rebound", "sequences", "sticking", "speed")
+
+
+def read_sections(out: Path, keys=DEM_PARTS) -> list:
+    """The finished sections (passed or failed) of ``keys`` in report directory ``out``, in that order.
+
+    Raises ValueError (one line) when ``out`` is no report directory or holds none of them."""
+    from comparisons.report import section_from_dict
+
+    out = Path(out)
+    if not out.is_dir():
+        raise ValueError(f"`DIR` must be a report directory (got {str(out)!r}, which "
+                         f"{'is a file' if out.exists() else 'does not exist'})")
+    sections_dir = out / "sections"
+    found = []
+    for key in keys:
+        path = sections_dir / f"{key}.json"
+        if not path.is_file():
+            continue
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+            section = section_from_dict(data, sections_dir)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ValueError(f"{str(path)!r} cannot be read as a report section ({type(exc).__name__}: {exc})") \
+                from None
+        if data.get("state") in ("passed", "failed"):
+            found.append((section, data.get("state"), data.get("wall_time")))
+    if not found:
+        raise ValueError(f"`DIR` {str(out)!r} holds no finished part among {', '.join(keys)} (no "
+                         f"sections/<part>.json of a part that ran to its end); run `saltation report --out "
+                         f"{out}` first")
+    return found
+
+
+def format_table(table) -> str:
+    """A report Table as aligned plain text: title, columns, rows, caption."""
+    cells = [[str(c) for c in table.columns]] + [[str(c) for c in row] for row in table.rows]
+    width = [max(len(r[k]) if k < len(r) else 0 for r in cells) for k in range(len(cells[0]))]
+    lines = [table.title, "  ".join(c.ljust(w) for c, w in zip(cells[0], width)),
+             "  ".join("-" * w for w in width)]
+    lines += ["  ".join(c.ljust(w) for c, w in zip(row, width)) for row in cells[1:]]
+    if table.caption:
+        lines.append(table.caption)
+    return "\n".join(lines)
+
+
+def format_section(section, state: str, wall_time) -> str:
+    """A section's checks and tables as plain text."""
+    wall = f", {wall_time:.1f} s" if isinstance(wall_time, (int, float)) else ""
+    lines = [f"== {section.title} [{section.key}: {state}{wall}]"]
+    for c in section.checks:
+        lines.append(f"{'PASS' if c.passed else 'FAIL'}  {c.name}: {c.value} (tolerance: {c.tolerance})")
+    for t in section.tables:
+        lines += ["", format_table(t)]
+    return "\n".join(lines)
+
+
+def register(subparsers) -> None:
+    """Add ``compare`` to an argparse sub-parser collection (see comparisons.cli)."""
+    p = subparsers.add_parser(
+        "compare", help="print a finished report's salt_core-vs-YADE tables and checks (no rerun)",
+        description="Read the DEM parts of a finished report in DIR (rebound, sequences, sticking, speed) back from "
+                    "DIR/sections/ and print their checks and tables. Runs nothing.")
+    p.add_argument("dir", metavar="DIR", help="the report's output directory (saltation report --out DIR)")
+    p.add_argument("--parts", type=_parts_argument, default=DEM_PARTS, metavar="LIST",
+                   help=f"comma-separated parts to print (default {','.join(DEM_PARTS)})")
+    p.set_defaults(func=compare_command)
+
+
+def _parts_argument(text):
+    import argparse
+
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names or any(n not in DEM_PARTS for n in names):
+        raise argparse.ArgumentTypeError(f"`--parts` must be a comma-separated list of {', '.join(DEM_PARTS)} "
+                                         f"(got {text!r})")
+    return tuple(k for k in DEM_PARTS if k in names)
+
+
+def compare_command(args) -> int:
+    found = read_sections(Path(args.dir), args.parts)
+    print("\n\n".join(format_section(*f) for f in found))
+    missing = [k for k in args.parts if k not in {s.key for s, _, _ in found}]
+    if missing:
+        print(f"saltation compare: not in {args.dir}: {', '.join(missing)}", file=sys.stderr)
+    return 0
