@@ -29,12 +29,13 @@ import time
 
 import numpy as np
 
+from comparisons import dem_runs
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
 from salt_core import layouts as lay
 from salt_core.collision import walton_single
 from salt_core.params import SaltationParams
 from salt_core.reference import jump_differences, replay
-from salt_core.saltation import simulate
+from salt_core.saltation import bed_entries, simulate
 from yade_scenes.runner import run_scenes
 from yade_scenes.spec import BedSphere, ContactLaw, SceneSpec
 
@@ -64,6 +65,7 @@ def _sizes(preset):
                                  full=(1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11)),
         "tcs": preset.pick(tiny=(1e-4, 1e-5), quick=(1e-4, 3e-5, 1e-5, 3e-6), full=(1e-4, 3e-5, 1e-5, 3e-6, 1e-6)),
         "dt_fractions": preset.pick(tiny=(20, 50), quick=(20, 50, 200), full=(20, 50, 100, 200, 500)),
+        "dem_entries": preset.pick(tiny=2, quick=8, full=40),
     }
 
 
@@ -167,6 +169,64 @@ def impact_errors(result, params):
     th_dem, r_dem = angle_ratio(c["v_after"])
     th_w, r_w = angle_ratio(out[0:3])
     return abs(th_dem - th_w), abs(r_dem - r_w) / r_w
+
+
+#: The DEM schemes of the work-precision table: (label, tc [s], dt = tc/k, dt_free [s] or None, near_force_steps).
+#: The first is the every-step loop (every step at dt, the fluid force at every step), the cost reference; with
+#: dt_free set, the fluid force is refreshed every dt_free of free flight and every near_force_steps steps near the
+#: bed (SceneSpec).
+DEM_SCHEMES = (
+    ("every step", 3e-5, 50, None, 1),
+    ("cross-check", 3e-5, 50, 1e-5, 1),
+    ("dt_free 1e-5, force every 4th near step", 3e-5, 50, 1e-5, 4),
+    ("dt_free 1e-5, force every 16th near step", 3e-5, 50, 1e-5, 16),
+    ("dt_free 5e-5", 3e-5, 50, 5e-5, 1),
+    ("dt_free 5e-5, force every 4th near step", 3e-5, 50, 5e-5, 4),
+    ("tc 1e-4", 1e-4, 50, 1e-5, 1),
+    ("tc 1e-5", 1e-5, 50, 1e-5, 1),
+    ("dt tc/20", 3e-5, 20, 1e-5, 1),
+    ("dt tc/200", 3e-5, 200, 1e-5, 1),
+)
+
+
+def dem_entry_scenes(params, entries, seeds, schemes=DEM_SCHEMES):
+    """The first collision of each bed entry (``salt_core.saltation.BedEntry``), from zone entry, under each scheme:
+    (specs, scheme index per spec). Exported as the DEM cross-check exports them (a margin ring, contact inertia
+    M); each scene ends after its first contact."""
+    from yade_scenes.export import scene_from_bed_entry
+
+    specs, owner = [], []
+    for j, (label, tc, k, dt_free, near) in enumerate(schemes):
+        for n, (entry, seed) in enumerate(zip(entries, seeds)):
+            spec = scene_from_bed_entry(entry, params, name=f"wp{j}-e{n}", margin_seed=seed, tc=tc, dt=tc / k,
+                                        t_max=0.25, contact_inertia="M", dt_free=dt_free,
+                                        force_interval=dt_free or 0.0, near_force_steps=near)
+            specs.append(dataclasses.replace(spec, stop_after_collisions=1))
+            owner.append(j)
+    return specs, owner
+
+
+def dem_work_precision(results, owner, params, schemes=DEM_SCHEMES) -> list:
+    """One row per scheme: entries, steps and YADE wall time per entry and per step, the rebound-angle and
+    rebound-speed errors of the first collision against Walton's impulse on the DEM's incoming state
+    (:func:`impact_errors`; median and p95), and the cost per entry relative to the first scheme's."""
+    rows = []
+    for j, (label, tc, k, dt_free, near) in enumerate(schemes):
+        mine = [r for r, o in zip(results, owner) if o == j]
+        errors = [e for e in (impact_errors(r, params) for r in mine) if e is not None]
+        steps = sum(r.n_steps for r in mine)
+        wall = sum(r.wall_time for r in mine)
+        rows.append({"label": label, "tc": tc, "k": k, "dt_free": dt_free, "near": near, "entries": len(mine),
+                     "compared": len(errors), "steps": steps / max(len(mine), 1),
+                     "entry": wall / max(len(mine), 1), "step": wall / max(steps, 1),
+                     "angle": [e[0] for e in errors], "ratio": [e[1] for e in errors]})
+    for row in rows:
+        row["cheaper"] = rows[0]["entry"] / row["entry"] if row["entry"] > 0 else math.nan
+    return rows
+
+
+def _median_p95(values, spec):
+    return "n/a" if not values else f"{np.median(values):{spec}} / {np.percentile(values, 95):{spec}}"
 
 
 def _work_precision_figure(salt, ivp):
@@ -288,16 +348,22 @@ def run(preset, workdir) -> Section:
     yade_rows, yade_error, startup = [], "", math.nan
     coll = np.concatenate([r.collisions for r in default_runs])
     landing_speed = float(np.median(np.linalg.norm(coll[:, lay.COLL_VX:lay.COLL_VZ + 1], axis=1)))
-    with Timer(section.timings, "YADE impacts (all processes, start-up included)"):
+    dem_params = dem_runs.dem_params()
+    wp_seeds = ss.spawn(size["dem_entries"] + 1)
+    wp_entries = bed_entries(dem_params, np.random.default_rng(wp_seeds[0]), size["dem_entries"])
+    wp_rows = []
+    with Timer(section.timings, "YADE impacts and work-precision entries (one process, start-up included)"):
         try:
             specs, keys = impact_scenes(base, landing_speed, size["tcs"], size["dt_fractions"])
+            wp_specs, wp_owner = dem_entry_scenes(dem_params, wp_entries, wp_seeds[1:])
             # one process, so that the scenes' wall times do not compete for the cores; its first scene, a copy
             # of the first impact, pays the first-call costs inside YADE and is left out
             warm = dataclasses.replace(specs[0], name="warm-up")
             t0 = time.perf_counter()
-            results = run_scenes([warm] + specs, workdir / "yade", processes=1, timeout=120.0)
+            results = run_scenes([warm] + specs + wp_specs, workdir / "yade", processes=1, timeout=120.0)
             startup = max(0.0, time.perf_counter() - t0 - sum(r.wall_time for r in results))
-            for (regime, tc, k), res in zip(keys, results[1:]):
+            wp_rows = dem_work_precision(results[1 + len(specs):], wp_owner, dem_params)
+            for (regime, tc, k), res in zip(keys, results[1:1 + len(specs)]):
                 err = impact_errors(res, base)
                 yade_rows.append({"regime": regime, "tc": tc, "k": k, "wall": res.wall_time, "steps": res.n_steps,
                                   "status": res.status, "angle": None if err is None else err[0],
@@ -396,6 +462,26 @@ def run(preset, workdir) -> Section:
                         f"{IMPACT_ANGLES['sliding']:g}° (sliding) and {IMPACT_ANGLES['sticking']:g}° (sticking) "
                         f"from the normal, no gravity, no fluid; one YADE process. Its start-up (and the launcher's "
                         f"polling), excluded from the wall times: {startup:.2f} s."))
+        if wp_rows:
+            section.tables.append(Table(
+                title="YADE work and precision on bed entries: force refresh, free-flight step, tc and dt",
+                columns=["scheme", "tc [s]", "dt", "dt_free [s]", "force every k-th near step", "entries",
+                         "steps per entry", "µs per step", "ms per entry", "cheaper than every step",
+                         "|Δ rebound angle| vs Walton, median / p95 [deg]",
+                         "|Δ rebound speed| / speed vs Walton, median / p95"],
+                rows=[[r["label"], f"{r['tc']:.0e}", f"tc/{r['k']}", "= dt" if r["dt_free"] is None
+                       else f"{r['dt_free']:.0e}", r["near"], f"{r['compared']} of {r['entries']}",
+                       f"{r['steps']:.0f}", f"{r['step'] * 1e6:.1f}", f"{r['entry'] * 1e3:.1f}",
+                       f"{r['cheaper']:.1f}x", _median_p95(r["angle"], ".3f"), _median_p95(r["ratio"], ".2e")]
+                      for r in wp_rows],
+                caption=f"Measured in this run, one YADE process, side by side: the first collision of "
+                        f"{size['dem_entries']} bed entries of salt_core runs at the DEM cross-check's parameters "
+                        f"(u* = {dem_runs.U_STAR} m/s, dry impacts), exported as the cross-check exports them and "
+                        f"run from zone entry to the end of the first contact under each scheme. Costs are the "
+                        f"scenes' own wall time (start-up excluded; the machine may be shared, so compare within "
+                        f"the table). Errors: the DEM's rebound against Walton's impulse on the DEM's own incoming "
+                        f"state (the rigid-contact limit of the calibrated contact); 'compared': scenes whose first "
+                        f"contact closed. 'cross-check' is the scheme of the rebound and sequences parts."))
         section.figures.append(Figure(
             title="Work–precision: salt_core and solve_ivp",
             png=figure_png(_work_precision_figure(salt, ivp)),
