@@ -13,7 +13,7 @@ Layout (every key optional; a key left out keeps the preset's value)::
     yade_entries = 100    # bed entries per u* compared with YADE
     yade_u_stars = [0.045, 0.05]   # the u* [m/s] compared with YADE (default: chosen around the onset)
     tc = 2e-4             # ViscElMat contact time [s]
-    tc_check = 1e-4       # contact time [s] of the tc-sensitivity row (0: no row)
+    tc_check = 5e-4       # contact time [s] of the tc-sensitivity row (0: no row)
     t_max = 3.0           # simulated time limit of a scene [s]
 
 Every value is checked before anything runs; a bad one is a one-line error that names the key, its value with units

@@ -65,7 +65,7 @@ def _sizes(preset):
                                  full=(1e-5, 1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11)),
         "tcs": preset.pick(tiny=(1e-4, 1e-5), quick=(1e-4, 3e-5, 1e-5, 3e-6), full=(1e-4, 3e-5, 1e-5, 3e-6, 1e-6)),
         "dt_fractions": preset.pick(tiny=(20, 50), quick=(20, 50, 200), full=(20, 50, 100, 200, 500)),
-        "dem_entries": preset.pick(tiny=2, quick=8, full=40),
+        "dem_entries": preset.pick(tiny=2, quick=6, full=40),
     }
 
 

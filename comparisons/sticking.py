@@ -130,7 +130,7 @@ def setup_for(preset) -> StickingSetup:
         tiny=StickingSetup(n_grid=5, n_refine=2, runs=10, sigma_runs=6, n_boot=100, yade_points=2, yade_entries=6,
                            tc=1e-3, tc_check=2e-3, t_max=1.0),
         quick=StickingSetup(n_grid=9, n_refine=3, runs=50, sigma_runs=30, n_boot=400, yade_points=5,
-                            yade_entries=100, tc_check=1e-4),
+                            yade_entries=100, tc_check=5e-4),
         full=StickingSetup(n_grid=13, n_refine=5, runs=150, sigma_runs=80, n_boot=2000, yade_points=7,
                            yade_entries=1000, dt_fraction=50.0, tc_check=1e-4)), **preset.overrides("sticking"))
 

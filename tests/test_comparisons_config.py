@@ -30,7 +30,7 @@ def test_config_sets_the_setups_over_the_preset():
     st = sticking.setup_for(preset)
     assert st.yade_u_stars == (0.045, 0.05) and st.tc_check == 0 and st.t_max == 2 and st.yade_entries == 100
     # without a config: the preset's own sizes
-    assert sticking.setup_for(Preset("quick")).tc_check == 1e-4
+    assert sticking.setup_for(Preset("quick")).tc_check == 5e-4
     assert dem_runs.setup_for(Preset("quick")).n_entries == 300
 
 
