@@ -22,10 +22,12 @@ What is run
    path). YADE's verdict (``stuck`` against ``left_zone`` or
    ``passed_through``; ``left_bed``, ``time_limit`` and ``failed`` are undecided) is set against salt_core's outcome
    of the same entry in a 2x2 table, and the two probabilities are compared with Newcombe's interval of their
-   difference.
+   difference. The entries of one u* (the one nearest p = 1/2) run again at a second contact time ``tc_check``: the
+   tc-sensitivity row, YADE's probability at both with Newcombe's interval of their difference.
 
-Contact time. A stuck scene lasts 0.3-0.8 s of simulated time, most of it rolling and resting in contact, where
-every step is at the contact's dt. The quick preset uses tc = 2e-4 s with dt = tc/25 (docs/yade.md: the restitution
+Time limit. 3 s of simulated time (quick, full): long enough for the grains that hop low inside the zone near the
+onset (docs/dem.md). Contact time. A stuck scene lasts 0.3-0.8 s of simulated time, most of it rolling and resting in
+contact, where every step is at the contact's dt. The quick preset uses tc = 2e-4 s with dt = tc/25 (docs/yade.md: the restitution
 then scatters by about ±0.01), the full preset dt = tc/50, the tiny one (tests) tc = 1e-3 s.
 """
 
@@ -662,6 +664,43 @@ def _onset(points, rng, n_boot) -> Onset:
                  math.exp(interpolated_crossing(x, k, n)), math.exp(lo_i), math.exp(hi_i), failed_i)
 
 
+def _tc_sensitivity(setup: StickingSetup, u_star: float, u_c: float, yade_points, tc_check):
+    """(Check, Table) of the tc-sensitivity run at ``u_star`` [m/s]: ``tc_check`` = (records, results) of its
+    entries at ``setup.tc_check``, set against the YadePoint of the main run at that u*."""
+    main_tc = next(yp for yp in yade_points if yp.u_star == u_star)
+    check_tc = yade_point(u_star, u_c, list(zip(*tc_check)))
+    (d, d_lo, d_hi), n_tc = tc_difference(main_tc, check_tc)
+    check = Check(
+        name=f"YADE per-entry sticking, tc = {setup.tc:g} s against tc = {setup.tc_check:g} s at u* = "
+             f"{u_star:.4f} m/s (the same entries)",
+        value=f"difference {d:+.3f}, 95 % interval [{d_lo:+.3f}, {d_hi:+.3f}] ({n_tc} of "
+              f"{len(main_tc.yade_verdicts)} entries decided at both tc)",
+        tolerance=f"the 95 % interval (Newcombe) contains 0 and lies within ±{DIFFERENCE_HALF_WIDTH:g} of the "
+                  f"difference, with at least {_pct(DECIDED_MIN)} of the entries decided at both tc",
+        passed=bool(n_tc >= max(1, math.ceil(DECIDED_MIN * len(main_tc.yade_verdicts))) and d_lo <= 0.0 <= d_hi
+                    and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH))
+    rows = []
+    for tc, yp in ((setup.tc, main_tc), (setup.tc_check, check_tc)):
+        pa, py, (dd, lo, hi), n = agreement(yp)
+        undecided = [st for st, v in zip(yp.yade_statuses, yp.yade_verdicts) if v is None]
+        rows.append([f"{tc:g}", f"{tc / setup.dt_fraction:g}", len(yp.yade_verdicts), n, _fmt_p(*pa), _fmt_p(*py),
+                     f"{dd:+.3f} [{lo:+.3f}, {hi:+.3f}]" if math.isfinite(dd) else "n/a",
+                     ", ".join(f"{st} {undecided.count(st)}" for st in sorted(set(undecided))) or "none",
+                     f"{np.mean(yp.wall_times):.2f}"])
+    rows.append([f"{setup.tc:g} against {setup.tc_check:g}", "", len(main_tc.yade_verdicts), n_tc, "",
+                 f"difference {d:+.3f} [{d_lo:+.3f}, {d_hi:+.3f}]", "", "", ""])
+    table = Table(
+        title=f"YADE contact-time sensitivity at u* = {u_star:.4f} m/s (u*/u*c = {u_star / u_c:.2f})",
+        columns=["YADE tc [s]", "dt [s]", "entries", "decided in both models", "salt_core p [95 % Wilson]",
+                 "YADE p [95 % Wilson]", "salt_core - YADE [95 % Newcombe]", "YADE undecided",
+                 "YADE wall time per scene [s]"],
+        rows=rows,
+        caption="The same bed entries run in YADE at two contact times, each on the bed its main run ended on "
+                "(widened again where a grain went over its edge; salt_core's verdict is its run on that bed). "
+                "Last row: YADE at the main tc minus YADE at the other, on the entries decided at both.")
+    return check, table
+
+
 def run(preset, workdir) -> Section:
     """Run the part for ``preset`` (a comparisons.sections.Preset); YADE's files go to ``workdir``/yade."""
     from pathlib import Path
@@ -774,29 +813,9 @@ def run(preset, workdir) -> Section:
             passed=bool(enough and d_lo <= 0.0 <= d_hi and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH),
             detail=f"discordant entries: salt_core stuck/YADE not {t[0, 1]}, YADE stuck/salt_core not {t[1, 0]}"))
 
-    tc_rows = []
     if tc_check is not None:
-        main_tc = next(yp for yp in yade_points if yp.u_star == tc_point[0])
-        check_tc = yade_point(tc_point[0], u_c, list(zip(*tc_check)))
-        (d, d_lo, d_hi), n_tc = tc_difference(main_tc, check_tc)
-        section.checks.append(Check(
-            name=f"YADE per-entry sticking, tc = {setup.tc:g} s against tc = {setup.tc_check:g} s at u* = "
-                 f"{tc_point[0]:.4f} m/s (the same entries)",
-            value=f"difference {d:+.3f}, 95 % interval [{d_lo:+.3f}, {d_hi:+.3f}] ({n_tc} of "
-                  f"{len(main_tc.yade_verdicts)} entries decided at both tc)",
-            tolerance=f"the 95 % interval (Newcombe) contains 0 and lies within ±{DIFFERENCE_HALF_WIDTH:g} of the "
-                      f"difference, with at least {_pct(DECIDED_MIN)} of the entries decided at both tc",
-            passed=bool(n_tc >= max(1, math.ceil(DECIDED_MIN * len(main_tc.yade_verdicts))) and d_lo <= 0.0 <= d_hi
-                        and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH)))
-        for tc, yp in ((setup.tc, main_tc), (setup.tc_check, check_tc)):
-            pa, py, (dd, lo, hi), n = agreement(yp)
-            undecided = [st for st, v in zip(yp.yade_statuses, yp.yade_verdicts) if v is None]
-            tc_rows.append([f"{tc:g}", f"{tc / setup.dt_fraction:g}", len(yp.yade_verdicts), n, _fmt_p(*pa),
-                            _fmt_p(*py), f"{dd:+.3f} [{lo:+.3f}, {hi:+.3f}]" if math.isfinite(dd) else "n/a",
-                            ", ".join(f"{st} {undecided.count(st)}" for st in sorted(set(undecided))) or "none",
-                            f"{np.mean(yp.wall_times):.2f}"])
-        tc_rows.append([f"{setup.tc:g} against {setup.tc_check:g}", "", len(main_tc.yade_verdicts), n_tc, "",
-                        f"difference {d:+.3f} [{d_lo:+.3f}, {d_hi:+.3f}]", "", "", ""])
+        tc_row_check, tc_table = _tc_sensitivity(setup, tc_point[0], u_c, yade_points, tc_check)
+        section.checks.append(tc_row_check)
 
     # -- tables ------------------------------------------------------------------------------------------------
     rows = []
@@ -847,16 +866,8 @@ def run(preset, workdir) -> Section:
                                                   for s in sorted(set(yp.yade_statuses)))
                     + f"; YADE wall time per scene {np.mean(yp.wall_times):.2f} s on average."))
 
-    if tc_rows:
-        section.tables.append(Table(
-            title=f"YADE contact-time sensitivity at u* = {tc_point[0]:.4f} m/s (u*/u*c = {tc_point[0] / u_c:.2f})",
-            columns=["YADE tc [s]", "dt [s]", "entries", "decided in both models", "salt_core p [95 % Wilson]",
-                     "YADE p [95 % Wilson]", "salt_core - YADE [95 % Newcombe]", "YADE undecided",
-                     "YADE wall time per scene [s]"],
-            rows=tc_rows,
-            caption="The same bed entries run in YADE at two contact times, each on the bed its main run ended on "
-                    "(widened again where a grain went over its edge; salt_core's verdict is its run on that bed). "
-                    "Last row: YADE at the main tc minus YADE at the other, on the entries decided at both."))
+    if tc_check is not None:
+        section.tables.append(tc_table)
 
     jumps_stuck = np.array([j for s, j in zip(fig4.statuses, fig4.jumps) if s == "stuck"], dtype=int)
     values, counts = np.unique(jumps_stuck, return_counts=True)

@@ -248,3 +248,21 @@ def test_tiny_preset_agreement_tables_match_checks(tiny_section):
         counts = np.array([row[1:] for row in table.rows], dtype=int)
         decided = int(counts[:2, :2].sum())
         assert f"({decided} of {int(counts.sum())} entries decided in both)" in check.value
+
+
+@pytest.mark.yade
+@pytest.mark.slow
+def test_tiny_preset_tc_sensitivity_row_follows_from_its_numbers(tiny_section):
+    import re
+
+    setup = st.setup_for(Preset("tiny"))
+    check = next(c for c in tiny_section.checks if c.name.startswith("YADE per-entry sticking, tc"))
+    assert f"tc = {setup.tc:g} s against tc = {setup.tc_check:g} s" in check.name
+    d, lo, hi, n_both, n = (float(x) for x in re.search(
+        r"difference ([-+.\d]+), 95 % interval \[([-+.\d]+), ([-+.\d]+)\] \((\d+) of (\d+) entries", check.value).groups())
+    enough = n_both >= math.ceil(st.DECIDED_MIN * n)
+    assert check.passed == (enough and lo <= 0.0 <= hi and max(d - lo, hi - d) <= st.DIFFERENCE_HALF_WIDTH)
+    table = next(t for t in tiny_section.tables if t.title.startswith("YADE contact-time sensitivity"))
+    assert [row[0] for row in table.rows] == [f"{setup.tc:g}", f"{setup.tc_check:g}",
+                                              f"{setup.tc:g} against {setup.tc_check:g}"]
+    assert table.rows[-1][3] == int(n_both)
