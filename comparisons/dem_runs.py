@@ -272,23 +272,22 @@ def _entry_spec(setup: DemSetup, params, entry, seed, rings, name, path):
 def fixed_bed_run(entry, spec, params, path=()):
     """salt_core on exactly the scene's bed: ``simulate(..., bed=...)`` from the entry's zone-entry state.
 
-    salt_core's fixed bed holds at most ``MAX_CANDIDATES`` spheres, each with its contact level inside the bed zone:
-    spheres outside that (the deepest of a random sector can be) are left out of the scene too, so that both models
-    see the same spheres, and so are, for a bigger bed, the spheres farthest (horizontally) from the random-bed
+    salt_core's fixed bed holds at most ``MAX_FIXED_BED`` spheres, each with its top contact level inside the bed
+    zone: spheres outside that are left out of the scene too, so that both models see the same spheres, and so
+    are, for a bigger bed, the spheres farthest (horizontally) from the random-bed
     run's path (its entry state and collisions) and from ``path`` ((x, z) [m], the path the margin was widened
     along). Returns (spec on the kept spheres, BedEntry of the fixed-bed run
     with salt_core's times and the scene's sphere indices, the dropped indices, its path (x, z) [m] in the entry).
     """
     from dataclasses import replace
 
-    from salt_core.detect import MAX_CANDIDATES
     from salt_core.layouts import SECT_T_EXIT
-    from salt_core.saltation import COLLISION_COLUMNS, BedEntry, bed_zone, entry_outcomes, simulate
+    from salt_core.saltation import MAX_FIXED_BED, COLLISION_COLUMNS, BedEntry, bed_zone, entry_outcomes, simulate
 
     lo, hi = bed_zone(params)
     rc = 0.5 * (params.particle.diameter + params.bed.diameter)
-    kept = [b for b in spec.bed if b.centre[1] - rc >= lo and b.centre[1] + rc <= hi]
-    if len(kept) > MAX_CANDIDATES:
+    kept = [b for b in spec.bed if lo <= b.centre[1] + rc <= hi]
+    if len(kept) > MAX_FIXED_BED:
         col = COLLISION_COLUMNS.index
         # the random-bed run's path as the line through its entry point and collisions (its hops between them
         # pass over spheres as near to that line as to the collisions), the margin path as its dense points
@@ -297,7 +296,7 @@ def fixed_bed_run(entry, spec, params, path=()):
         far = [min(polyline_distance(hops, b.centre[0], b.centre[2]),
                    float(np.hypot(points[:, 0] - b.centre[0], points[:, 1] - b.centre[2]).min(initial=math.inf)))
                for b in kept]
-        keep = set(np.argsort(far, kind="stable")[:MAX_CANDIDATES].tolist())
+        keep = set(np.argsort(far, kind="stable")[:MAX_FIXED_BED].tolist())
         kept = [b for k, b in enumerate(kept) if k in keep]
     dropped = [b.index for b in spec.bed if b not in kept]
     spec = replace(spec, bed=tuple(kept))

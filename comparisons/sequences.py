@@ -29,6 +29,7 @@ import numpy as np
 
 from comparisons import dem_runs
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
+from salt_core import saltation
 
 KEY = "sequences"
 TITLE = "Sequential collisions"
@@ -351,8 +352,8 @@ def _bed_table(pairs) -> Table:
                 f"a margin of {int(np.min(n_margin))}–{int(np.max(n_margin))} spheres (median "
                 f"{int(np.median(n_margin))}: a ring of the lattice and a corridor 2 d_b wide ahead of the last "
                 f"collision); {widened} entries were widened along a path that went over the edge; "
-                f"{dropped} spheres were left out of both models (below salt_core's fixed-bed zone, or, in a bed "
-                f"bigger than its 256, farthest from the entry's path).")
+                f"{dropped} spheres were left out of both models (outside salt_core's fixed-bed zone, or, in a bed "
+                f"bigger than its {saltation.MAX_FIXED_BED}, farthest from the entry's path).")
 
 
 def _bed_check(pairs) -> Check:

@@ -15,7 +15,6 @@ import numpy as np
 from salt_core import bed as _bed
 from salt_core import layouts as _lay
 from salt_core import trajectory as _tr
-from salt_core.detect import MAX_CANDIDATES
 from salt_core.dynamics import history_size, pack_model, with_basset
 from salt_core.forces import DRAG_LAWS
 from salt_core.params import SaltationParams
@@ -240,15 +239,16 @@ class Trajectory:
 
 # validation of simulate's inputs
 COINCIDENT_REL = 1e-6     # bed spheres closer than this, in d_b, are one sphere given twice
+MAX_FIXED_BED = 4096      # spheres of a fixed bed (each step scans them all)
 MAX_SPEED = 100.0         # m/s: far above any grain speed in a water flow of the allowed u* (<= 2 m/s)
 
 
 def fixed_bed(centres, params: SaltationParams) -> np.ndarray:
     """Validated (n, 3) centres [m] of a fixed bed for :func:`simulate` (``bed=``)."""
     c = np.array(centres, dtype=float, ndmin=2)
-    if c.ndim != 2 or c.shape[1] != 3 or not 1 <= c.shape[0] <= MAX_CANDIDATES:
+    if c.ndim != 2 or c.shape[1] != 3 or not 1 <= c.shape[0] <= MAX_FIXED_BED:
         raise ValueError(f"`bed` must be an (n, 3) array of sphere centres [m] with 1 <= n <= "
-                         f"{MAX_CANDIDATES} (got shape {c.shape})")
+                         f"{MAX_FIXED_BED} (got shape {c.shape})")
     if not np.isfinite(c).all():
         raise ValueError("`bed` sphere centres must be finite [m]")
     # a duplicated centre is a mistake in the input, never a bed: its contacts would be resolved twice
@@ -257,13 +257,15 @@ def fixed_bed(centres, params: SaltationParams) -> np.ndarray:
         i, j = sorted(int(k) for k in np.unravel_index(np.argmin(gap), gap.shape))
         raise ValueError(f"`bed` spheres {i} and {j} coincide (centres {gap[i, j]:.3g} m apart, at "
                          f"({c[i, 0]:.6g}, {c[i, 1]:.6g}, {c[i, 2]:.6g}) m): remove the duplicate")
+    # a sphere whose top the particle could touch above the zone would be missed there (a deep one is touched
+    # only from above, inside the zone)
     y_low, y_high = bed_zone(params)
     rc = 0.5 * (params.particle.diameter + params.bed.diameter)
-    bad = (c[:, 1] - rc < y_low) | (c[:, 1] + rc > y_high)
+    bad = (c[:, 1] + rc > y_high) | (c[:, 1] + rc < y_low)
     if bad.any():
         k = int(np.argmax(bad))
-        raise ValueError(f"`bed` sphere {k} at y = {c[k, 1]:.6g} m is outside the bed zone: the contact level "
-                         f"y +- (d_s+d_b)/2 must lie in [{y_low:.6g}, {y_high:.6g}] m")
+        raise ValueError(f"`bed` sphere {k} at y = {c[k, 1]:.6g} m is outside the bed zone: its top contact "
+                         f"level y + (d_s+d_b)/2 must lie in [{y_low:.6g}, {y_high:.6g}] m")
     return np.ascontiguousarray(c)
 
 

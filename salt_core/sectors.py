@@ -99,6 +99,12 @@ def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, ids, grid,
             tau = 0.0
     x_c = y[0] + y[3] * tau + 0.5 * f0[3] * tau * tau
     z_c = y[2] + y[5] * tau + 0.5 * f0[5] * tau * tau
+    # an entry that barely descends (lift near its weight) has its landing far ahead, and uncertain: the sector
+    # goes no farther than a window's reach from the particle, which the path must cross first anyway
+    far = math.sqrt((x_c - y[0]) ** 2 + (z_c - y[2]) ** 2) / st.window_radius
+    if far > 1.0:
+        x_c = y[0] + (x_c - y[0]) / far
+        z_c = y[2] + (z_c - y[2]) / far
     if fixed.shape[0] > 0:
         ox = oz = theta = y0 = shx = shz = 0.0
         n_sites = fixed.shape[0]

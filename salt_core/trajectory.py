@@ -72,7 +72,8 @@ def _bed_buffers(cfg, rc, travel, fixed):
     full window dropping what lies beyond that radius has room for many extensions more."""
     d_b = cfg[P_DB]
     reach_sites = (rc + 1.5 * STEP_REACH * travel) / d_b + 1.0
-    cand = np.empty(max(MAX_CANDIDATES, int(math.pi * (reach_sites + 1.0) ** 2 / 0.8660254) + 16), dtype=np.int64)
+    cand = np.empty(max(MAX_CANDIDATES, int(math.pi * (reach_sites + 1.0) ** 2 / 0.8660254) + 16, fixed.shape[0]),
+                    dtype=np.int64)
     # a window that dropped what lies beyond window_radius spans less than a grid side (1.16: lattice index steps
     # per d_b, hexagonal)
     side = _lattice.grid_side(max(reach_sites, 1.16 * window_radius(cfg, rc, travel) / d_b + 1.0))

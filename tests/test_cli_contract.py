@@ -585,10 +585,16 @@ def test_a_fixed_bed_with_touching_spheres_and_a_start_on_one_is_accepted():
 
 # -- real processes: Ctrl-C, a failed run, warnings -------------------------------------------------------------
 
+def _interruptible():
+    # a shell without job control starts background jobs with Ctrl-C ignored, and children inherit that
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _process(*args, cwd, **kw):
     env = dict(os.environ, PYTHONWARNINGS="default")
     return subprocess.Popen([sys.executable, "-m", "comparisons.cli", *map(str, args)], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_interruptible, **kw)
 
 
 @pytest.mark.slow

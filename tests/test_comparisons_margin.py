@@ -72,14 +72,16 @@ def test_entry_run_re_exports_until_no_dem_grain_leaves_the_bed(rollout, monkeyp
     pair = run.pairs[0]
     assert pair.scene.status not in ("left_bed", "failed"), (pair.scene.status, pair.scene.message)
     assert pair.entry.outcome != "passed_through"
-    assert len(ring.bed) < len(pair.entry.bed) <= 256
+    assert len(ring.bed) < len(pair.entry.bed)
     assert pair.scene.collisions and pair.entry.collisions
 
 
-def test_a_bed_bigger_than_salt_cores_fixed_bed_loses_its_spheres_farthest_from_the_path(rollout):
-    from salt_core.detect import MAX_CANDIDATES
+def test_a_bed_bigger_than_salt_cores_fixed_bed_loses_its_spheres_farthest_from_the_path(rollout, monkeypatch):
+    from salt_core import saltation
     from salt_core.layouts import SECT_T_EXIT
 
+    MAX_CANDIDATES = 256   # a small limit of the fixed bed, so that this bed exceeds it
+    monkeypatch.setattr(saltation, "MAX_FIXED_BED", MAX_CANDIDATES)
     params, entry, setup = rollout
     big = dem_runs._entry_spec(setup, params, entry, 0, 9, "big", [])
     assert len(big.bed) > MAX_CANDIDATES

@@ -17,7 +17,7 @@ DIGESTS = {
     "fig4_sticks": "66b69ef49db15ac6615a597f4188132f4c96bc2d2e1e94fbd1becc08248d38f2",
     "sand_rolls": "ec2c974bbe15f018dc85d64216636791846b7dee6c9a857d840f9a4bab8b4386",
     "yen_slope": "eb0ce12a8660f80db15aa323aaf634391023bef80c02759fd13b00cf51733540",
-    "light_no_magnus": "c35085aae7f4a2471db3d7ba9d9911e2c53872b18d71dd446116bc3f1802a092",
+    "light_no_magnus": "850a3338362f33bbf75f529fa9f8b4a21e03defd32234631433c4d8bce0f973f",
     "fixed_pocket": "fa4e009c2d20d3d15a1d0c1357ba464a25e2761a5514f49667220602f3c5bc11",
 }
 

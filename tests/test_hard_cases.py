@@ -314,17 +314,24 @@ def test_a_jump_takes_off_where_the_particle_lets_go_of_the_sphere_it_rolled_on(
 
 
 @pytest.mark.parametrize("bed, message", [
-    (np.zeros((2, 2)), r"`bed` must be an \(n, 3\) array of sphere centres \[m\] with 1 <= n <= 256 \(got shape "
+    (np.zeros((2, 2)), r"`bed` must be an \(n, 3\) array of sphere centres \[m\] with 1 <= n <= 4096 \(got shape "
                        r"\(2, 2\)\)"),
     (np.zeros((0, 3)), r"`bed` must be an \(n, 3\) array .* \(got shape \(0, 3\)\)"),
-    (np.zeros((257, 3)), r"with 1 <= n <= 256 \(got shape \(257, 3\)\)"),
+    (np.zeros((4097, 3)), r"with 1 <= n <= 4096 \(got shape \(4097, 3\)\)"),
     ([[0.0, math.nan, 0.0]], r"`bed` sphere centres must be finite \[m\]"),
-    ([[0.0, 0.0, 0.0], [D, 0.02, 0.0]], r"`bed` sphere 1 at y = 0.02 m is outside the bed zone: the contact level "
-                                        r"y \+- \(d_s\+d_b\)/2 must lie in \[-0.01, 0.011\] m"),
+    ([[0.0, 0.0, 0.0], [D, 0.02, 0.0]], r"`bed` sphere 1 at y = 0.02 m is outside the bed zone: its top contact "
+                                        r"level y \+ \(d_s\+d_b\)/2 must lie in \[-0.01, 0.011\] m"),
+    ([[0.0, -0.016, 0.0]], r"`bed` sphere 0 at y = -0.016 m is outside the bed zone"),
 ])
 def test_fixed_bed_is_validated(bed, message):
     with pytest.raises(ValueError, match=message):
         simulate(_still(), 0, bed=bed)
+
+
+def test_a_deep_sphere_of_a_fixed_bed_is_touched_from_above():
+    # its centre's contact level below the zone's bottom, its top inside: a grain falling onto it lands on it
+    run = simulate(_still(), 0, bed=[[0.0, -0.0102, 0.0]], state0=[0, 0.0, 0, 0, 0, 0, 0, 0, 0])
+    assert len(run.collisions) >= 1
 
 
 @pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
