@@ -74,7 +74,7 @@ def record_jump(st, jumps, y, v_in, d_s, d_b):
 
 # collisions in a row within RATTLE_MOVE d_s of each other after which the particle rattles in place (a pocket, a
 # wedge): however slowly the bouncing dies away (e near 1, a flow that feeds it), it is a contact
-RATTLE_MOVE = 1e-3
+RATTLE_MOVE = 1e-2
 MAX_RATTLE = 32
 
 
