@@ -115,7 +115,7 @@ def record_takeoff(st, y):
     st.max_y = y[1]
 
 
-@kernel
+@kernel(inline=True)
 def account(st, t, x):
     """The motion since the last account, to ``t`` [s] and the streamwise position ``x`` [m], goes to the regime
     of the present mode and zone (:data:`salt_core.layouts.REGIMES`)."""
