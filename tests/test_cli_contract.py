@@ -599,6 +599,11 @@ def _process(*args, cwd, **kw):
 
 @pytest.mark.slow
 def test_ctrl_c_in_bed_exits_130_and_says_what_was_kept(tmp_path):
+    # the kernels compiled first (an interrupt inside numba's compiler can crash the process: not what is tested)
+    warm = _process("bed", "--count", 2, "--out", "warm.csv", cwd=tmp_path)
+    warm.communicate(timeout=600)
+    assert warm.returncode == 0
+    (tmp_path / "warm.csv").unlink()
     proc = _process("bed", "--count", 100000, "--out", "b.csv", cwd=tmp_path)
     time.sleep(6.0)   # imports done, drawing sectors
     proc.send_signal(signal.SIGINT)
