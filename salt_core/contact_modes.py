@@ -17,7 +17,7 @@ from salt_core.events import MAX_STALLED
 from salt_core.layouts import (C_C2X, C_CX, M_D, M_GX, M_GY, M_GZ, MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE,
                                P_DB, P_KIND, STUCK)
 from salt_core.motion import (contact_forces, contact_slip, external_force_torque, groove_forces, mass_properties,
-                              project_onto_contact, rhs)
+                              project_onto_contact, rhs, unit)
 
 GROOVE_LET_GO = 1e-6     # groove normal forces below this fraction of the submerged weight count as zero
 
@@ -358,10 +358,10 @@ def stick_in_wedge(y, model, ctx):
     spin that keeps the least kinetic energy, in the metric of the translational and rotational inertia)."""
     a = 0.5 * model[M_D]
     m, m_f, big_m, inertia = mass_properties(model)
-    n1x, n1y, n1z = _unit3(y[0] - ctx[C_CX], y[1] - ctx[C_CX + 1], y[2] - ctx[C_CX + 2])
-    n2x, n2y, n2z = _unit3(y[0] - ctx[C_C2X], y[1] - ctx[C_C2X + 1], y[2] - ctx[C_C2X + 2])
+    n1x, n1y, n1z = unit(y[0] - ctx[C_CX], y[1] - ctx[C_CX + 1], y[2] - ctx[C_CX + 2])
+    n2x, n2y, n2z = unit(y[0] - ctx[C_C2X], y[1] - ctx[C_C2X + 1], y[2] - ctx[C_C2X + 2])
     # the axis runs along r1 - r2 = a (n2 - n1), r_i = -a n_i the contact points from the centre
-    ux, uy, uz = _unit3(n2x - n1x, n2y - n1y, n2z - n1z)
+    ux, uy, uz = unit(n2x - n1x, n2y - n1y, n2z - n1z)
     # the rotation lam u about that axis moves the centre at lam a (u x n1)
     bx = a * (uy * n1z - uz * n1y)
     by = a * (uz * n1x - ux * n1z)
@@ -374,12 +374,6 @@ def stick_in_wedge(y, model, ctx):
     y[6] = lam * ux
     y[7] = lam * uy
     y[8] = lam * uz
-
-
-@kernel
-def _unit3(x, y, z):
-    r = math.sqrt(x * x + y * y + z * z)
-    return x / r, y / r, z / r
 
 
 @kernel(inline=True)

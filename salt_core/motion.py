@@ -113,7 +113,8 @@ def contact_forces(mode, state, model, ctx):
 
 
 @kernel
-def _unit(x, y, z):
+def unit(x, y, z):
+    """The unit vector along (x, y, z)."""
     r = math.sqrt(x * x + y * y + z * z)
     return x / r, y / r, z / r
 
@@ -142,8 +143,8 @@ def groove_forces(state, model, ctx):
     a = 0.5 * model[M_D]
     rc = ctx[C_RC]
     mu = ctx[C_MU]
-    n1x, n1y, n1z = _unit(state[0] - ctx[C_CX], state[1] - ctx[C_CY], state[2] - ctx[C_CZ])
-    n2x, n2y, n2z = _unit(state[0] - ctx[C_C2X], state[1] - ctx[C_C2Y], state[2] - ctx[C_C2Z])
+    n1x, n1y, n1z = unit(state[0] - ctx[C_CX], state[1] - ctx[C_CY], state[2] - ctx[C_CZ])
+    n2x, n2y, n2z = unit(state[0] - ctx[C_C2X], state[1] - ctx[C_C2Y], state[2] - ctx[C_C2Z])
     vx, vy, vz = state[3], state[4], state[5]
     fx, fy, fz, tx, ty, tz = external_force_torque(state, model)
     # friction direction per unit normal force, -mu u_c/|u_c| (zero where the contact does not slip)
@@ -225,14 +226,14 @@ def project_onto_contact(mode, state, model, ctx):
                 ox = ctx[C_CX] if c == 0 else ctx[C_C2X]
                 oy = ctx[C_CY] if c == 0 else ctx[C_C2Y]
                 oz = ctx[C_CZ] if c == 0 else ctx[C_C2Z]
-                nx, ny, nz = _unit(state[0] - ox, state[1] - oy, state[2] - oz)
+                nx, ny, nz = unit(state[0] - ox, state[1] - oy, state[2] - oz)
                 state[0] = ox + rc * nx
                 state[1] = oy + rc * ny
                 state[2] = oz + rc * nz
-        n1x, n1y, n1z = _unit(state[0] - ctx[C_CX], state[1] - ctx[C_CY], state[2] - ctx[C_CZ])
-        n2x, n2y, n2z = _unit(state[0] - ctx[C_C2X], state[1] - ctx[C_C2Y], state[2] - ctx[C_C2Z])
+        n1x, n1y, n1z = unit(state[0] - ctx[C_CX], state[1] - ctx[C_CY], state[2] - ctx[C_CZ])
+        n2x, n2y, n2z = unit(state[0] - ctx[C_C2X], state[1] - ctx[C_C2Y], state[2] - ctx[C_C2Z])
         # the velocity along the groove, t = n1 x n2
-        tx, ty, tz = _unit(n1y * n2z - n1z * n2y, n1z * n2x - n1x * n2z, n1x * n2y - n1y * n2x)
+        tx, ty, tz = unit(n1y * n2z - n1z * n2y, n1z * n2x - n1x * n2z, n1x * n2y - n1y * n2x)
         vt = state[3] * tx + state[4] * ty + state[5] * tz
         state[3] = vt * tx
         state[4] = vt * ty
