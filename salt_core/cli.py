@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
 import time
 import warnings
@@ -168,10 +169,35 @@ def cmd_bed(args):
     p = load_params(args.config)
     rng = np.random.default_rng(args.seed)
     kind = bed.BED_KINDS[p.bed.kind]
+    progress = Progress("saltation bed", args.count)
+    # Ctrl-C is taken between sectors: an interrupt raised inside a compiled call that holds the generator can
+    # crash the process (seen as a segmentation fault, one time in a few)
+    interrupted = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: interrupted.append(signum))
+    try:
+        rows, first = _draw_beds(args, p, rng, kind, progress, interrupted)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    progress.close()
+    write_csv(out, ",".join(BED_COLUMNS), rows, int_columns=5)
+    print(f"wrote {args.count} sectors ({len(rows)} spheres) to {args.out}")
+    args.kept = f"{args.out} was written"
+    if args.plot:
+        sec, n_base = first
+        plot_sector(args.plot, sec, p, n_base=n_base)
+        print(f"drew sector 0 ({sec.n_spheres} spheres, as in the CSV) to {args.plot}")
+    return EXIT_OK
+
+
+def _draw_beds(args, p, rng, kind, progress, interrupted):
+    """The rows of ``saltation bed``'s CSV and sector 0 with its base count; KeyboardInterrupt at the first sector
+    after an interrupt."""
+    from salt_core import bed
     rows = []
     first = None
-    progress = Progress("saltation bed", args.count)
     for s in range(args.count):
+        if interrupted:
+            raise KeyboardInterrupt
         sec = bed.build_sector(rng, kind, p.bed.diameter, p.sigma, 0.0, 0.0, rings=p.bed.rings,
                                y0_half_range=p.bed.y0_half_range_rel * p.bed.diameter)
         n_base = sec.n_spheres
@@ -189,15 +215,7 @@ def cmd_bed(args):
             rows.append((s, k, i, j, extension[k], x, y, z, sec.centre_x, sec.centre_z, sec.shift_x, sec.shift_z,
                          sec.theta, sec.y0))
         progress.update(s + 1, "sectors")
-    progress.close()
-    write_csv(out, ",".join(BED_COLUMNS), rows, int_columns=5)
-    print(f"wrote {args.count} sectors ({len(rows)} spheres) to {args.out}")
-    args.kept = f"{args.out} was written"
-    if args.plot:
-        sec, n_base = first
-        plot_sector(args.plot, sec, p, n_base=n_base)
-        print(f"drew sector 0 ({sec.n_spheres} spheres, as in the CSV) to {args.plot}")
-    return EXIT_OK
+    return rows, first
 
 
 def cmd_simulate(args):
