@@ -221,3 +221,28 @@ def test_what_is_recorded_does_not_change_the_run(name):
     assert len(runs["none"].jumps) == 0 and len(runs["jumps"].collisions) == len(runs["jumps"].sectors) == 0
     with pytest.raises(ValueError, match="`records` must be one of 'all', 'jumps', 'none'"):
         simulate(p, 0, records="some")
+
+
+def test_a_wedge_that_sticks_keeps_only_the_rotation_about_its_two_contact_points():
+    from salt_core.contact_modes import stick_in_wedge
+    from salt_core.layouts import C_C2X, C_CX, N_CTX
+    from salt_core.motion import mass_properties
+    from salt_core.saltation import model_vector
+    p = SaltationParams()
+    model = model_vector(p)
+    a, rc = 0.5 * p.particle.diameter, 0.5 * (p.particle.diameter + p.bed.diameter)
+    ctx = np.zeros(N_CTX)
+    n1, n2 = np.array([0.6, 0.8, 0.0]), np.array([-0.3, 0.8, 0.52])
+    n2 /= np.linalg.norm(n2)
+    y = np.zeros(9)
+    y[3:6], y[6:9] = [0.05, -0.02, 0.01], [3.0, -1.0, 7.0]
+    ctx[C_CX:C_CX + 3] = -rc * n1          # the sphere centres at contact distance from the particle's (origin)
+    ctx[C_C2X:C_C2X + 3] = -rc * n2
+    m, m_f, big_m, inertia = mass_properties(model)
+    energy_before = big_m * y[3:6] @ y[3:6] + inertia * y[6:9] @ y[6:9]
+    stick_in_wedge(y, model, ctx)
+    v, w = y[3:6], y[6:9]
+    for n in (n1, n2):   # no slip, no approach at either contact point (at -a n from the centre)
+        assert np.abs(v + np.cross(w, -a * n)).max() < 1e-12
+    assert big_m * v @ v + inertia * w @ w <= energy_before
+    assert abs(np.dot(w / np.linalg.norm(w), (n2 - n1) / np.linalg.norm(n2 - n1))) == pytest.approx(1.0)
