@@ -2,7 +2,7 @@
 and failure reason counted, the failing cases listed with the parameters that reproduce them.
 
 Run: .venv/bin/python benchmarks/fuzz.py [runs [seed [max_jumps [processes]]]]   (defaults 1000, 0, 200, 2)
-Case i is reproduced alone by salt_core.fuzz._one((i, seed, max_jumps, 30.0)).
+Case i is reproduced alone by salt_core.fuzz._one((i, seed, max_jumps, 30.0, SUPPORT_SHARE)) (salt_core.fuzz).
 """
 
 import json
@@ -31,6 +31,7 @@ def main():
     print("by status:", json.dumps(summary["by_status"], sort_keys=True))
     print("failures by reason:", json.dumps(summary["by_reason"], sort_keys=True))
     print("slowest (index, wall s, status):", summary["slowest"])
+    print("passed through the bed (runs, of):", json.dumps(summary["passed_through"]))
     for c in cases:
         if c.status in ("failed", "exception"):
             print(f"case {c.index}: {c.status} {c.reason or c.error}; {json.dumps(c.params)}")

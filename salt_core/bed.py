@@ -71,7 +71,7 @@ from salt_core.lattice import (  # noqa: F401
     HEXAGONAL, CUBIC, BED_KINDS, _HEX_A, _TWO_PI, LEVEL_TRUNCATION, GRID, base_sites, _lattice_uw, site_xz,
     lattice_rows, row_span, nearest_site, lattice_steps, lattice_step, lattice_directions, nearest_direction,
     sites_near, site_index, sites_cover, site_centres, _place_sites, grid_lookup, _holds_site, grid_side,
-    grid_insert, grid_clear)
+    grid_insert, grid_clear, support_offset, place_support)
 
 __all__ = [
     "HEXAGONAL",
@@ -101,6 +101,7 @@ __all__ = [
     "extend_sector",
     "bed_zone",
     "paper_bed_zone",
+    "support_depth",
 ]
 
 
@@ -599,7 +600,14 @@ def paper_bed_zone(d_s, d_b):
     return -d_b - contact, d_b + contact
 
 
-def bed_zone(d_s, d_b, sigma=None, y0_half_range=None):
+def support_depth(kind, d_b, sigma):
+    """Depth [m] of the support layer's centres below a sector's level y0: 3 sigma (the deepest random sphere) and
+    the layer spacing at which that sphere touches the support spheres under its hollows
+    (:func:`salt_core.lattice.support_offset`), so that no random sphere overlaps the support layer."""
+    return LEVEL_TRUNCATION * sigma + support_offset(BED_KINDS[kind] if isinstance(kind, str) else kind)[2] * d_b
+
+
+def bed_zone(d_s, d_b, sigma=None, y0_half_range=None, support=None):
     """Bed zone for the particle centre: the paper's, with the top raised so no contact lies above it.
 
     The highest possible sphere centre is ``y0_half_range + 3 sigma`` (1.2 d_b with the defaults), above the
@@ -607,7 +615,9 @@ def bed_zone(d_s, d_b, sigma=None, y0_half_range=None):
 
         y_high = max(d_b + (d_s + d_b)/2, y0_half_range + 3 sigma + (d_s + d_b)/2).
 
-    The bottom is the paper's, ``-d_b - (d_s + d_b)/2``.
+    The bottom is the paper's, ``-d_b - (d_s + d_b)/2``; with a support layer (``support``: its depth below y0,
+    :func:`support_depth`) it is a contact distance below the lowest support centre, ``-y0_half_range - support
+    - (d_s + d_b)/2``: only a grain that went through that layer falls below it.
 
     Parameters
     ----------
@@ -619,6 +629,8 @@ def bed_zone(d_s, d_b, sigma=None, y0_half_range=None):
         Standard deviation of the sphere levels [m], >= 0; default ``d_b/3`` (Sekine & Kikkawa 1992).
     y0_half_range : float, optional
         Half-width of the sector level [m], >= 0; default ``0.2 d_b``.
+    support : float, optional
+        Depth of the support layer below the sector level [m], > 0; default None (no support layer).
 
     Returns
     -------
@@ -631,4 +643,6 @@ def bed_zone(d_s, d_b, sigma=None, y0_half_range=None):
     sigma = d_b / 3.0 if sigma is None else _non_negative("sigma", sigma)
     y0_half_range = 0.2 * d_b if y0_half_range is None else _non_negative("y0_half_range", y0_half_range)
     highest_contact = y0_half_range + LEVEL_TRUNCATION * sigma + 0.5 * (d_s + d_b)
+    if support is not None:
+        y_low = min(y_low, -y0_half_range - _positive("support", support) - 0.5 * (d_s + d_b))
     return y_low, max(y_top, highest_contact)

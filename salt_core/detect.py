@@ -47,12 +47,14 @@ def gap_and_rate(y, cx, cy, cz, rc):
 
 
 @kernel
-def lift_clear(y, centres, n, rc):
-    """If the particle at ``y`` overlaps one of the spheres centres[:n], lift it vertically until it overlaps none
-    (it then touches the highest one it must clear) and return True; else False."""
+def lift_clear(y, centres, n, rc, support):
+    """If the particle at ``y`` overlaps one of the spheres centres[:n] (and centres[support:support + n], the
+    support layer, if ``support`` > 0), lift it vertically until it overlaps none (it then touches the highest one
+    it must clear) and return True; else False."""
     inside = False
     top = y[1]
-    for k in range(n):
+    for m in range(2 * n if support > 0 else n):
+        k = m if m < n else support + m - n
         dx = y[0] - centres[k, 0]
         dz = y[2] - centres[k, 2]
         s2 = rc * rc - dx * dx - dz * dz
@@ -222,7 +224,11 @@ def near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
     lattice around the particle): (count, missing, i, j, stale), with missing False (and i = j = 0) if it lacks
     none, and stale True if a site there shares its grid cell with a site a grid side away (then the lookup cannot
     tell whether the sector holds it: the window must first drop the far site, salt_core.sectors)."""
+    support = _lattice.has_support(sites, centres)
     r = radius / d_b
+    if support:
+        # a support sphere lies off its site: the sites of those within radius lie within radius + that
+        r += _lattice.support_reach(kind)
     best = r * r
     missing = False
     stale = False
@@ -237,6 +243,8 @@ def near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
             k = grid[i & mask, j & mask]
             if k >= 0 and sites[k, 0] == i and sites[k, 1] == j:
                 n = take_if_near(centres, k, x, z, radius, out, n)
+                if support:
+                    n = take_if_near(centres, k + sites.shape[0], x, z, radius, out, n)
             else:
                 stale = stale or k >= 0
                 su, sw = _lattice._lattice_uw(kind, i, j)

@@ -39,6 +39,9 @@ RANGES = {
 }
 #: probabilities of the switches that are off by default (the others are on with probability ON_SHARE)
 WET_SHARE, BASSET_SHARE, FLUID_ACCEL_SHARE, CUBIC_SHARE, ON_SHARE = 0.3, 0.15, 0.2, 0.5, 0.9
+#: share of the harness's runs on a bed with a support layer (drawn from a stream of its own, so that a case's
+#: other parameters and its run's random draws do not depend on it)
+SUPPORT_SHARE = 0.5
 
 
 def _draw(rng, name):
@@ -48,12 +51,13 @@ def _draw(rng, name):
     return float(rng.uniform(lo, hi))
 
 
-def random_params(rng, *, max_jumps=200, t_max=30.0) -> SaltationParams:
-    """One random parameter set; the same generator state gives the same set. Sets outside a model assumption's
-    validity (a flow not fully rough, say) are drawn on purpose, without their PhysicsWarning."""
+def random_params(rng, *, max_jumps=200, t_max=30.0, support_layer=False) -> SaltationParams:
+    """One random parameter set (``bed.support_layer`` as given); the same generator state gives the same set. Sets
+    outside a model assumption's validity (a flow not fully rough, say) are drawn on purpose, without their
+    PhysicsWarning."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicsWarning)
-        return _random_params(rng, max_jumps, t_max)
+        return _random_params(rng, max_jumps, t_max).replace(bed={"support_layer": bool(support_layer)})
 
 
 def _random_params(rng, max_jumps, t_max):
@@ -90,12 +94,14 @@ class FuzzCase:
 
 
 def _one(args):
-    index, entropy, max_jumps, t_max = args
+    """Case ``index`` of harness seed ``entropy``: (index, entropy, max_jumps, t_max [s], support_share)."""
+    index, entropy, max_jumps, t_max, support_share = args
     from salt_core.saltation import simulate
     rng = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(index,)))   # = spawn(n)[index]
+    support = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(index, 1))).random() < support_share
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        p = random_params(rng, max_jumps=max_jumps, t_max=t_max)
+        p = random_params(rng, max_jumps=max_jumps, t_max=t_max, support_layer=support)
         t0 = time.perf_counter()
         try:
             run = simulate(p, rng, record_path=False)
@@ -106,10 +112,12 @@ def _one(args):
                     time.perf_counter() - t0)
 
 
-def fuzz(n, seed=0, *, max_jumps=200, t_max=30.0, processes=1, progress=None) -> list[FuzzCase]:
+def fuzz(n, seed=0, *, max_jumps=200, t_max=30.0, processes=1, progress=None,
+         support_share=SUPPORT_SHARE) -> list[FuzzCase]:
     """Run ``n`` random parameter sets (case i from child i of ``SeedSequence(seed)``, so a case does not depend
-    on ``n``, the order or the number of processes)."""
-    tasks = [(i, seed, max_jumps, t_max) for i in range(n)]
+    on ``n``, the order or the number of processes), a share ``support_share`` of them on a bed with a support
+    layer."""
+    tasks = [(i, seed, max_jumps, t_max, support_share) for i in range(n)]
     if processes <= 1:
         cases = []
         for task in tasks:
@@ -135,5 +143,12 @@ def summarize_cases(cases) -> dict:
             key = c.reason or c.error
             by_reason[key] = by_reason.get(key, 0) + 1
     slowest = sorted(cases, key=lambda c: -c.wall)[:5]
+    # the bottom of the bed, with and without a support layer under the random one
+    through = {}
+    for layer in (False, True):
+        runs = [c for c in cases if c.params["bed"]["support_layer"] == layer]
+        through["with support layer" if layer else "single layer"] = (
+            sum(c.status == "passed_through" for c in runs), len(runs))
     return {"runs": len(cases), "jumps": sum(c.jumps for c in cases), "by_status": by_status,
-            "by_reason": by_reason, "slowest": [(c.index, round(c.wall, 2), c.status) for c in slowest]}
+            "by_reason": by_reason, "slowest": [(c.index, round(c.wall, 2), c.status) for c in slowest],
+            "passed_through": through}

@@ -45,7 +45,7 @@ SECTOR_UNITS = _csv_units(_layouts.SECTOR)
 _JUMP_INTS = ("takeoff_collisions", "sector")
 _COLLISION_INTS = ("sector", "sphere", "simultaneous", "mode")
 _SECTOR_INTS = ("first_sphere", "n_spheres", "extensions", "collisions", "outcome", "footprint_i", "footprint_j")
-SPHERE_COLUMNS = ("sector", "sphere", "i", "j", "x_m", "y_m", "z_m")
+SPHERE_COLUMNS = ("sector", "sphere", "i", "j", "x_m", "y_m", "z_m", "layer")
 # the files of a run directory, in the order they are written
 RUN_FILES = ("jumps.csv", "collisions.csv", "sectors.csv", "spheres.csv", "params.toml", "summary.json",
              "trajectory.png")
@@ -416,7 +416,7 @@ def _plot_trajectory(path, run):
     """Side view (x–y) over plan view (x–z) of the path over the bed spheres of all sectors (paper's Fig. 4)."""
     params = run.params
     mm = 1e3
-    sph = np.asarray(run.spheres, dtype=float).reshape(-1, 6)
+    sph = np.asarray(run.spheres, dtype=float).reshape(-1, _layouts.N_SPH)
     pth = np.asarray(run.path, dtype=float).reshape(-1, 4)
     d_mm = params.bed.diameter * mm
     pad = max(d_mm, params.particle.diameter * mm)
@@ -506,9 +506,9 @@ def collision_mode_names() -> dict[int, str]:
 
 
 def sphere_rows(run) -> np.ndarray:
-    """The rows of ``spheres.csv``: ``run.spheres`` (sector, i, j, x, y, z) with the sphere's index within its
-    sector inserted as the second column (the ``sphere`` of collisions.csv)."""
-    sph = np.asarray(run.spheres, dtype=float).reshape(-1, 6)
+    """The rows of ``spheres.csv``: ``run.spheres`` (sector, i, j, x, y, z, layer) with the sphere's index within
+    its sector inserted as the second column (the ``sphere`` of collisions.csv)."""
+    sph = np.asarray(run.spheres, dtype=float).reshape(-1, _layouts.N_SPH)
     index = np.zeros(len(sph))
     counts: dict[int, int] = {}
     for r, s in enumerate(sph[:, 0].astype(np.int64).tolist()):
@@ -636,7 +636,7 @@ def _write_run_files(out, run, *, seed_entropy, wall_time, params_toml) -> dict[
                    names={"mode": modes})
     _write_records(out / names["sectors"], run.sectors, SECTOR_COLUMNS, SECTOR_UNITS, _SECTOR_INTS,
                    names={"outcome": ENTRY_OUTCOMES})
-    write_csv(out / names["spheres"], ",".join(SPHERE_COLUMNS), sphere_rows(run), int_columns=4)
+    write_csv(out / names["spheres"], ",".join(SPHERE_COLUMNS), sphere_rows(run), int_columns=(0, 1, 2, 3, 7))
     with _open_for_writing(out / names["params"], "parameter file") as fh:
         fh.write(params_toml)
 

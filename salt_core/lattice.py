@@ -422,6 +422,54 @@ def _place_sites(kind, d_b, ox, oz, theta, sites, centres, lo, hi):
 
 
 # ----------------------------------------------------------------------------------------------------------------
+# The support layer: the same lattice one layer down, under the hollows of the random layer
+# ----------------------------------------------------------------------------------------------------------------
+
+
+@kernel
+def support_offset(kind):
+    """In-plane offset (u, w) [d_b] of the support sphere of site (i, j) from that site, and the depth [d_b] at
+    which it touches the level spheres above it: the centroid of the hollow between sites (i, j), (i+1, j) and
+    (i, j+1) (hexagonal, a close-packed second layer), or of the square (i..i+1, j..j+1) (cubic, its pores under
+    the sites above)."""
+    if kind == HEXAGONAL:
+        return 0.5, _HEX_A / 3.0, np.sqrt(2.0 / 3.0)
+    return 0.5, 0.5, np.sqrt(0.5)
+
+
+@kernel
+def support_reach(kind):
+    """Horizontal distance [d_b] of a support sphere from its site (a search for spheres near a point looks that
+    much farther for their sites)."""
+    du, dw, _ = support_offset(kind)
+    return np.sqrt(du * du + dw * dw)
+
+
+@kernel
+def place_support(kind, d_b, ox, oz, theta, y_support, sites, centres, lo, hi):
+    """The support spheres of sites ``lo..hi-1`` into rows ``lo + n..hi - 1 + n`` of ``centres``, n =
+    ``sites.shape[0]`` (a window with a support layer holds twice the rows of its sites), at level ``y_support``
+    [m]."""
+    du, dw, _ = support_offset(kind)
+    c = np.cos(theta)
+    s = np.sin(theta)
+    n = sites.shape[0]
+    for k in range(lo, hi):
+        u, w = _lattice_uw(kind, sites[k, 0], sites[k, 1])
+        u += du
+        w += dw
+        centres[k + n, 0] = ox + d_b * (c * u - s * w)
+        centres[k + n, 1] = y_support
+        centres[k + n, 2] = oz + d_b * (s * u + c * w)
+
+
+@kernel
+def has_support(sites, centres):
+    """Whether a window's buffers hold a support layer (twice the rows of its sites in ``centres``)."""
+    return centres.shape[0] >= 2 * sites.shape[0] and sites.shape[0] > 0
+
+
+# ----------------------------------------------------------------------------------------------------------------
 # The hash grid of a sector's sites
 # ----------------------------------------------------------------------------------------------------------------
 

@@ -139,7 +139,8 @@ SECTOR = Layout("bed-entry record", "SECT", (
 ) + _suffixed(_STATE, "", "at the zone entry") + (("t_exit", "s", "time of the zone exit (NaN if none)"),)
     + _suffixed(_STATE, "_exit", "at the zone exit (NaN if none)"))
 
-#: One row per bed sphere drawn (random sectors; a fixed bed is not recorded).
+#: One row per bed sphere of an entry: the spheres of its random sector in the order drawn (with a support layer,
+#: each followed by its support sphere), or the whole fixed bed.
 SPHERE = Layout("bed-sphere record", "SPH", (
     ("sector", "", "bed entry the sphere belongs to"),
     ("i", "", "lattice index along the first lattice direction"),
@@ -147,6 +148,8 @@ SPHERE = Layout("bed-sphere record", "SPH", (
     ("x", "m", "centre, streamwise"),
     ("y", "m", "centre, vertical"),
     ("z", "m", "centre, lateral"),
+    ("layer", "", "0: the random layer (or a fixed bed); 1: the support layer under it (its site is the random "
+     "sphere's)"),
 ))
 
 #: One row per path point (step ends and events), when the path is recorded.
@@ -204,6 +207,7 @@ CONFIG = Layout("run configuration", "P", (
     ("max_steps", "", "safety limit: integrator steps"),
     ("keep_all", "", "keep every record (1.0), or the jump records alone (0.0: bounded memory)"),
     ("jump_flight", "m", "least horizontal flight between impacts that is a jump (0: a jump leaves the bed zone)"),
+    ("support", "m", "depth of the support layer's centres below the sector level y0 (0: no support layer)"),
 ), count="N_CFG")
 
 #: The contact context of the enduring-contact modes (:mod:`salt_core.motion`).

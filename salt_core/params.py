@@ -115,6 +115,10 @@ class Bed(_Group):
                                   (0.0, 1.0, True, True), source="paper §2.3 step 4")
     rings: int = _p(2, "1", "hexagon rings of a sector (2 gives the paper's 19 spheres)", (1, 8, True, True),
                     source="paper Fig. 2", integer=True)
+    support_layer: bool = _p(False, "", "a regular layer of the same lattice one layer down, in the hollows under "
+                             "the deepest random sphere: a thick bed no grain of d_s > 0.155 d_b (hexagonal) or "
+                             "0.414 d_b (cubic) falls through (off: the paper's single random layer)",
+                             source="docs/model.md §3")
 
 
 @dataclass(frozen=True)

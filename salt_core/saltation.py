@@ -70,10 +70,17 @@ def model_vector(params: SaltationParams) -> np.ndarray:
     return with_basset(model, f.basset_window, f.basset_history) if f.basset else model
 
 
+def support_depth(params: SaltationParams) -> float:
+    """Depth [m] of the support layer below a sector's level (0.0 without one, ``bed.support_layer`` off)."""
+    b = params.bed
+    return _bed.support_depth(b.kind, b.diameter, params.sigma) if b.support_layer else 0.0
+
+
 def bed_zone(params: SaltationParams) -> tuple[float, float]:
-    """(y_low, y_high) of the particle centre [m]: the paper's zone, its top raised above the highest sphere."""
+    """(y_low, y_high) of the particle centre [m]: the paper's zone, its top raised above the highest sphere (and
+    its bottom below the support layer, if there is one)."""
     return _bed.bed_zone(params.particle.diameter, params.bed.diameter, params.sigma,
-                         params.bed.y0_half_range_rel * params.bed.diameter)
+                         params.bed.y0_half_range_rel * params.bed.diameter, support_depth(params) or None)
 
 
 def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=math.inf,
@@ -107,6 +114,7 @@ def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=ma
     cfg[_lay.P_H_MAX] = h_max
     cfg[_lay.P_MAX_STEPS] = params.numerics.max_steps
     cfg[_lay.P_KEEP_ALL] = float(keep_all)
+    cfg[_lay.P_SUPPORT] = support_depth(params)
     if params.jumps.definition == "flight":
         cfg[_lay.P_JUMP_FLIGHT] = params.jumps.flight_min_rel * d_s
     return cfg
@@ -321,6 +329,8 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     n_base = max(len(_bed.base_sites(_bed.BED_KINDS[params.bed.kind], params.bed.rings)), fixed.shape[0])
     cap_sect = 4 * num.max_jumps + 64
     cap_sph = cap_sect * n_base + 10 * (2 * params.bed.rings + 1) * (num.max_extensions + 8 * num.max_jumps + 64)
+    if params.bed.support_layer and bed is None:
+        cap_sph *= 2   # each random sphere's support sphere follows it
     cap_coll = 32 * num.max_jumps + 2 * num.max_collisions + 64
     jumps = np.empty((num.max_jumps + 1 if records != "none" else 0, _lay.N_JUMP))
     path = np.empty((400 * num.max_jumps + 2000 if record_path and keep else 0, _lay.N_PATH))

@@ -20,11 +20,11 @@ from salt_core.detect import chord_deviation, fixed_candidates, near_sites
 from salt_core.events import time_to_level
 from salt_core.records import account
 from salt_core.layouts import (ENTRY_LEFT, ENTRY_OPEN, FAIL_BUFFER, FAIL_EXTENSION_CAP, FAIL_NONE, P_DB, P_KIND,
-                               P_KEEP_ALL, P_SIGMA, P_Y0H, SECT_CENTRE_X, SECT_CENTRE_Z, SECT_COLLISIONS,
+                               P_KEEP_ALL, P_SIGMA, P_SUPPORT, P_Y0H, SECT_CENTRE_X, SECT_CENTRE_Z, SECT_COLLISIONS,
                                SECT_EXTENSIONS, SECT_FIRST_SPHERE, SECT_FOOTPRINT_I, SECT_FOOTPRINT_J,
                                SECT_N_SPHERES, SECT_ORIGIN_X, SECT_ORIGIN_Z, SECT_OUTCOME, SECT_SHIFT_X,
                                SECT_SHIFT_Z, SECT_T_ENTRY, SECT_T_EXIT, SECT_THETA, SECT_X, SECT_X_EXIT, SECT_Y0,
-                               SPH_I, SPH_J, SPH_SECTOR, SPH_X, SPH_Y, SPH_Z)
+                               SPH_I, SPH_J, SPH_LAYER, SPH_SECTOR, SPH_X, SPH_Y, SPH_Z)
 
 # extensions one search may need at most: a safety limit far above the reach of any step (a few dozen)
 MAX_EXTENSIONS_AT_ONCE = 4096
@@ -33,23 +33,37 @@ MAX_EXTENSIONS_AT_ONCE = 4096
 @kernel
 def record_spheres(st, sph, sites, centres, ids, lo, hi):
     """Number the new spheres lo..hi-1 of the window (``ids[k] = -1``; a sphere brought back keeps its id) in the
-    order drawn, and append them to the sphere records (unless those have no rows: not kept)."""
+    order drawn, and append them to the sphere records (unless those have no rows: not kept). With a support
+    layer, each one's support sphere (window row k + n, n = ``sites.shape[0]``) has the next id and record."""
+    support = _lattice.has_support(sites, centres)
+    n = sites.shape[0]
     for k in range(lo, hi):
         if ids[k] >= 0:
+            if support:
+                ids[k + n] = ids[k] + 1
             continue
-        ids[k] = st.entry_spheres
-        st.entry_spheres += 1
-        st.n_drawn += 1
-        if sph.shape[0] == 0:
-            continue
-        row = sph[st.n_sph]
-        row[SPH_SECTOR] = st.sector
-        row[SPH_I] = sites[k, 0]
-        row[SPH_J] = sites[k, 1]
-        row[SPH_X] = centres[k, 0]
-        row[SPH_Y] = centres[k, 1]
-        row[SPH_Z] = centres[k, 2]
-        st.n_sph += 1
+        _record_sphere(st, sph, sites, centres, ids, k, k, 0)
+        if support:
+            _record_sphere(st, sph, sites, centres, ids, k, k + n, 1)
+
+
+@kernel
+def _record_sphere(st, sph, sites, centres, ids, k, row_k, layer):
+    """Number window sphere ``row_k`` (of site ``k``, in ``layer``) and append it to the sphere records."""
+    ids[row_k] = st.entry_spheres
+    st.entry_spheres += 1
+    st.n_drawn += 1
+    if sph.shape[0] == 0:
+        return
+    row = sph[st.n_sph]
+    row[SPH_SECTOR] = st.sector
+    row[SPH_I] = sites[k, 0]
+    row[SPH_J] = sites[k, 1]
+    row[SPH_X] = centres[row_k, 0]
+    row[SPH_Y] = centres[row_k, 1]
+    row[SPH_Z] = centres[row_k, 2]
+    row[SPH_LAYER] = layer
+    st.n_sph += 1
 
 
 @kernel
@@ -57,8 +71,10 @@ def drop_out_of_reach(st, x, z, keep, sites, centres, ids, grid):
     """Make room in a full window, or one that outgrew its grid: the spheres farther than ``keep`` [m]
     horizontally from (x, z) [m] leave it (their grid cells marked with their ids, so that an extension over their
     sites brings the same spheres back from the records), the others close up, in order. The contact spheres are
-    within reach and stay."""
+    within reach and stay (with their support spheres, rows k + sites.shape[0])."""
     mask = grid.shape[0] - 1
+    support = _lattice.has_support(sites, centres)
+    n = sites.shape[0]
     m = 0
     for k in range(st.n_sites):
         dx = centres[k, 0] - x
@@ -75,16 +91,28 @@ def drop_out_of_reach(st, x, z, keep, sites, centres, ids, grid):
             for c in range(3):
                 centres[m, c] = centres[k, c]
             ids[m] = ids[k]
-            if st.contact_k == k:
-                st.contact_k = m
-            if st.contact_k2 == k:
-                st.contact_k2 = m
+            if support:
+                for c in range(3):
+                    centres[m + n, c] = centres[k + n, c]
+                ids[m + n] = ids[k + n]
+            st.contact_k = _moved(st.contact_k, k, m, n)
+            st.contact_k2 = _moved(st.contact_k2, k, m, n)
         m += 1
     st.entry_dropped += st.n_sites - m
     st.n_dropped += st.n_sites - m
     st.n_sites = m
     # the kept sites at their new indices (over the marks of far sites that shared their cells)
     _lattice.grid_insert(grid, sites, 0, m)
+
+
+@kernel
+def _moved(index, k, m, n):
+    """A window row ``index`` after window sphere k moved to row m (its support sphere from k + n to m + n)."""
+    if index == k:
+        return m
+    if index == k + n:
+        return m + n
+    return index
 
 
 @kernel
@@ -114,6 +142,9 @@ def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, ids, grid,
     else:
         ox, oz, theta, y0, shx, shz, n_sites = _bed.draw_into(rng, int(cfg[P_KIND]), cfg[P_DB], x_c, z_c,
                                                               cfg[P_Y0H], cfg[P_SIGMA], base, sites, centres, grid)
+        if _lattice.has_support(sites, centres):
+            _lattice.place_support(int(cfg[P_KIND]), cfg[P_DB], ox, oz, theta, y0 - cfg[P_SUPPORT], sites, centres,
+                                   0, n_sites)
     st.ox = ox
     st.oz = oz
     st.theta = theta
@@ -126,7 +157,8 @@ def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, ids, grid,
     for k in range(n_sites):
         ids[k] = -1
     keep = cfg[P_KEEP_ALL] != 0.0
-    if keep and (st.n_sect >= sects.shape[0] or st.n_sph + n_sites > sph.shape[0]):
+    layers = 2 if _lattice.has_support(sites, centres) else 1
+    if keep and (st.n_sect >= sects.shape[0] or st.n_sph + layers * n_sites > sph.shape[0]):
         return False
     sector = st.n_sect
     st.entry_row = sector if keep else 0
@@ -178,6 +210,7 @@ def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, ids, grid, 
     s = st.sin_theta
     pu, pw = _lattice._to_turned_frame(d_b, ox, oz, c, s, x, z)
     first = int(sects[st.entry_row, SECT_FIRST_SPHERE])
+    layers = 2 if _lattice.has_support(sites, centres) else 1
     n_ext = 0
     while True:
         n_cand, missing, mi, mj, stale = near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, cand)
@@ -197,7 +230,7 @@ def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, ids, grid, 
             if st.n_sites + base.shape[0] > sites.shape[0]:
                 return n_cand, FAIL_BUFFER
             continue   # the candidates' window indices have changed
-        if sph.shape[0] > 0 and st.n_sph + base.shape[0] > sph.shape[0]:
+        if sph.shape[0] > 0 and st.n_sph + layers * base.shape[0] > sph.shape[0]:
             return n_cand, FAIL_BUFFER
         fx_c, fz_c = _lattice._site_xz_turned(kind, d_b, ox, oz, c, s, st.fi, st.fj)
         mx, mz = _lattice._site_xz_turned(kind, d_b, ox, oz, c, s, mi, mj)
@@ -205,6 +238,9 @@ def extend_to_hold(st, x, z, radius, rng, cfg, base, sites, centres, ids, grid, 
         n_sites, fi, fj = _bed.extend_into(rng, kind, d_b, cfg[P_SIGMA], ox, oz, st.theta, st.y0, base, sites,
                                            centres, n_old, grid, st.fi, st.fj, mx - fx_c, mz - fz_c, ids, sph,
                                            first)
+        if _lattice.has_support(sites, centres):
+            _lattice.place_support(kind, d_b, ox, oz, st.theta, st.y0 - cfg[P_SUPPORT], sites, centres, n_old,
+                                   n_sites)
         st.n_sites = n_sites
         st.fi = fi
         st.fj = fj

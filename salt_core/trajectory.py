@@ -41,7 +41,7 @@ from salt_core.layouts import (C_MU, C_RC, C_UREG, ENTRY_PASSED, ENTRY_STUCK, FA
                                M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE, M_RHO_S, M_SHEAR_LIFT_ON, M_SPIN_TORQUE_ON,
                                M_Y_R, MAX_JUMPS, MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE, N_CTX, P_BETA0,
                                P_COLLAPSE_DT, P_DB, P_E, P_H_MAX, P_JUMP_FLIGHT, P_KIND, P_MAX_COLL, P_MAX_EXT,
-                               P_MAX_JUMPS, P_MAX_STEPS, P_MU, P_MU_F, P_RECORD_PATH, P_RINGS, P_RTOL, P_T0,
+                               P_MAX_JUMPS, P_MAX_STEPS, P_MU, P_MU_F, P_RECORD_PATH, P_RINGS, P_RTOL, P_SUPPORT, P_T0,
                                P_T_MAX, P_V_REST, P_WET, P_Y_HIGH, P_Y_LOW, PASSED_THROUGH, RUNNING, SECT_COLLISIONS,
                                SECT_Y, STUCK, SUSPENDED, TIME_LIMIT)
 from salt_core.motion import contact_forces, project_onto_contact
@@ -69,11 +69,14 @@ def _bed_buffers(cfg, rc, travel, fixed):
     the last two each at most the step's path bound (a step whose bound exceeds STEP_REACH times its travel is taken
     again): the candidate buffer and the grid hold every site within that reach. The window holds
     ``numerics.max_extensions`` extensions, and at least twice the sites within :func:`window_radius`, so that a
-    full window dropping what lies beyond that radius has room for many extensions more."""
+    full window dropping what lies beyond that radius has room for many extensions more. With a support layer the
+    centres and ids hold a second block of rows, the support sphere of window sphere k in row k + capacity
+    (:func:`salt_core.lattice.place_support`), and a search finds twice the candidates."""
     d_b = cfg[P_DB]
+    support = 2 if cfg[P_SUPPORT] > 0.0 and fixed.shape[0] == 0 else 1
     reach_sites = (rc + 1.5 * STEP_REACH * travel) / d_b + 1.0
-    cand = np.empty(max(MAX_CANDIDATES, int(math.pi * (reach_sites + 1.0) ** 2 / 0.8660254) + 16, fixed.shape[0]),
-                    dtype=np.int64)
+    cand = np.empty(max(MAX_CANDIDATES, support * (int(math.pi * (reach_sites + 1.0) ** 2 / 0.8660254) + 16),
+                        fixed.shape[0]), dtype=np.int64)
     # a window that dropped what lies beyond window_radius spans less than a grid side (1.16: lattice index steps
     # per d_b, hexagonal)
     side = _lattice.grid_side(max(reach_sites, 1.16 * window_radius(cfg, rc, travel) / d_b + 1.0))
@@ -81,8 +84,8 @@ def _bed_buffers(cfg, rc, travel, fixed):
     base = _lattice.base_sites(int(cfg[P_KIND]), int(cfg[P_RINGS]))
     kept_sites = int(math.pi * (window_radius(cfg, rc, travel) / d_b + 1.0) ** 2 / 0.8660254) + 1
     capacity = max(base.shape[0] * (int(cfg[P_MAX_EXT]) + 1), fixed.shape[0], 2 * kept_sites + base.shape[0])
-    return (cand, grid, base, np.zeros((capacity, 2), dtype=np.int64), np.zeros((capacity, 3)),
-            np.zeros(capacity, dtype=np.int64))
+    return (cand, grid, base, np.zeros((capacity, 2), dtype=np.int64), np.zeros((support * capacity, 3)),
+            np.zeros(support * capacity, dtype=np.int64))
 
 
 @kernel
@@ -164,7 +167,7 @@ def plan_step(st, y, f0, model, cfg, rng, fixed, flight, ctx, base, sites, centr
                 st.status = FAILED
                 st.reason = reason
                 return False
-            if lift_clear(y, centres, st.n_sites, rc):
+            if lift_clear(y, centres, st.n_sites, rc, sites.shape[0] if _lattice.has_support(sites, centres) else 0):
                 sects[0, SECT_Y] = y[1]
                 restart(st.mode, y, model, flight, ctx, f0, st.drag_rule)
                 st.n_rhs += 1

@@ -44,7 +44,8 @@ def run_digest(run):
     h = hashlib.sha256()
     h.update(run.status.encode())
     h.update(run.reason.encode())
-    for a in (run.final_state, run.jumps, run.collisions, run.sectors, run.spheres, run.path):
+    # the sphere columns the digests were stored with (the layer column, added later, has its own tests)
+    for a in (run.final_state, run.jumps, run.collisions, run.sectors, run.spheres[:, :6], run.path):
         h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
     for k in sorted(COUNTERS):
         h.update(f"{k}={run.counters[k]}".encode())

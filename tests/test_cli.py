@@ -248,7 +248,7 @@ def _trajectory(n_jumps, status="max_jumps", path=True):
         row[SECTOR_COLUMNS.index("n_spheres")] = sec.n_spheres
         row[SECTOR_COLUMNS.index("outcome")] = 1
         sectors.append(row)
-        spheres.extend([s, *sec.sites[k], *sec.centres[k]] for k in range(sec.n_spheres))
+        spheres.extend([s, *sec.sites[k], *sec.centres[k], 0] for k in range(sec.n_spheres))
         c = np.zeros(len(COLLISION_COLUMNS))
         c[[COLLISION_COLUMNS.index(n) for n in ("t", "sector", "sphere", "simultaneous")]] = (t, s, 3, 1)
         collisions.append(c)
@@ -270,7 +270,7 @@ def _trajectory(n_jumps, status="max_jumps", path=True):
                       jumps=np.array(jumps).reshape(-1, len(JUMP_COLUMNS)),
                       collisions=np.array(collisions).reshape(-1, len(COLLISION_COLUMNS)),
                       sectors=np.array(sectors).reshape(-1, len(SECTOR_COLUMNS)),
-                      spheres=np.array(spheres, dtype=float).reshape(-1, 6),
+                      spheres=np.array(spheres, dtype=float).reshape(-1, 7),
                       path=np.array(points if path else []).reshape(-1, 4),
                       counters={"jumps": n_jumps, "collisions": n_jumps + 1, "sectors": n_jumps + 1}, params=p)
 
@@ -305,9 +305,9 @@ def test_write_run(tmp_path):
     numbers = [[v for k, v in enumerate(r) if k != outcome] for r in rows]
     np.testing.assert_array_equal(np.array(numbers, dtype=float), np.delete(run.sectors, outcome, axis=1))
     header, rows = _read_csv(out / "spheres.csv")
-    assert header == ["sector", "sphere", "i", "j", "x_m", "y_m", "z_m"] and len(rows) == 4 * 19
+    assert header == ["sector", "sphere", "i", "j", "x_m", "y_m", "z_m", "layer"] and len(rows) == 4 * 19
     values = np.array(rows, dtype=float)
-    np.testing.assert_array_equal(values[:, [0, 2, 3, 4, 5, 6]], run.spheres)
+    np.testing.assert_array_equal(values[:, [0, 2, 3, 4, 5, 6, 7]], run.spheres)
     assert values[:, 1].tolist() == list(range(19)) * 4   # the index within the sector, as in collisions.csv
 
     assert (out / "params.toml").read_text() == text

@@ -112,7 +112,7 @@ def test_wedges_rattles_creeping_grooves_and_touches_end_physically(index, max_j
     # seconds at mu = 0.97 (many steps). 403: e = 0.996, a 15 mm grain rattling in a pocket of 40 mm spheres with
     # hops of 50 nm that the flow keeps up: bouncing in place is a contact. 887: a groove that lets go of one
     # sphere every 0.1 us goes on on the other. 1439, 4736: touching a sphere while leaving it is no new contact
-    case = _one((index, 0, max_jumps, 30.0))
+    case = _one((index, 0, max_jumps, 30.0, 0.0))
     assert case.status != "failed" and not case.error, case.reason
     if index == 164:
         assert case.status == "stuck"
@@ -140,7 +140,7 @@ def test_a_touch_that_opens_is_no_contact_before_the_path_returns():
 
 
 def test_random_parameter_sets_end_physically():
-    cases = [_one((i, 1, 40, 5.0)) for i in range(60)]
+    cases = [_one((i, 1, 40, 5.0, 0.5)) for i in range(60)]
     bad = [(c.index, c.status, c.reason or c.error) for c in cases if c.status in ("failed", "exception")]
     assert bad == []
 
