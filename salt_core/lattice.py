@@ -450,17 +450,27 @@ def place_support(kind, d_b, ox, oz, theta, y_support, sites, centres, lo, hi):
     """The support spheres of sites ``lo..hi-1`` into rows ``lo + n..hi - 1 + n`` of ``centres``, n =
     ``sites.shape[0]`` (a window with a support layer holds twice the rows of its sites), at level ``y_support``
     [m]."""
-    du, dw, _ = support_offset(kind)
     c = np.cos(theta)
     s = np.sin(theta)
     n = sites.shape[0]
     for k in range(lo, hi):
-        u, w = _lattice_uw(kind, sites[k, 0], sites[k, 1])
-        u += du
-        w += dw
-        centres[k + n, 0] = ox + d_b * (c * u - s * w)
+        centres[k + n, 0], centres[k + n, 2] = _support_xz_turned(kind, d_b, ox, oz, c, s, sites[k, 0], sites[k, 1])
         centres[k + n, 1] = y_support
-        centres[k + n, 2] = oz + d_b * (s * u + c * w)
+
+
+@kernel
+def support_xz(kind, d_b, ox, oz, theta, i, j):
+    """Centre (x, z) [m] of the support sphere of site (i, j) of a sector frame (as :func:`site_xz`)."""
+    return _support_xz_turned(kind, d_b, ox, oz, np.cos(theta), np.sin(theta), i, j)
+
+
+@kernel
+def _support_xz_turned(kind, d_b, ox, oz, c, s, i, j):
+    du, dw, _ = support_offset(kind)
+    u, w = _lattice_uw(kind, i, j)
+    u += du
+    w += dw
+    return ox + d_b * (c * u - s * w), oz + d_b * (s * u + c * w)
 
 
 @kernel

@@ -68,6 +68,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from salt_core import bed as _bed
+from salt_core import lattice as _lattice
 from salt_core import layouts as _lay
 from salt_core.collision import impact_restitution, resolve_contacts
 from salt_core.contact_modes import presses
@@ -77,7 +78,7 @@ from salt_core.flow import log_law_velocity
 from salt_core.layouts import MODE_FREE
 from salt_core.records import bouncing_in_place, record_collisions, record_jump, record_takeoff
 from salt_core.saltation import (COLLISION_COLUMNS, JUMP_COLUMNS, Trajectory, absolute_tolerances, bed_zone,
-                                 config_vector, model_vector)
+                                 config_vector, model_vector, support_depth)
 
 __all__ = ["REFERENCE_STATUS", "ReferenceRun", "replay", "reference_tolerances", "jump_differences",
            "METHODS"]
@@ -137,7 +138,7 @@ def reference_tolerances(params, rtol: float) -> np.ndarray:
 class _Sector:
     """Geometry of one replayed sector: sphere centres and the lattice sites around it the run did not build."""
 
-    def __init__(self, sector, rc, fixed):
+    def __init__(self, sector, rc, fixed, support=0.0):
         self.centres = np.ascontiguousarray(sector.centres, dtype=float)
         have = {(int(i), int(j)) for i, j in sector.sites}
         reach = rc + sector.d_b
@@ -151,6 +152,11 @@ class _Sector:
         xz = [_bed.site_xz(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta, i, j)
               for i, j in sorted(missing)]
         self.missing_xz = np.array(xz, dtype=float).reshape(-1, 2)
+        # with a support layer (its depth below y0, ``support``), a missing site lacks its support sphere too
+        under = [_lattice.support_xz(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta, i, j)
+                 for i, j in sorted(missing)] if support > 0.0 else []
+        self.missing_support_xz = np.array(under, dtype=float).reshape(-1, 2)
+        self.support_level = sector.y0 - support
         # a sphere the run did not draw would lie within the truncation of the level law
         self.level_lo = sector.y0 - _bed.LEVEL_TRUNCATION * sector.sigma
         self.level_hi = sector.y0 + _bed.LEVEL_TRUNCATION * sector.sigma
@@ -213,13 +219,21 @@ def _left_bed_event(sec, rc):
     mxz = sec.missing_xz
     lo, hi = sec.level_lo, sec.level_hi
 
+    sxz = sec.missing_support_xz
+
     def left_bed(t, y):
-        if mxz.shape[0] == 0:
-            return 1.0
-        dy = max(lo - y[1], 0.0, y[1] - hi)
-        dx = mxz[:, 0] - y[0]
-        dz = mxz[:, 1] - y[2]
-        return math.sqrt(float(np.min(dx * dx + dz * dz)) + dy * dy) - rc
+        d = 1.0
+        if mxz.shape[0] > 0:
+            dy = max(lo - y[1], 0.0, y[1] - hi)
+            dx = mxz[:, 0] - y[0]
+            dz = mxz[:, 1] - y[2]
+            d = math.sqrt(float(np.min(dx * dx + dz * dz)) + dy * dy) - rc
+        if sxz.shape[0] > 0:
+            dx = sxz[:, 0] - y[0]
+            dz = sxz[:, 1] - y[2]
+            dy = sec.support_level - y[1]
+            d = min(d, math.sqrt(float(np.min(dx * dx + dz * dz)) + dy * dy) - rc)
+        return d
     return _event(left_bed, True, -1)
 
 
@@ -298,6 +312,7 @@ class _Replay:
         self.n_hist = history_size(self.model)   # Basset history components after the nine
         cfg = config_vector(p, record_path=False)
         self.y_low, self.y_high = bed_zone(p)
+        self.support = support_depth(p)
         self.d_s = p.particle.diameter
         self.d_b = p.bed.diameter
         self.rc = 0.5 * (self.d_s + self.d_b)
@@ -350,11 +365,13 @@ class _Replay:
     def _missed(self, sol, tags, events, sec, in_zone):
         """Earliest time [s] by which the segment ``sol`` passed an event unseen, or None.
 
-        A contact that opened and closed inside one step shows as a graze event (a minimum of a negative gap). A
+        A contact that closed and opened inside one step shows as a graze event (a minimum of a negative gap). A
         level crossed upward and back inside the step that ends at the apex shows as an apex above it.
         """
+        # a graze at the segment's start is the touch the segment starts from (it opens), not a missed contact
         times = [tm for (kind, k), tms, yms in zip(tags, sol.t_events, sol.y_events) if kind == "graze"
-                 for tm, ym in zip(tms, yms) if tm < sol.t[-1] and np.linalg.norm(ym[:3] - sec.centres[k]) < self.rc]
+                 for tm, ym in zip(tms, yms)
+                 if sol.t[0] < tm < sol.t[-1] and np.linalg.norm(ym[:3] - sec.centres[k]) < self.rc]
         if in_zone and sol.status == 1:
             # the segment ends inside a sphere whose event did not fire: that contact opened in the last step
             ended = {k for (kind, k), tms in zip(tags, sol.t_events) if kind == "gap" and len(tms)
@@ -417,7 +434,7 @@ class _Replay:
             st.entry_coll = st.anchor_coll = 0
             if st.sector >= len(run.sectors):
                 return "no_replayed_sector"
-            sec = _Sector(run.sector(st.sector), self.rc, run.fixed_bed)
+            sec = _Sector(run.sector(st.sector), self.rc, run.fixed_bed, self.support)
             entry_t.append(t)
             entry_y.append(y[:9].copy())
             return None

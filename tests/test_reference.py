@@ -195,3 +195,15 @@ def test_the_replay_starts_from_a_release_the_run_lifted_out_of_a_sphere():
     t_run, t_ref, same = _landing_rows_agree(run, ref)
     assert len(t_ref) >= 1 and same
     assert abs(t_run[0] - t_ref[0]) <= 1e-6 * t_run[0]
+
+
+@pytest.mark.filterwarnings("ignore::salt_core.params.PhysicsWarning")
+def test_a_segment_that_starts_at_a_touch_is_no_missed_contact():
+    """After a collision the next segment starts touching the sphere, which solve_ivp may report as a graze at the
+    segment's first instant: that touch opens, so it is no contact missed inside the segment (its rewind indexed
+    before the segment's start and raised)."""
+    p = SaltationParams().replace(particle={"diameter": 2e-3}, bed={"sigma_rel": 0.5}, flow={"u_star": 0.05},
+                                  numerics={"max_jumps": 10, "t_max": 5.0})
+    run = simulate(p, np.random.default_rng(5))
+    ref = replay(run)
+    assert ref.status in REFERENCE_STATUS and ref.status != "failed", ref.message

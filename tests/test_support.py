@@ -72,13 +72,17 @@ def test_each_random_sphere_is_followed_by_its_support_sphere_in_the_hollow_unde
     depth = support_depth(p)
     for row in range(1, len(sph), 2):
         sec = run.sectors[int(sph[row, 0])]
-        i, j = int(sph[row, 1]), int(sph[row, 2])
-        u, w = L._lattice_uw(code, i, j)
-        x, z = L.site_xz(code, p.bed.diameter, sec[S("origin_x")], sec[S("origin_z")], sec[S("theta")], 0, 0)
+        # the support sphere lies at the site's centre plus the hollow's offset, turned with the lattice
+        u, w = L._lattice_uw(code, int(sph[row, 1]), int(sph[row, 2]))
         c, s = math.cos(sec[S("theta")]), math.sin(sec[S("theta")])
         u, w = u + du, w + dw
-        expect = (x + p.bed.diameter * (c * u - s * w), sec[S("y0")] - depth, z + p.bed.diameter * (s * u + c * w))
+        expect = (sec[S("origin_x")] + p.bed.diameter * (c * u - s * w), sec[S("y0")] - depth,
+                  sec[S("origin_z")] + p.bed.diameter * (s * u + c * w))
         np.testing.assert_allclose(sph[row, 3:6], expect, rtol=0, atol=1e-15)
+        # and the random sphere of that site lies above the hollow's corner
+        x, z = L.site_xz(code, p.bed.diameter, sec[S("origin_x")], sec[S("origin_z")], sec[S("theta")],
+                         int(sph[row, 1]), int(sph[row, 2]))
+        np.testing.assert_allclose(sph[row - 1, [3, 5]], (x, z), rtol=0, atol=1e-15)
     # no two spheres of an entry overlap
     for entry in np.unique(sph[:, 0]):
         c = sph[sph[:, 0] == entry][:, 3:6]
