@@ -235,18 +235,17 @@ def near_sites(kind, d_b, pu, pw, grid, sites, centres, x, z, radius, out):
     bi = 0
     bj = 0
     n = 0
-    mask = grid.shape[0] - 1
     j_lo, j_hi = _lattice.lattice_rows(kind, pw, r)
     for j in range(j_lo, j_hi + 1):
         i_lo, i_hi = _lattice.row_span(kind, j, pu, pw, r)
         for i in range(i_lo, i_hi + 1):
-            k = grid[i & mask, j & mask]
-            if k >= 0 and sites[k, 0] == i and sites[k, 1] == j:
+            k, shared = _lattice.grid_probe(grid, sites, i, j)
+            if k >= 0:
                 n = take_if_near(centres, k, x, z, radius, out, n)
                 if support:
                     n = take_if_near(centres, k + sites.shape[0], x, z, radius, out, n)
             else:
-                stale = stale or k >= 0
+                stale = stale or shared
                 su, sw = _lattice._lattice_uw(kind, i, j)
                 d2 = (su - pu) * (su - pu) + (sw - pw) * (sw - pw)
                 if d2 <= best:

@@ -42,6 +42,8 @@ WET_SHARE, BASSET_SHARE, FLUID_ACCEL_SHARE, CUBIC_SHARE, ON_SHARE = 0.3, 0.15, 0
 #: share of the harness's runs on a bed with a support layer (drawn from a stream of its own, so that a case's
 #: other parameters and its run's random draws do not depend on it)
 SUPPORT_SHARE = 0.5
+#: the largest grain, in d_b, that passes between the touching spheres of a regular layer
+PORE = {"hexagonal": 2.0 / math.sqrt(3.0) - 1.0, "cubic": math.sqrt(2.0) - 1.0}
 
 
 def _draw(rng, name):
@@ -149,6 +151,11 @@ def summarize_cases(cases) -> dict:
         runs = [c for c in cases if c.params["bed"]["support_layer"] == layer]
         through["with support layer" if layer else "single layer"] = (
             sum(c.status == "passed_through" for c in runs), len(runs))
+    # a support layer's pores let through grains of d_s < PORE[kind] d_b only
+    wide = [c for c in cases if c.params["bed"]["support_layer"]
+            and c.params["particle"]["diameter"] >= PORE[c.params["bed"]["kind"]] * c.params["bed"]["diameter"]]
+    through["with support layer, grains wider than its pores"] = (
+        sum(c.status == "passed_through" for c in wide), len(wide))
     return {"runs": len(cases), "jumps": sum(c.jumps for c in cases), "by_status": by_status,
             "by_reason": by_reason, "slowest": [(c.index, round(c.wall, 2), c.status) for c in slowest],
             "passed_through": through}

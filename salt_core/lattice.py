@@ -485,28 +485,34 @@ def has_support(sites, centres):
 
 
 @kernel
-def grid_lookup(grid, sites, i, j):
-    """Sphere index of site (i, j) from the hash grid (G x G int64, -1 for empty; see :func:`grid_side`), or -1.
-
-    A cell holds the site inserted last, so a site whose cell was taken by one G lattice steps away is not found:
-    exact for sites within G/2 steps of each other (a particle's reach). :func:`_holds_site` is exact
-    everywhere."""
+def grid_probe(grid, sites, i, j):
+    """Site (i, j) in the hash grid (G x G int64, -1 for empty, <= -2 a dropped site's mark; see
+    :func:`grid_side`): (its sphere index or -1, stale), stale True when its cell holds another site, one a
+    multiple of G lattice steps away (a cell holds the site inserted last)."""
     mask = grid.shape[0] - 1
     k = grid[i & mask, j & mask]
-    if k >= 0 and sites[k, 0] == i and sites[k, 1] == j:
-        return k
-    return -1
+    if k < 0:
+        return -1, False
+    if sites[k, 0] == i and sites[k, 1] == j:
+        return k, False
+    return -1, True
+
+
+@kernel
+def grid_lookup(grid, sites, i, j):
+    """Sphere index of site (i, j) from the hash grid, or -1 (:func:`grid_probe`).
+
+    A site whose cell was taken by one G lattice steps away is not found: exact for sites within G/2 steps of each
+    other (a particle's reach). :func:`_holds_site` is exact everywhere."""
+    return grid_probe(grid, sites, i, j)[0]
 
 
 @kernel
 def _holds_site(grid, sites, n, i, j):
     """Whether sites[:n] hold (i, j): the grid decides unless the cell holds another site, then a scan does."""
-    mask = grid.shape[0] - 1
-    k = grid[i & mask, j & mask]
-    if k < 0:
-        return False
-    if sites[k, 0] == i and sites[k, 1] == j:
-        return True
+    k, stale = grid_probe(grid, sites, i, j)
+    if not stale:
+        return k >= 0
     for m in range(n):
         if sites[m, 0] == i and sites[m, 1] == j:
             return True

@@ -79,14 +79,20 @@ MAX_RATTLE = 32
 
 
 @kernel
+def count_near(x, z, n, y, radius):
+    """One more collision, at ``y``, counted from an anchor (x, z) [m] that ``n`` collisions stayed within
+    horizontal ``radius`` [m] of: the anchor and count after it, (x, z, n), started again at ``y`` when it lies
+    farther (or no collision was counted yet)."""
+    if n == 0 or (y[0] - x) ** 2 + (y[2] - z) ** 2 > radius * radius:
+        return y[0], y[2], 1
+    return x, z, n + 1
+
+
+@kernel
 def rattles(st, y, d_s):
     """Count a collision at ``y``; whether the last MAX_RATTLE collisions all came within RATTLE_MOVE d_s [m] of
     the first of them."""
-    if st.rattle_n == 0 or (y[0] - st.rattle_x) ** 2 + (y[2] - st.rattle_z) ** 2 > (RATTLE_MOVE * d_s) ** 2:
-        st.rattle_x = y[0]
-        st.rattle_z = y[2]
-        st.rattle_n = 0
-    st.rattle_n += 1
+    st.rattle_x, st.rattle_z, st.rattle_n = count_near(st.rattle_x, st.rattle_z, st.rattle_n, y, RATTLE_MOVE * d_s)
     return st.rattle_n >= MAX_RATTLE
 
 
@@ -95,11 +101,7 @@ def bouncing_in_place(st, y, d_b, max_collisions):
     """Count a collision at ``y``; whether more than ``max_collisions`` collisions came while the particle
     travelled less than ``d_b`` [m]: bouncing that does not get on, an inelastic collapse the hand-over to enduring
     contact missed (a safety limit; never one on the length of a bed entry)."""
-    if st.anchor_coll == 0 or (y[0] - st.anchor_x) ** 2 + (y[2] - st.anchor_z) ** 2 > d_b * d_b:
-        st.anchor_x = y[0]
-        st.anchor_z = y[2]
-        st.anchor_coll = 0
-    st.anchor_coll += 1
+    st.anchor_x, st.anchor_z, st.anchor_coll = count_near(st.anchor_x, st.anchor_z, st.anchor_coll, y, d_b)
     return st.anchor_coll > max_collisions
 
 

@@ -36,6 +36,9 @@ def test_a_small_sample_ends_without_exceptions():
         assert c.status in STATUS_MESSAGES
         assert (c.reason != "") == (c.status == "failed")
         assert math.isfinite(c.wall)
+    # both beds' bottoms are run, and the pass-through fraction is reported with each
+    assert {c.params["bed"]["support_layer"] for c in cases} == {True, False}
+    assert sum(n for _, n in list(summary["passed_through"].values())[:2]) == 8
     # a case does not depend on how many were run
     again = fuzz(3, seed=3, max_jumps=10, t_max=5.0)
     assert [(c.status, c.jumps, c.steps) for c in again] == [(c.status, c.jumps, c.steps) for c in cases[:3]]
