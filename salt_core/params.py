@@ -118,7 +118,7 @@ class Bed(_Group):
     support_layer: bool = _p(False, "", "a regular layer of the same lattice one layer down, in the hollows under "
                              "the deepest random sphere: a thick bed no grain of d_s > 0.155 d_b (hexagonal) or "
                              "0.414 d_b (cubic) falls through (off: the paper's single random layer)",
-                             source="docs/model.md §3")
+                             source="docs/model.md §1")
 
 
 @dataclass(frozen=True)
