@@ -16,8 +16,8 @@ from salt_core import lattice as _lattice
 from salt_core.events import MAX_STALLED
 from salt_core.layouts import (C_C2X, C_CX, M_D, M_GX, M_GY, M_GZ, MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE,
                                P_DB, P_KIND, STUCK)
-from salt_core.motion import (contact_forces, contact_slip, external_force_torque, groove_forces, mass_properties,
-                              project_onto_contact, rhs, unit)
+from salt_core.motion import (JAM_DET, contact_forces, contact_slip, external_force_torque, groove_forces,
+                              mass_properties, project_onto_contact, rhs, unit)
 
 GROOVE_LET_GO = 1e-6     # groove normal forces below this fraction of the submerged weight count as zero
 
@@ -61,7 +61,7 @@ def try_groove(y, model, ctx, centres, k, k2, touch, n_t, v_rest, tmp, work, for
         tmp[i] = y[i]
     project_onto_contact(MODE_GROOVE, tmp, model, ctx)
     if not force:
-        n1, n2, gfx, gfy, gfz, gtx, gty, gtz = groove_forces(tmp, model, ctx)
+        n1, n2, gfx, gfy, gfz, gtx, gty, gtz, det = groove_forces(tmp, model, ctx)
         m, m_f, big_m, inertia = mass_properties(model)
         floor = GROOVE_LET_GO * abs(m - m_f) * math.sqrt(model[M_GX] ** 2 + model[M_GY] ** 2 + model[M_GZ] ** 2)
         if not (n1 > floor and n2 > floor):
@@ -338,7 +338,10 @@ def groove_lets_go(st, y, model, ctx, centres, touch, mu, v_rest, a, slip, tmp, 
     """A groove contact whose normal force on one sphere has vanished goes on on the other sphere alone (rolling
     or sliding; the sphere let go is its neighbour in ``touch``), if that sphere still pushes and the motion does
     not run into the one let go. Returns True if it does, False if the particle flies."""
-    n1, n2, gfx, gfy, gfz, gtx, gty, gtz = groove_forces(y, model, ctx)
+    n1, n2, gfx, gfy, gfz, gtx, gty, gtz, det = groove_forces(y, model, ctx)
+    if det < JAM_DET:
+        stick_in_wedge(y, model, ctx)   # jammed: the contacts stick, and the particle leaves the groove
+        return False
     keep = st.contact_k if n1 > n2 else st.contact_k2
     touch[0] = st.contact_k2 if n1 > n2 else st.contact_k
     # (a motion refused leaves y as it was; one taken has projected y onto sphere keep, where it touches)
@@ -385,9 +388,9 @@ def follow_contact(st, y, model, ctx, mu, v_rest, a, slip):
     faded."""
     project_onto_contact(st.mode, y, model, ctx)
     if st.mode == MODE_GROOVE:
-        n1, n2, gfx, gfy, gfz, gtx, gty, gtz = groove_forces(y, model, ctx)
+        n1, n2, gfx, gfy, gfz, gtx, gty, gtz, det = groove_forces(y, model, ctx)
         if n1 <= 0.0 or n2 <= 0.0:
-            if st.groove_forced:
+            if st.groove_forced or det < JAM_DET:
                 stick_in_wedge(y, model, ctx)
             st.mode = MODE_FREE
             st.contact_k = -1

@@ -205,7 +205,7 @@ def scalar_event(ev, mode, y, model, ctx, cfg, slip):
     if ev == EV_APEX:
         return y[4]
     if mode == MODE_GROOVE:
-        n1, n2, fx, fy, fz, tx, ty, tz = groove_forces(y, model, ctx)
+        n1, n2, fx, fy, fz, tx, ty, tz, det = groove_forces(y, model, ctx)
         return min(n1, n2)
     normal, fx, fy, fz, nx, ny, nz, f_roll = contact_forces(mode, y, model, ctx)
     if ev == EV_LIFT:

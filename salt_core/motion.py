@@ -25,6 +25,8 @@ from salt_core.layouts import (C_C2X, C_C2Y, C_C2Z, C_CX, C_CY, C_CZ, C_MU, C_RC
 from salt_core.dynamics import (M_ADDED_MASS_ON, M_C_M, M_D, M_GX, M_GY, M_GZ, M_RHO_F, M_RHO_S, basset_window_mass,
                                 derivatives, hydro_force_torque, path_fluid_acceleration_x, _fluid_accel_force_x)
 
+# a groove whose 2 x 2 normal-force system has a smaller determinant is jammed (groove_forces)
+JAM_DET = 1e-3
 
 
 @kernel
@@ -136,8 +138,13 @@ def groove_forces(state, model, ctx):
     ctx[C_UREG] the friction is regularised, f = -mu N u_c / u_reg: without it a contact whose slip reaches zero
     chatters between opposite friction directions and the integrator's steps collapse.
 
-    Both constraints a.n_i = -|v|^2/R_c give a 2 x 2 linear system for N1, N2.
-    Returns (N1, N2, fx, fy, fz, tx, ty, tz).
+    Both constraints a.n_i = -|v|^2/R_c give a 2 x 2 linear system for N1, N2. Its determinant ``det`` (1 - (n1.n2)^2
+    without friction) goes to zero where the normals oppose (a grain pinched between the spheres) or where the
+    friction turns the normal forces against each other (Painleve's paradox in a wedge): the forces grow without
+    bound there and change sign through infinity. Below JAM_DET (forces of about 1/JAM_DET times the load) the
+    groove is jammed; N1 = N2 = -1 then, no force acts, and the caller sticks the contacts (a tangential impact,
+    :func:`salt_core.contact_modes.stick_in_wedge`).
+    Returns (N1, N2, fx, fy, fz, tx, ty, tz, det).
     """
     m, m_f, big_m, inertia = mass_properties(model)
     a = 0.5 * model[M_D]
@@ -160,8 +167,8 @@ def groove_forces(state, model, ctx):
     b1 = -big_m * v2 / rc - (fx * n1x + fy * n1y + fz * n1z)
     b2 = -big_m * v2 / rc - (fx * n2x + fy * n2y + fz * n2z)
     det = a11 * a22 - a12 * a21
-    if abs(det) < 1e-14:
-        return -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    if det < JAM_DET:
+        return -1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, det
     big_n1 = (b1 * a22 - a12 * b2) / det
     big_n2 = (a11 * b2 - a21 * b1) / det
     f1x, f1y, f1z = big_n1 * q1x, big_n1 * q1y, big_n1 * q1z
@@ -171,7 +178,7 @@ def groove_forces(state, model, ctx):
     tqy = -a * ((n1z * f1x - n1x * f1z) + (n2z * f2x - n2x * f2z))
     tqz = -a * ((n1x * f1y - n1y * f1x) + (n2x * f2y - n2y * f2x))
     return (big_n1, big_n2, big_n1 * n1x + big_n2 * n2x + f1x + f2x, big_n1 * n1y + big_n2 * n2y + f1y + f2y,
-            big_n1 * n1z + big_n2 * n2z + f1z + f2z, tqx, tqy, tqz)
+            big_n1 * n1z + big_n2 * n2z + f1z + f2z, tqx, tqy, tqz, det)
 
 
 @kernel
@@ -185,7 +192,7 @@ def rhs(mode, state, model, ctx, out):
         out[i] = 0.0
     m, m_f, big_m, inertia = mass_properties(model)
     if mode == MODE_GROOVE:
-        n1, n2, cfx, cfy, cfz, ctx_, cty, ctz = groove_forces(state, model, ctx)
+        n1, n2, cfx, cfy, cfz, ctx_, cty, ctz, det = groove_forces(state, model, ctx)
         fx, fy, fz, tx, ty, tz = external_force_torque(state, model)
         out[0] = state[3]
         out[1] = state[4]
