@@ -118,6 +118,15 @@ def test_wedges_rattles_creeping_grooves_and_touches_end_physically(index, max_j
         assert case.status == "stuck"
 
 
+def test_a_grain_pinched_between_a_random_and_a_support_sphere_jams():
+    # case 1868 (support layer on): a 1 mm grain in the cave under a cubic bed of 3.3 mm spheres, wedged between a
+    # random sphere and a support sphere 0.85 mm apart (normals 150 deg apart, mu = 0.91): the groove's normal
+    # forces reach 10^6 times its weight and change sign through infinity; jammed, its contacts stick
+    case = _one((1868, 0, 400, 30.0, 0.5))
+    assert case.params["bed"]["support_layer"]
+    assert case.status != "failed" and not case.error, case.reason
+
+
 def test_a_touch_that_opens_is_no_contact_before_the_path_returns():
     from salt_core.detect import first_gap_root
     # a parabola that starts touching the top of a sphere (gap 1e-18 m), rises and comes down past it
