@@ -327,10 +327,16 @@ def after_collision(st, y, model, ctx, centres, touch, normals, n_t, mu, v_rest,
             return
     if best >= 0:
         _on_one_sphere(st, y, model, ctx, centres, touch[best], touch, n_t, mu, v_rest, a, slip, tmp, work)
-    else:
-        st.mode = MODE_FREE
-        st.contact_k = -1
-        st.contact_k2 = -1
+        return
+    st.mode = MODE_FREE
+    st.contact_k = -1
+    st.contact_k2 = -1
+    if n_t == 1 and st.stalled >= MAX_STALLED:
+        # at a crest where the normal force vanishes (flight presses in, contact would pull) the collisions repeat
+        # without time passing from inside the sphere, where a graze the steps missed left the particle: the
+        # flight goes on from the sphere's surface, along it
+        set_contact_sphere(ctx, True, centres, touch[0])
+        project_onto_contact(MODE_SLIDE, y, model, ctx)
 
 
 @kernel

@@ -269,6 +269,7 @@ RUN = Layout("loop state", "R", (
     ("anchor_x", "f8", "m", "where the collisions of the current entry last moved a bed-sphere diameter on"),
     ("anchor_z", "f8", "m", "where the collisions of the current entry last moved a bed-sphere diameter on"),
     ("anchor_coll", "i8", "", "collisions since the particle was at the anchor"),
+    ("anchor_t", "f8", "s", "when the particle was at the anchor"),
     ("rattle_x", "f8", "m", "where the collisions in a row began that stayed within a hundredth of d_s"),
     ("rattle_z", "f8", "m", "where the collisions in a row began that stayed within a hundredth of d_s"),
     ("rattle_n", "i8", "", "those collisions"),

@@ -201,8 +201,9 @@ class Numerics(_Group):
     t_max: float = _p(30.0, "s", "time limit of a trajectory", (1e-3, 1e5, True, True))
     max_jumps: int = _p(100, "1", "number of jumps after which a trajectory ends", (1, 10_000_000, True, True),
                         integer=True)
-    max_collisions: int = _p(2000, "1", "collisions while the particle travels less than one bed-sphere diameter "
-                             "before the run ends as failed (a safety limit)", (10, 1_000_000, True, True),
+    max_collisions: int = _p(2000, "1", "collisions while the particle travels less than one bed-sphere diameter, "
+                             "faster than one per collapse interval, before the run ends as failed (a safety limit)",
+                             (10, 1_000_000, True, True),
                              integer=True)
     max_steps: int = _p(10_000_000, "1", "integrator steps of a trajectory before it ends as failed (a safety "
                         "limit: seconds of work)",

@@ -97,11 +97,17 @@ def rattles(st, y, d_s):
 
 
 @kernel
-def bouncing_in_place(st, y, d_b, max_collisions):
-    """Count a collision at ``y``; whether more than ``max_collisions`` collisions came while the particle
-    travelled less than ``d_b`` [m]: bouncing that does not get on, an inelastic collapse the hand-over to enduring
-    contact missed (a safety limit; never one on the length of a bed entry)."""
+def bouncing_in_place(st, y, d_b, max_collisions, collapse_dt):
+    """Count a collision at ``y`` (time ``st.t``); whether more than ``max_collisions`` collisions came while the
+    particle travelled less than ``d_b`` [m], on average faster than one per ``collapse_dt`` [s]: collisions
+    without time passing that no contact mode took over (a safety limit; never one on the length of a bed entry).
+    Bounces that take time, a grain the flow keeps rattling in a pocket, are motion: the count starts again once
+    that much time has passed."""
+    if st.t - st.anchor_t > max_collisions * collapse_dt:
+        st.anchor_coll = 0
     st.anchor_x, st.anchor_z, st.anchor_coll = count_near(st.anchor_x, st.anchor_z, st.anchor_coll, y, d_b)
+    if st.anchor_coll == 1:
+        st.anchor_t = st.t
     return st.anchor_coll > max_collisions
 
 

@@ -543,7 +543,7 @@ class _Replay:
             hit = tuple(touched)
             st.left_zone = False
             st.entry_coll += 1
-            if bouncing_in_place(st, y, self.d_b, self.max_coll) and status is None:
+            if bouncing_in_place(st, y, self.d_b, self.max_coll, self.collapse_dt) and status is None:
                 status = "failed"
             st.have_takeoff = True
             st.t = t

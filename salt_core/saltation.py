@@ -31,8 +31,8 @@ STATUS_MESSAGES = {
 FAIL_MESSAGES = {
     _lay.FAIL_NONE: "",
     _lay.FAIL_COLLISION_CAP: ("more than numerics.max_collisions collisions while the particle travelled less than "
-                              "one bed-sphere diameter (bouncing in place that was not handed over to enduring "
-                              "contact)"),
+                              "one bed-sphere diameter, faster than one per collapse interval on average (collisions "
+                              "without time passing that no enduring contact took over)"),
     _lay.FAIL_EXTENSION_CAP: "the sector could not be extended to hold the spheres within one step's reach",
     _lay.FAIL_BUFFER: "a record buffer is full",
     _lay.FAIL_STEP_UNDERFLOW: "the step size fell below the round-off limit",

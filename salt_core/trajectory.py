@@ -418,7 +418,7 @@ def impact(st, y, model, cfg, ctx, centres, ids, cand, ev_k, coll, jumps, sects,
     st.left_zone = False
     st.entry_coll += 1
     sects[st.entry_row, SECT_COLLISIONS] = st.entry_coll
-    if bouncing_in_place(st, y, cfg[P_DB], int(cfg[P_MAX_COLL])) and st.status == RUNNING:
+    if bouncing_in_place(st, y, cfg[P_DB], int(cfg[P_MAX_COLL]), cfg[P_COLLAPSE_DT]) and st.status == RUNNING:
         st.status = FAILED
         st.reason = FAIL_COLLISION_CAP
     st.have_takeoff = True

@@ -127,6 +127,16 @@ def test_a_grain_pinched_between_a_random_and_a_support_sphere_jams():
     assert case.status != "failed" and not case.error, case.reason
 
 
+@pytest.mark.parametrize("index", [3703, 7255, 8356, 8588])
+def test_a_crest_graze_and_pocket_rattles_end_physically(index):
+    # seed 1 (support layers in half the runs): 3703, a light grain at a crest where the normal force vanishes,
+    # left a little inside the sphere by a graze the steps missed, collided 2000 times without time passing;
+    # 7255, 8356, 8588, grains the flow keeps bouncing in a pocket (intervals of 0.5-3 ms, spins of 100-340 rad/s)
+    # reached the collision limit, which is for collisions without time passing only
+    case = _one((index, 1, 400, 30.0, 0.5))
+    assert case.status != "failed" and not case.error, case.reason
+
+
 def test_a_touch_that_opens_is_no_contact_before_the_path_returns():
     from salt_core.detect import first_gap_root
     # a parabola that starts touching the top of a sphere (gap 1e-18 m), rises and comes down past it
