@@ -16,6 +16,19 @@ Layout (every key optional; a key left out keeps the preset's value)::
     tc_check = 5e-4       # contact time [s] of the tc-sensitivity row (0: no row)
     t_max = 3.0           # simulated time limit of a scene [s]
 
+    [params.particle]     # the case: a saltation parameter set in salt_core's TOML names (salt_core.params),
+    diameter = 0.002      # any of its sections as [params.<section>]; missing keys take salt_core's defaults
+    [params.bed]
+    diameter = 0.005
+    [params.contact]
+    restitution = 0.8
+
+The [params] case is what the DEM parts (rebound, sequences, sticking) run: rebound and sequences at [dem]
+``u_star``, else at the case's ``flow.u_star`` when [params.flow] sets it, else at the default cross-check's
+transport stage (:func:`comparisons.dem_runs.case_u_star`); the sticking part sweeps u* around that case's onset.
+Its impacts must be dry and without the Basset force (a DEM contact has one restitution, and YADE has no history
+force).
+
 Every value is checked before anything runs; a bad one is a one-line error that names the key, its value with units
 and what is allowed (:class:`ConfigError`).
 """
@@ -84,11 +97,21 @@ class ReportConfig:
     dem: dict = field(default_factory=dict)
     sticking: dict = field(default_factory=dict)
     source: str = ""
+    params: dict = field(default_factory=dict)   # {section: {key: value}} of the case, as the file set them
 
     def to_json(self) -> dict:
         """The settings (not the file's name: the same settings from another file resume a report)."""
-        return {"dem": dict(self.dem), "sticking": {k: list(v) if isinstance(v, tuple) else v
-                                                     for k, v in self.sticking.items()}}
+        doc = {"dem": dict(self.dem), "sticking": {k: list(v) if isinstance(v, tuple) else v
+                                                    for k, v in self.sticking.items()}}
+        if self.params:
+            doc["params"] = {k: dict(v) for k, v in self.params.items()}
+        return doc
+
+    def saltation_params(self):
+        """The case as ``salt_core.params.SaltationParams`` (the defaults without a [params] table)."""
+        from salt_core.params import params_from_dict
+
+        return params_from_dict(self.params)
 
 
 def _unknown(key, valid, where) -> str:
@@ -105,6 +128,8 @@ def _with_unit(value, unit) -> str:
 def config_from_dict(doc: dict, where: str = "the report config") -> ReportConfig:
     """A :class:`ReportConfig` from the TOML's tables; raises :class:`ConfigError`."""
     tables = {}
+    doc = dict(doc)
+    case = _case(doc.pop("params", {}), where)
     for name, values in doc.items():
         if name not in KEYS:
             raise ConfigError(f"{where}: {_unknown(name, KEYS, 'the report config')}")
@@ -126,7 +151,31 @@ def config_from_dict(doc: dict, where: str = "the report config") -> ReportConfi
     if sticking.get("tc_check") and sticking["tc_check"] == sticking.get("tc"):
         raise ConfigError(f"{where}: [sticking] `tc_check` must differ from `tc` (got {sticking['tc_check']!r} s "
                           f"for both)")
-    return ReportConfig(dem=tables.get("dem", {}), sticking=sticking, source=where)
+    return ReportConfig(dem=tables.get("dem", {}), sticking=sticking, source=where, params=case)
+
+
+def _case(values, where: str) -> dict:
+    """The [params] table checked by salt_core's own validation (``params_from_dict``): its message names the key,
+    the value with its unit and what is allowed."""
+    import warnings
+
+    from salt_core.params import params_from_dict
+
+    if not isinstance(values, dict) or not all(isinstance(v, dict) for v in values.values()):
+        raise ConfigError(f"{where}: [params] must hold tables of salt_core parameters such as [params.particle] "
+                          f"(got {values!r})")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")      # a physics warning is salt_core's to give when the case runs
+            params = params_from_dict(values)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{where}: [params] {exc}") from None
+    if params.contact.wet:
+        raise ConfigError(f"{where}: [params] `contact.wet` must be false (got True): the DEM contact has one "
+                          f"restitution")
+    if params.forces.basset:
+        raise ConfigError(f"{where}: [params] `forces.basset` must be false (got True): YADE has no history force")
+    return {k: dict(v) for k, v in values.items()}
 
 
 def load_report_config(path) -> ReportConfig:

@@ -8,9 +8,10 @@ times.
 
 Choices (stated in the report by the parts):
 
-- **Parameters**: the defaults (paper Fig. 4: d_s = d_b = 5 mm, e 0.65, μ 0.1, β0 0) with u* = 0.07 m/s, above the
-  threshold u*c ≈ 0.065 m/s, so that entries rebound rather than stick, and dry impacts (``wet = false``: the DEM
-  contact has one restitution).
+- **Parameters**: the case (:func:`case_params`: the report config's [params], else the defaults, paper Fig. 4:
+  d_s = d_b = 5 mm, e 0.65, μ 0.1, β0 0) with u* = 0.07 m/s for the defaults, above the threshold u*c ≈ 0.065 m/s,
+  so that entries rebound rather than stick (another case: :func:`case_u_star`), and dry impacts (``wet = false``:
+  the DEM contact has one restitution).
 - **Scenes**: :func:`yade_scenes.export.scene_from_bed_entry` with a margin ring of lattice sites around the sector,
   ViscElMat calibrated to (e, μ, β0), contact inertia "M" (the CLI default: with added mass on, the contact impulse
   splits between translation and spin as in salt_core's Walton law) and dt = tc/50 (docs/yade.md: the restitution
@@ -35,7 +36,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["U_STAR", "DT_FRACTION", "SWEEP_LEAD", "MARGIN_TRIES", "DemSetup", "EntryRecord", "DemPair", "DemRun",
-           "SweepRun", "fixed_bed_run", "polyline_distance", "identical_bed_pair", "widen_and_rerun", "dem_path", "dem_params",
+           "SweepRun", "case_params", "case_u_star", "case_parameters", "fixed_bed_run", "polyline_distance",
+           "identical_bed_pair", "widen_and_rerun", "dem_path", "dem_params",
            "setup_for", "cache_dir", "entry_run", "timed_entry_run", "record_timings", "tc_sweep", "sweep_scene",
            "first_contact", "contact_sequence_records"]
 
@@ -119,20 +121,63 @@ class DemSetup:
         return asdict(self)
 
 
-def dem_params(u_star: float = U_STAR):
-    """The saltation parameters of the cross-check: the defaults with ``u_star`` [m/s] and dry impacts."""
+def dem_params(u_star: float = U_STAR, case=None):
+    """The saltation parameters of the cross-check: ``case`` (a SaltationParams; default: the defaults) with
+    ``u_star`` [m/s] and dry impacts."""
     from salt_core.params import SaltationParams
 
-    return SaltationParams().replace(flow={"u_star": float(u_star)}, contact={"wet": False})
+    return (case or SaltationParams()).replace(flow={"u_star": float(u_star)}, contact={"wet": False})
+
+
+def case_params(preset):
+    """The case the DEM parts run: the report config's [params] (comparisons.config), else the defaults."""
+    from salt_core.params import SaltationParams
+
+    config = getattr(preset, "config", None)
+    return config.saltation_params() if config is not None else SaltationParams()
+
+
+def case_u_star(preset) -> float:
+    """u* [m/s] of the rebound and sequences parts: [dem] ``u_star``, else the case's ``flow.u_star`` when its
+    [params.flow] sets it, else ``U_STAR`` scaled to the case's u*c (the default cross-check's transport stage)."""
+    over = preset.overrides("dem")
+    if "u_star" in over:
+        return float(over["u_star"])
+    config = getattr(preset, "config", None)
+    if config is not None and "u_star" in config.params.get("flow", {}):
+        return float(config.params["flow"]["u_star"])
+    case = case_params(preset)
+    return U_STAR * (case.critical_shear_velocity / dem_params().critical_shear_velocity)
+
+
+def case_parameters(params) -> dict:
+    """Section parameters that say which case a part ran (``params``: a SaltationParams or its ``to_dict()``):
+    the values that differ from salt_core's defaults, with units, and the grain and bed diameters."""
+    from dataclasses import fields
+
+    from salt_core.params import SECTIONS, SaltationParams, params_from_dict
+
+    params = params if isinstance(params, SaltationParams) else params_from_dict(params)
+    default = SaltationParams()
+    changed = []
+    for name, cls in SECTIONS.items():
+        for f in fields(cls):
+            value = getattr(getattr(params, name), f.name)
+            if value != getattr(getattr(default, name), f.name):
+                unit = f.metadata.get("unit", "")
+                changed.append(f"{name}.{f.name} = {value!r}{f' {unit}' if unit and unit != '1' else ''}")
+    return {"case: salt_core parameters other than the defaults": "; ".join(changed) or "none",
+            "d_s, d_b [m]": [params.particle.diameter, params.bed.diameter]}
 
 
 def setup_for(preset) -> DemSetup:
     """The DEM setup of a preset (the quick preset: 300 entries; the full preset ten times that), with the settings
     of its config's [dem] table over it."""
     over = preset.overrides("dem")
+    over.pop("u_star", None)    # read by case_u_star
     n_entries = over.pop("n_entries", preset.pick(tiny=4, quick=300, full=3000))
     return DemSetup(
-        preset=preset.name, seed=preset.seed, u_star=over.pop("u_star", U_STAR),
+        preset=preset.name, seed=preset.seed, u_star=case_u_star(preset),
         n_entries=n_entries,
         tc=over.pop("tc", preset.pick(tiny=3e-5, quick=3e-5, full=2e-5)),
         t_max=over.pop("t_max", preset.pick(tiny=0.25, quick=0.5, full=0.5)),
@@ -427,7 +472,7 @@ def entry_run(preset, workdir, setup: DemSetup | None = None, *, cached_only: bo
     from yade_scenes.runner import SceneResult, run_scenes
 
     setup = setup or setup_for(preset)
-    params = dem_params(setup.u_star)
+    params = dem_params(setup.u_star, case_params(preset))
     ss = preset.seed_sequence(SEED_KEY)
     key = _digest({"format": CACHE_FORMAT, "setup": setup.to_json(), "params": params.to_dict(),
                    "entropy": ss.entropy, "spawn_key": list(ss.spawn_key), "source": _source_digest()})
@@ -515,10 +560,11 @@ def record_timings(section, timings: dict, cached: bool) -> None:
 def tc_sweep(preset, workdir, run: DemRun) -> SweepRun:
     """First collisions of the first ``setup.n_sweep`` entries of ``run`` at each contact time of the sweep, cached
     in :func:`cache_dir` ``(workdir)`` (the key: the entry run's file, the contact times, dt/tc and the lead)."""
+    from salt_core.params import params_from_dict
     from yade_scenes.runner import SceneResult, run_scenes
 
     setup = run.setup
-    params = dem_params(setup.u_star)
+    params = params_from_dict(run.params)
     key = _digest({"format": CACHE_FORMAT, "run": run.path.name if run.path else None,
                    "sweep": [setup.sweep_tcs, setup.n_sweep, setup.sweep_dt_fraction, SWEEP_LEAD]})
     path = cache_dir(workdir) / f"sweep-{setup.preset}-{key}.json"

@@ -121,7 +121,7 @@ def first_impact(entry, scene, contact) -> FirstImpact:
 
     ``contact`` is (e, μ, β0). Not compared, with the reason: no analytic collision; a simultaneous analytic
     contact (the single-contact law does not apply); a failed scene; no DEM contact; a DEM contact still open at the
-    end; a different first sphere.
+    end; a different first sphere; no rebound velocity (an impact that leaves the grain on the sphere).
     """
     e, mu, beta0 = contact
     a = 0.5 * entry.d_s
@@ -145,6 +145,10 @@ def first_impact(entry, scene, contact) -> FirstImpact:
     elif out.sphere_dem != out.sphere_ana:
         margin = " (margin sphere)" if dem["margin"] else ""
         out.reason = f"first sphere differs: salt_core {out.sphere_ana}, DEM {out.sphere_dem}{margin}"
+    elif not np.linalg.norm(entry.vector(0, "v_after")) > 0.0:
+        out.reason = "salt_core's first impact leaves no rebound velocity (the grain stays on the sphere)"
+    elif not np.linalg.norm(dem["v_after"]) > 0.0:
+        out.reason = "the DEM's first contact leaves no rebound velocity"
     if out.reason:
         return out
     out.ana = rebound_measures(entry.vector(0, "v"), entry.vector(0, "v_after"), entry.vector(0, "w_after"),
@@ -260,14 +264,21 @@ def _sweep_figure(sweep_diffs, main_tc, main_medians):
 
 def run(preset, workdir) -> Section:
     """Compare first-collision rebounds of salt_core and YADE on the preset's entries; see the module docstring."""
-    from salt_core.analysis import mean_ci
-    from salt_core.collision import transition_angle
-
     section = Section(key=KEY, title=TITLE)
     setup, dem_run = dem_runs.timed_entry_run(section, preset, workdir)
     with Timer(section.timings, "tc sweep (YADE, or cache)"):
         sweep = dem_runs.tc_sweep(preset, workdir, dem_run)
     dem_runs.record_timings(section, {**dem_run.timings, **sweep.timings}, dem_run.cached)
+    return analyse(section, setup, dem_run, sweep)
+
+
+def analyse(section, setup, dem_run, sweep=None) -> Section:
+    """The tables, figures and checks of the part on ``dem_run``'s pairs (a dem_runs.DemRun, with ``setup`` its
+    DemSetup) and the contact-time ``sweep`` (a dem_runs.SweepRun, or None: no sweep); fills ``section``."""
+    from salt_core.analysis import mean_ci
+    from salt_core.collision import transition_angle
+    from salt_core.params import params_from_dict
+
     p = dem_run.params
     contact = (p["contact"]["restitution"], p["contact"]["friction"], p["contact"]["beta0"])
     theta_c = math.degrees(transition_angle(*contact))
@@ -279,7 +290,7 @@ def run(preset, workdir) -> Section:
         by_regime = {r: [c for c in compared if c.regime == r] for r in REGIMES}
         medians = {r: {k: _median_abs([c.diff[k] for c in by_regime[r]]) for k in MEASURES} for r in REGIMES}
         entries = {pair.entry.index: pair.entry for pair in dem_run.pairs}
-        sweep_diffs = sweep_differences(entries, sweep, contact)
+        sweep_diffs = sweep_differences(entries, sweep, contact) if sweep is not None else {}
         sweep_medians = {tc: {r: _median_abs([d for g, d in rows if g == r]) for r in REGIMES} | {
             "all": _median_abs([d for _, d in rows])} for tc, rows in sweep_diffs.items()}
 
@@ -346,7 +357,7 @@ def run(preset, workdir) -> Section:
     sweep_text = ", ".join(f"{_fmt(sweep_medians[tc]['all'])}° at {tc:g} s" for tc in sorted(sweep_medians,
                                                                                            reverse=True))
     section.summary = (
-        f"{n} bed entries of salt_core runs at u* = {setup.u_star:g} m/s (other parameters at their defaults, dry "
+        f"{n} bed entries of salt_core runs at u* = {setup.u_star:g} m/s ({_case_text(p)}, dry "
         f"impacts) were followed in YADE (ViscElMat, tc = {setup.tc:g} s, dt = tc/{setup.dt_fraction:g}). "
         f"{len(compared)} hit the same bed sphere first in both models ({n_slide} sliding, "
         f"{len(by_regime['no-slip'])} no-slip by salt_core's Walton law, θc = {theta_c:.1f}°); {len(skipped)} did "
@@ -356,10 +367,12 @@ def run(preset, workdir) -> Section:
         f"median |Δ speed ratio| {_fmt(medians['sliding']['speed_ratio'])} and "
         f"{_fmt(medians['no-slip']['speed_ratio'])}; median relative |Δ spin| "
         f"{_fmt(medians['sliding']['spin'])} and {_fmt(medians['no-slip']['spin'])}. "
-        f"Against Walton's law on its own incoming state the DEM's median |Δ rebound angle| is {sweep_text}."
+        + (f"Against Walton's law on its own incoming state the DEM's median |Δ rebound angle| is {sweep_text}."
+           if sweep_text else "")
         + (" The YADE runs were read from the cache." if dem_run.cached else ""))
     section.parameters = {
-        "u* [m/s]": setup.u_star, "transport stage u*/u*c": round(_transport_stage(setup.u_star), 4),
+        "u* [m/s]": setup.u_star, "transport stage u*/u*c": round(params_from_dict(p).transport_stage, 4),
+        **dem_runs.case_parameters(p),
         "e, mu, beta0": contact, "theta_c [deg]": round(theta_c, 3), "entries": setup.n_entries,
         "tc [s]": setup.tc, "dt [s]": setup.dt, "t_max [s]": setup.t_max, "margin rings": setup.margin_rings,
         "contact inertia": setup.contact_inertia, "sweep tc [s]": list(setup.sweep_tcs),
@@ -371,5 +384,6 @@ def run(preset, workdir) -> Section:
     return section
 
 
-def _transport_stage(u_star):
-    return dem_runs.dem_params(u_star).transport_stage
+def _case_text(params: dict) -> str:
+    changed = dem_runs.case_parameters(params)["case: salt_core parameters other than the defaults"]
+    return "other parameters at their defaults" if changed == "none" else f"the case {changed}"

@@ -450,12 +450,18 @@ def _takeoff_figure(pairs):
 
 def run(preset, workdir) -> Section:
     """Follow the preset's entries to their end in both models and compare them; see the module docstring."""
-    from yade_scenes.calibrate import contact_duration_from_en
-    from yade_scenes.spec import ContactLaw
-
     section = Section(key=KEY, title=TITLE)
     setup, dem_run = dem_runs.timed_entry_run(section, preset, workdir)
     dem_runs.record_timings(section, dem_run.timings, dem_run.cached)
+    return analyse(section, setup, dem_run)
+
+
+def analyse(section, setup, dem_run) -> Section:
+    """The tables, figures and checks of the part on ``dem_run``'s pairs (a dem_runs.DemRun, with ``setup`` its
+    DemSetup); fills ``section``."""
+    from yade_scenes.calibrate import contact_duration_from_en
+    from yade_scenes.spec import ContactLaw
+
     c = dem_run.params["contact"]
     law = ContactLaw(e=c["restitution"], mu=c["friction"], beta0=c["beta0"], tc=setup.tc)
     impact_duration = contact_duration_from_en(law.en, law.tc)
@@ -561,7 +567,8 @@ def run(preset, workdir) -> Section:
            "There is no disagreement.")
         + (" The YADE runs were read from the cache." if dem_run.cached else ""))
     section.parameters = {
-        "u* [m/s]": setup.u_star, "entries": setup.n_entries, "tc [s]": setup.tc, "dt [s]": setup.dt,
+        "u* [m/s]": setup.u_star, **dem_runs.case_parameters(dem_run.params), "entries": setup.n_entries,
+        "tc [s]": setup.tc, "dt [s]": setup.dt,
         "t_max [s]": setup.t_max, "impact duration [s]": impact_duration, "enduring factor": ENDURING_FACTOR,
         "simultaneity window [s]": setup.tc, "margin rings": setup.margin_rings,
         "contact inertia": setup.contact_inertia, "DEM path sampling [s]": setup.sample_dt,

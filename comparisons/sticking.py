@@ -199,13 +199,15 @@ class SweepPoint:
                 np.array([c.trials for c in self.counts], dtype=float))
 
 
-def u_star_grid(params, n: int, stage_range=STAGE_RANGE, include: float = FIG4_U_STAR) -> np.ndarray:
+def u_star_grid(params, n: int, stage_range=STAGE_RANGE, include: float | None = FIG4_U_STAR) -> np.ndarray:
     """Shear velocities [m/s]: ``n`` points geometric in u*/u*c over ``stage_range``, the one nearest ``include``
-    replaced by ``include`` (so that the grid holds the Fig. 4 case exactly); increasing."""
+    replaced by ``include`` (so that the grid holds the Fig. 4 case exactly; None: no such point); increasing."""
     if not (isinstance(n, int) and n >= 2):
         raise ValueError(f"`n_grid` must be an integer >= 2 (got {n!r})")
     u_c = params.critical_shear_velocity
     grid = u_c * np.geomspace(stage_range[0], stage_range[1], n)
+    if include is None:
+        return grid
     if not grid[0] <= include <= grid[-1]:
         raise ValueError(f"`include` = {include} m/s must lie in the grid's span [{grid[0]:.4g}, {grid[-1]:.4g}] m/s "
                          f"(u*/u*c in {stage_range})")
@@ -472,11 +474,15 @@ def monotone_decrease(p, lo, hi) -> tuple[bool, str]:
 
 # -- YADE -------------------------------------------------------------------------------------------------------
 
-def yade_grid_indices(u_stars, probabilities, count: int, include: float = FIG4_U_STAR) -> list[int]:
+def yade_grid_indices(u_stars, probabilities, count: int, include: float | None = FIG4_U_STAR) -> list[int]:
     """Grid indices of the u* compared with YADE: ``include``, then the first grid point with p < 1/2 above it,
-    the last one with p >= 1/2 below that, the one after the first, and so on upwards; at most ``count``."""
+    the last one with p >= 1/2 below that, the one after the first, and so on upwards; at most ``count``.
+    ``include`` None: the grid points nearest the crossing of p = 1/2, alternately above and below it."""
     u = np.asarray(u_stars, dtype=float)
     p = np.asarray(probabilities, dtype=float)
+    if include is None:
+        above = next((i for i in range(u.size) if p[i] < 0.5), u.size - 1)
+        return sorted(sorted(range(u.size), key=lambda i: (abs(i - above + 0.5), -i))[:count])
     start = int(np.argmin(np.abs(u - include)))
     order = [start]
     above = next((i for i in range(start + 1, u.size) if p[i] < 0.5), None)
@@ -664,6 +670,40 @@ def _onset(points, rng, n_boot) -> Onset:
                  math.exp(interpolated_crossing(x, k, n)), math.exp(lo_i), math.exp(hi_i), failed_i)
 
 
+def _fig4(main, u_c):
+    """(Check, Table, summary text) of the paper's Fig. 4 case: runs that stick within JUMPS_WITHIN jumps."""
+    from salt_core.analysis import wilson_interval
+
+    fig4 = next(pt for pt in main if pt.u_star == FIG4_U_STAR)
+    stuck_runs = [s == "stuck" and j <= JUMPS_WITHIN for s, j in zip(fig4.statuses, fig4.jumps)]
+    k4, n4 = int(sum(stuck_runs)), len(stuck_runs)
+    f4, f4_lo, f4_hi = wilson_interval(k4, n4)
+    status_text = ", ".join(f"{s} {fig4.statuses.count(s)}" for s in sorted(set(fig4.statuses)))
+    check = Check(
+        name=f"Fig. 4 case (u* = {FIG4_U_STAR} m/s): runs that stick within {JUMPS_WITHIN} jumps",
+        value=f"{_pct(f4)} ({k4} of {n4} runs; 95 % Wilson {_pct(f4_lo)} to {_pct(f4_hi)})",
+        tolerance=f"more than {_pct(STICK_FRACTION_MIN)} of all runs (point estimate; runs that failed count as "
+                  f"not stuck)",
+        passed=f4 > STICK_FRACTION_MIN, detail=f"run statuses: {status_text}")
+    jumps_stuck = np.array([j for s, j in zip(fig4.statuses, fig4.jumps) if s == "stuck"], dtype=int)
+    values, counts = np.unique(jumps_stuck, return_counts=True)
+    rows = [[f"stuck after {v} jumps", int(c)] for v, c in zip(values, counts)]
+    rows += [[f"ended {s} (after {', '.join(str(j) for t, j in zip(fig4.statuses, fig4.jumps) if t == s)} jumps)",
+              fig4.statuses.count(s)] for s in sorted(set(fig4.statuses) - {"stuck"})]
+    table = Table(
+        title=f"Fig. 4 case (u* = {FIG4_U_STAR} m/s): jumps before sticking, per run",
+        columns=["outcome", "runs"], rows=rows,
+        caption=f"{len(fig4.statuses)} salt_core runs released at rest 1 d_s above the bed; mean "
+                f"{jumps_stuck.mean() if jumps_stuck.size else math.nan:.2f} jumps before sticking over the runs "
+                f"that stuck.")
+    median = f"{np.median(jumps_stuck):.0f}" if jumps_stuck.size else "n/a"
+    text = (f"; at the Fig. 4 case u* = {FIG4_U_STAR} m/s (u*/u*c = {FIG4_U_STAR / u_c:.2f}) it is "
+            f"{fig4.probability()[0]:.2f}, and {k4} of {n4} runs stuck within {JUMPS_WITHIN} jumps, after a median "
+            f"of {median} jumps ({int(np.sum(jumps_stuck == 0))} of them at the first landing from the release; "
+            f"the paper's Fig. 4 particle sticks after some ten jumps)")
+    return check, table, text
+
+
 def _tc_sensitivity(setup: StickingSetup, u_star: float, u_c: float, yade_points, tc_check):
     """(Check, Table) of the tc-sensitivity run at ``u_star`` [m/s]: ``tc_check`` = (records, results) of its
     entries at ``setup.tc_check``, set against the YadePoint of the main run at that u*."""
@@ -710,18 +750,22 @@ def run(preset, workdir) -> Section:
 
     setup = setup_for(preset)
     section = Section(KEY, TITLE)
-    base = SaltationParams()
+    base = dem_runs.case_params(preset)
+    # the paper's Fig. 4 point and check belong to the default case only
+    fig4_case = base.to_dict() == SaltationParams().to_dict()
+    sigma_rels = (base.bed.sigma_rel,) + tuple(s for s in SIGMA_RELS[1:]
+                                               if not math.isclose(s, base.bed.sigma_rel))
     if base.contact.wet:
         raise ValueError("the sticking part needs `contact.wet` = false (the DEM contact has one restitution)")
     if base.numerics.max_jumps < JUMPS_WITHIN:
         raise ValueError(f"`numerics.max_jumps` must be >= {JUMPS_WITHIN} for the Fig. 4 check "
                          f"(got {base.numerics.max_jumps})")
     u_c = base.critical_shear_velocity
-    grid = u_star_grid(base, setup.n_grid)
+    grid = u_star_grid(base, setup.n_grid, include=FIG4_U_STAR if fig4_case else None)
     root = preset.seed_sequence(KEY)
     sweep_seed, yade_seed, boot_seed = root.spawn(3)
-    sigma_seeds = sweep_seed.spawn(len(SIGMA_RELS))
-    boot_rngs = [np.random.default_rng(s) for s in boot_seed.spawn(len(SIGMA_RELS))]
+    sigma_seeds = sweep_seed.spawn(len(sigma_rels))
+    boot_rngs = [np.random.default_rng(s) for s in boot_seed.spawn(len(sigma_rels))]
 
     with Timer(section.timings, "salt_core sweep, sigma = d_b/3 [s]"):
         main = refined_sweep(base, grid, setup.runs, setup.n_refine, sigma_seeds[0])
@@ -730,7 +774,8 @@ def run(preset, workdir) -> Section:
     if setup.yade_u_stars:
         yade_u, chosen = np.array(setup.yade_u_stars, dtype=float), list(range(len(setup.yade_u_stars)))
     else:
-        yade_u, chosen = u_main, yade_grid_indices(u_main, [p for p, _, _ in probs], setup.yade_points)
+        yade_u, chosen = u_main, yade_grid_indices(u_main, [p for p, _, _ in probs], setup.yade_points,
+                                                   include=FIG4_U_STAR if fig4_case else None)
 
     with Timer(section.timings, "bed entries for YADE [s]"):
         specs, records, builders, _ = _yade_specs(base, yade_u, chosen, setup, yade_seed)
@@ -743,9 +788,9 @@ def run(preset, workdir) -> Section:
     with ThreadPoolExecutor(max_workers=1) as pool:
         future = pool.submit(_run_all_yade, setup, specs, records, builders, Path(workdir) / "yade",
                              preset.processes, yade_timing, tc_point)
-        sweeps = {SIGMA_RELS[0]: main}
+        sweeps = {sigma_rels[0]: main}
         with Timer(section.timings, "salt_core sweeps, other sigma (beside YADE) [s]"):
-            for s_rel, seed in zip(SIGMA_RELS[1:], sigma_seeds[1:]):
+            for s_rel, seed in zip(sigma_rels[1:], sigma_seeds[1:]):
                 sweeps[s_rel] = refined_sweep(base.replace(bed={"sigma_rel": s_rel}), grid, setup.sigma_runs,
                                               setup.n_refine, seed)
         results, tc_check = future.result()
@@ -754,7 +799,7 @@ def run(preset, workdir) -> Section:
         section.timings[f"YADE scenes of the tc check, tc = {setup.tc_check:g} s [s]"] = yade_timing["tc check wall"]
 
     with Timer(section.timings, "fits and bootstrap [s]"):
-        onsets = {s: _onset(sweeps[s], rng, setup.n_boot) for s, rng in zip(SIGMA_RELS, boot_rngs)}
+        onsets = {s: _onset(sweeps[s], rng, setup.n_boot) for s, rng in zip(sigma_rels, boot_rngs)}
 
     by_scene = {spec.name.split("_m")[0]: (rec, res) for spec, rec, res in zip(specs, records, results)}
     yade_points = [yade_point(float(yade_u[gi]), u_c, [v for name, v in by_scene.items()
@@ -773,19 +818,11 @@ def run(preset, workdir) -> Section:
                   "lowest-u* interval entirely above the highest-u* one",
         passed=ok, detail=detail))
 
-    fig4 = next(pt for pt in main if pt.u_star == FIG4_U_STAR)
-    stuck_runs = [s == "stuck" and j <= JUMPS_WITHIN for s, j in zip(fig4.statuses, fig4.jumps)]
-    k4, n4 = int(sum(stuck_runs)), len(stuck_runs)
-    f4, f4_lo, f4_hi = wilson_interval(k4, n4)
-    status_text = ", ".join(f"{s} {fig4.statuses.count(s)}" for s in sorted(set(fig4.statuses)))
-    section.checks.append(Check(
-        name=f"Fig. 4 case (u* = {FIG4_U_STAR} m/s): runs that stick within {JUMPS_WITHIN} jumps",
-        value=f"{_pct(f4)} ({k4} of {n4} runs; 95 % Wilson {_pct(f4_lo)} to {_pct(f4_hi)})",
-        tolerance=f"more than {_pct(STICK_FRACTION_MIN)} of all runs (point estimate; runs that failed count as "
-                  f"not stuck)",
-        passed=f4 > STICK_FRACTION_MIN, detail=f"run statuses: {status_text}"))
+    fig4 = _fig4(main, u_c) if fig4_case else None
+    if fig4 is not None:
+        section.checks.append(fig4[0])
 
-    on = onsets[SIGMA_RELS[0]]
+    on = onsets[sigma_rels[0]]
     fit, u50, u50_lo, u50_hi, failed = on.fit, on.u50, on.lo, on.hi, on.failed
     inside = (math.isfinite(u50_lo) and math.isfinite(u50_hi) and grid[0] <= u50_lo <= u50 <= u50_hi <= grid[-1])
     section.checks.append(Check(
@@ -836,7 +873,7 @@ def run(preset, workdir) -> Section:
                 "ended inside them: failed, max_jumps) are left out."))
 
     rows = []
-    for s in sorted(SIGMA_RELS):
+    for s in sorted(onsets):
         o = onsets[s]
         pts = sweeps[s]
         rows.append([f"{s:.3f}", len(pts[0].counts), sum(pt.n for pt in pts), f"{o.u50:.4f}",
@@ -869,21 +906,13 @@ def run(preset, workdir) -> Section:
     if tc_check is not None:
         section.tables.append(tc_table)
 
-    jumps_stuck = np.array([j for s, j in zip(fig4.statuses, fig4.jumps) if s == "stuck"], dtype=int)
-    values, counts = np.unique(jumps_stuck, return_counts=True)
-    rows = [[f"stuck after {v} jumps", int(c)] for v, c in zip(values, counts)]
-    rows += [[f"ended {s} (after {', '.join(str(j) for t, j in zip(fig4.statuses, fig4.jumps) if t == s)} jumps)",
-              fig4.statuses.count(s)] for s in sorted(set(fig4.statuses) - {"stuck"})]
-    section.tables.append(Table(
-        title=f"Fig. 4 case (u* = {FIG4_U_STAR} m/s): jumps before sticking, per run",
-        columns=["outcome", "runs"], rows=rows,
-        caption=f"{len(fig4.statuses)} salt_core runs released at rest 1 d_s above the bed; mean "
-                f"{jumps_stuck.mean() if jumps_stuck.size else math.nan:.2f} jumps before sticking over the runs "
-                f"that stuck."))
+    if fig4 is not None:
+        section.tables.append(fig4[1])
 
     # -- figures -----------------------------------------------------------------------------------------------
     with Timer(section.timings, "figures [s]"):
-        section.figures.append(_probability_figure(main, probs, onsets[SIGMA_RELS[0]], yade_points, u_c))
+        section.figures.append(_probability_figure(main, probs, onsets[sigma_rels[0]], yade_points, u_c,
+                                                   FIG4_U_STAR if fig4_case else None))
         section.figures.append(_sigma_figure(sweeps, onsets, u_c))
         section.figures.append(_jumps_figure(main))
 
@@ -891,26 +920,23 @@ def run(preset, workdir) -> Section:
     agree = [c for c in section.checks if c.name.startswith("salt_core vs YADE")]
     onset_text = "; ".join(f"sigma = d_b/{1 / s:.0f}: {onsets[s].u50:.4f} m/s ({onsets[s].lo:.4f} to "
                            f"{onsets[s].hi:.4f}), interpolated {onsets[s].u50_interp:.4f} m/s "
-                           f"({onsets[s].lo_interp:.4f} to {onsets[s].hi_interp:.4f})" for s in sorted(SIGMA_RELS))
-    median = f"{np.median(jumps_stuck):.0f}" if jumps_stuck.size else "n/a"
+                           f"({onsets[s].lo_interp:.4f} to {onsets[s].hi_interp:.4f})" for s in sorted(onsets))
     below = [pt for pt in main if pt.u_star < u50] if math.isfinite(u50) else []
     above = [pt for pt in main if pt.u_star > u50] if math.isfinite(u50) else []
     first_below = (sum(c.first_stuck for pt in below for c in pt.counts),
                    sum(c.first_trial for pt in below for c in pt.counts))
     later_above = wilson_interval(sum(pt.k - sum(c.first_stuck for c in pt.counts) for pt in above),
                                   sum(pt.n - sum(c.first_trial for c in pt.counts) for pt in above))
-    n_first = int(np.sum(jumps_stuck == 0))
+    changed = dem_runs.case_parameters(base)["case: salt_core parameters other than the defaults"]
+    case_text = "the Fig. 4 defaults" if fig4_case else f"the case {changed}"
     undecided = [r.status for r in results if yade_verdict(r.status) is None]
     undecided_text = ", ".join(f"{s} {undecided.count(s)}" for s in sorted(set(undecided))) or "none"
     section.summary = (
         f"salt_core ran {setup.runs} trajectories at each of {len(main)} shear velocities u* = {u_main[0]:.4f} to "
         f"{u_main[-1]:.4f} m/s (u*/u*c = {grid[0] / u_c:.2f} to {grid[-1] / u_c:.2f}, u*c = {u_c:.4f} m/s) with "
-        f"the Fig. 4 defaults; each bed entry with a collision is a trial that ends stuck or not. The per-entry "
-        f"sticking probability is {p_arr[0]:.2f} at the lowest u* and {p_arr[-1]:.3f} at the highest; at the "
-        f"Fig. 4 case u* = {FIG4_U_STAR} m/s (u*/u*c = {FIG4_U_STAR / u_c:.2f}) it is "
-        f"{fig4.probability()[0]:.2f}, and {k4} of {n4} runs stuck within {JUMPS_WITHIN} jumps, after a median "
-        f"of {median} jumps ({n_first} of them at the first landing from the release; the paper's Fig. 4 "
-        f"particle sticks after some ten jumps). A logistic fit in ln u* puts the onset (p = 1/2) at u*_50 = "
+        f"{case_text}; each bed entry with a collision is a trial that ends stuck or not. The per-entry "
+        f"sticking probability is {p_arr[0]:.2f} at the lowest u* and {p_arr[-1]:.3f} at the highest"
+        f"{fig4[2] if fig4 is not None else ''}. A logistic fit in ln u* puts the onset (p = 1/2) at u*_50 = "
         f"{u50:.4f} m/s (95 % CI {u50_lo:.4f} to {u50_hi:.4f} m/s, u*_50/u*c = {u50 / u_c:.2f}); below it the "
         f"first landing from the release stuck in {first_below[0]} of {first_below[1]} runs, above it the "
         f"landings of saltation jumps stick with p = {_fmt_p(*later_above)} (pooled). Against the bed packing: "
@@ -925,10 +951,11 @@ def run(preset, workdir) -> Section:
         "u*c [m/s] (Soulsby-Whitehouse)": f"{u_c:.4f}",
         "runs per u* (sigma = d_b/3)": setup.runs,
         "runs per u* (other sigma)": setup.sigma_runs,
-        "sigma/d_b of the sweep": ", ".join(f"{s:.3f}" for s in SIGMA_RELS),
-        "other parameters": "salt_core defaults (paper Fig. 4: d_s = d_b = 5 mm, rho_s 2650 kg/m^3, e 0.65, "
-                            "mu 0.1, beta0 0, release at rest 1 d_s above the bed, max_jumps "
-                            f"{base.numerics.max_jumps})",
+        "sigma/d_b of the sweep": ", ".join(f"{s:.3f}" for s in sigma_rels),
+        "other parameters": ("salt_core defaults (paper Fig. 4: d_s = d_b = 5 mm, rho_s 2650 kg/m^3, e 0.65, "
+                             "mu 0.1, beta0 0, release at rest 1 d_s above the bed, max_jumps "
+                             f"{base.numerics.max_jumps})") if fig4_case else f"the case: {changed}",
+        **dem_runs.case_parameters(base),
         "bootstrap replicates": setup.n_boot,
         "YADE u* [m/s]": ", ".join(f"{yp.u_star:.4f}" for yp in yade_points),
         "YADE entries per u*": setup.yade_entries,
@@ -961,7 +988,7 @@ def _u_axis(ax) -> None:
     ax.xaxis.set_minor_formatter(NullFormatter())
 
 
-def _probability_figure(points, probs, onset, yade_points, u_c) -> Figure:
+def _probability_figure(points, probs, onset, yade_points, u_c, fig4_u=FIG4_U_STAR) -> Figure:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -988,7 +1015,8 @@ def _probability_figure(points, probs, onset, yade_points, u_c) -> Figure:
                 ax.errorbar([yp.u_star * f], [q], yerr=[[q - lo], [hi - q]], fmt=mk, color=col, mfc="none",
                             capsize=3, label=lab if yp is yade_points[0] else None)
     ax.axvline(u_c, color="k", ls="--", lw=0.8, label=f"u*c = {u_c:.4f} m/s")
-    ax.axvline(FIG4_U_STAR, color="tab:orange", ls=":", lw=1.2, label=f"Fig. 4 case, u* = {FIG4_U_STAR} m/s")
+    if fig4_u is not None:
+        ax.axvline(fig4_u, color="tab:orange", ls=":", lw=1.2, label=f"Fig. 4 case, u* = {fig4_u} m/s")
     _u_axis(ax)
     ax.set_xlabel("shear velocity u* [m/s]")
     ax.set_ylabel("P(bed entry ends stuck)")
@@ -1008,7 +1036,7 @@ def _sigma_figure(sweeps, onsets, u_c) -> Figure:
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(9.0, 3.8), gridspec_kw={"width_ratios": [1.6, 1]},
                                  layout="constrained")
-    for s, color in zip(sorted(SIGMA_RELS), ("tab:blue", "k", "tab:red")):
+    for s, color in zip(sorted(sweeps), ("tab:blue", "k", "tab:red")):
         pts = sweeps[s]
         u = np.array([pt.u_star for pt in pts])
         pr = [pt.probability() for pt in pts]
@@ -1024,7 +1052,7 @@ def _sigma_figure(sweeps, onsets, u_c) -> Figure:
             if math.isfinite(u50):
                 bx.errorbar([s * shift], [u50], yerr=[[u50 - lo], [hi - u50]] if math.isfinite(lo) else None,
                             fmt=marker, mfc="none" if marker == "s" else color, color=color, capsize=3,
-                            label=label if s == SIGMA_RELS[0] else None)
+                            label=label if s == min(sweeps) else None)
     ax.axvline(u_c, color="k", ls="--", lw=0.8)
     _u_axis(ax)
     ax.set_xlabel("u* [m/s]")
