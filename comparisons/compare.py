@@ -1,8 +1,15 @@
-"""``saltation compare DIR``: the comparison tables and checks of a finished report, printed without rerunning.
+"""``saltation compare DIR``: salt_core against YADE, as tables and checks printed in plain text.
 
-DIR is a report's output directory (``saltation report --out DIR``). The DEM parts it finished (rebound,
-sequences, sticking, speed) are read back from DIR/sections/<key>.json, which hold every table and check as the
-report wrote them, and printed as plain text.
+DIR is one of two kinds:
+
+- a **report directory** (``saltation report --out DIR``: it holds ``sections/``): the DEM parts it finished
+  (rebound, sequences, sticking, speed) are read back from DIR/sections/<key>.json, which hold every table and check
+  as the report wrote them, and printed without rerunning anything;
+- a **YADE run directory** (``saltation yade-export --out DIR`` then ``saltation yade-run DIR``: it holds
+  ``scenes.json`` and ``results.json``): salt_core runs the same entries on exactly the exported spheres and
+  :mod:`comparisons.yade_dir` sets them against the YADE results with the report's analysis (rebound, sequences,
+  sticking agreement); the sections are written as a report directory to ``--out`` (default DIR/compare) and
+  printed.
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ def read_sections(out: Path, keys=DEM_PARTS) -> list:
 
     out = Path(out)
     if not out.is_dir():
-        raise ValueError(f"`DIR` must be a report directory (got {str(out)!r}, which "
+        raise ValueError(f"`DIR` must be a report directory or a yade-run directory (got {str(out)!r}, which "
                          f"{'is a file' if out.exists() else 'does not exist'})")
     sections_dir = out / "sections"
     found = []
@@ -41,6 +48,9 @@ def read_sections(out: Path, keys=DEM_PARTS) -> list:
                 from None
         if data.get("state") in ("passed", "failed"):
             found.append((section, data.get("state"), data.get("wall_time")))
+    if not found and not sections_dir.is_dir():
+        raise ValueError(f"`DIR` {str(out)!r} is neither a report directory (no sections/) nor a yade-run directory "
+                         f"(no scenes.json); give the --out of `saltation report` or of `saltation yade-export`")
     if not found:
         raise ValueError(f"`DIR` {str(out)!r} holds no finished part among {', '.join(keys)} (no "
                          f"sections/<part>.json of a part that ran to its end); run `saltation report --out "
@@ -74,10 +84,16 @@ def format_section(section, state: str, wall_time) -> str:
 def register(subparsers) -> None:
     """Add ``compare`` to an argparse sub-parser collection (see comparisons.cli)."""
     p = subparsers.add_parser(
-        "compare", help="print a finished report's salt_core-vs-YADE tables and checks (no rerun)",
-        description="Read the DEM parts of a finished report in DIR (rebound, sequences, sticking, speed) back from "
-                    "DIR/sections/ and print their checks and tables. Runs nothing.")
-    p.add_argument("dir", metavar="DIR", help="the report's output directory (saltation report --out DIR)")
+        "compare", help="salt_core against YADE: a finished report's tables, or a yade-run directory's results",
+        description="DIR a report directory: read its DEM parts (rebound, sequences, sticking, speed) back from "
+                    "DIR/sections/ and print their checks and tables (runs nothing). DIR a yade-run directory "
+                    "(scenes.json, results.json): run salt_core on the exported spheres of the same entries, set "
+                    "it against the YADE results (rebound, sequences, sticking), write the sections to --out and "
+                    "print them.")
+    p.add_argument("dir", metavar="DIR", help="a report directory (saltation report --out DIR) or a yade-run "
+                                              "directory (saltation yade-export --out DIR; saltation yade-run DIR)")
+    p.add_argument("--out", default=None, metavar="OUT",
+                   help="yade-run directory only: where the comparison is written (default DIR/compare)")
     p.add_argument("--parts", type=_parts_argument, default=DEM_PARTS, metavar="LIST",
                    help=f"comma-separated parts to print (default {','.join(DEM_PARTS)})")
     p.set_defaults(func=compare_command)
@@ -94,9 +110,31 @@ def _parts_argument(text):
 
 
 def compare_command(args) -> int:
-    found = read_sections(Path(args.dir), args.parts)
+    from comparisons import yade_dir
+
+    d = Path(args.dir)
+    if yade_dir.is_export_dir(d):
+        return _compare_export(d, args)
+    if args.out is not None:
+        raise ValueError(f"`--out` is for a yade-run directory; {str(d)!r} is none (no scenes.json)")
+    found = read_sections(d, args.parts)
     print("\n\n".join(format_section(*f) for f in found))
     missing = [k for k in args.parts if k not in {s.key for s, _, _ in found}]
     if missing:
         print(f"saltation compare: not in {args.dir}: {', '.join(missing)}", file=sys.stderr)
+    return 0
+
+
+def _compare_export(d: Path, args) -> int:
+    """``compare`` on a yade-run directory: write the comparison to --out (default DIR/compare), print it."""
+    from comparisons import yade_dir
+
+    out = Path(args.out) if args.out is not None else d / "compare"
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"`--out` must be a directory (got {str(out)!r}, which is a file)")
+    parts = yade_dir.compare_export(d, out)
+    shown = [p for p in parts if p.key in args.parts]
+    print("\n\n".join(format_section(p.section, p.state, p.wall_time) for p in shown))
+    print(f"\nsaltation compare: wrote {out / 'index.html'} and {out / 'sections'}; "
+          f"{sum(p.section.passed for p in parts)} of {len(parts)} parts agree within their tolerances")
     return 0

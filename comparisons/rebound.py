@@ -313,13 +313,13 @@ def analyse(section, setup, dem_run, sweep=None) -> Section:
             rows=[[c.index, c.sphere_ana, "-" if c.sphere_dem is None else c.sphere_dem, c.reason]
                   for c in skipped],
             caption=f"{len(skipped)} of {len(impacts)} entries."))
-        section.tables.append(Table(
+        section.tables += [] if sweep is None else [Table(
             title="Contact-time sweep: median |Δ rebound angle, x–y plane| [deg]",
             columns=["tc [s]", "dt [s]", "n", "sliding", "no-slip", "all"],
             rows=[[f"{tc:g}", f"{tc / setup.sweep_dt_fraction:g}", len(sweep_diffs[tc]), _fmt(m["sliding"]),
                    _fmt(m["no-slip"]), _fmt(m["all"])] for tc, m in sorted(sweep_medians.items())],
             caption="DEM against Walton's law on the DEM's own incoming state, first collision of the first "
-                    f"{setup.n_sweep} entries, each scene started {dem_runs.SWEEP_LEAD:g} d_s before the contact."))
+                    f"{setup.n_sweep} entries, each scene started {dem_runs.SWEEP_LEAD:g} d_s before the contact.")]
         if compared:
             section.figures.append(Figure(
                 "Rebound quantities at the first collision", _distribution_figure(compared),

@@ -49,7 +49,7 @@ __all__ = ["KEY", "TITLE", "FIG4_U_STAR", "SIGMA_RELS", "StickingSetup", "setup_
            "LogisticFit", "Onset", "YadePoint", "entry_counts", "u_star_grid", "run_sweep", "crossing",
            "refined_sweep", "fit_logistic", "logistic_midpoint", "interpolated_crossing", "bootstrap_midpoint",
            "newcombe_interval", "monotone_decrease", "yade_grid_indices", "yade_verdict", "yade_point", "agreement",
-           "tc_difference", "run"]
+           "tc_difference", "agreement_check", "agreement_table", "run"]
 
 KEY = "sticking"
 TITLE = "Sticking: analytic model vs DEM"
@@ -543,6 +543,36 @@ def agreement(point: YadePoint):
     return wilson_interval(k_a, n), wilson_interval(k_y, n), newcombe_interval(k_a, n, k_y, n), n
 
 
+def agreement_check(yp: YadePoint) -> Check:
+    """The check of one u*: salt_core's and YADE's per-entry sticking probabilities on the same entries agree."""
+    pa, py, (d, d_lo, d_hi), n_both = agreement(yp)
+    enough = n_both >= max(1, math.ceil(DECIDED_MIN * len(yp.yade_verdicts)))
+    t = yp.table()
+    return Check(
+        name=f"salt_core vs YADE per-entry sticking at u* = {yp.u_star:.4f} m/s (u*/u*c = {yp.stage:.2f})",
+        value=f"salt_core {_fmt_p(*pa)}, YADE {_fmt_p(*py)}; difference {d:+.3f}, 95 % interval "
+              f"[{d_lo:+.3f}, {d_hi:+.3f}] ({n_both} of {len(yp.yade_verdicts)} entries decided in both)",
+        tolerance=f"the 95 % interval of p_salt_core - p_YADE (Newcombe's hybrid score, combining the two "
+                  f"Wilson intervals) contains 0 and lies within ±{DIFFERENCE_HALF_WIDTH:g} of the difference, "
+                  f"with at least {_pct(DECIDED_MIN)} of the entries decided in both",
+        passed=bool(enough and d_lo <= 0.0 <= d_hi and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH),
+        detail=f"discordant entries: salt_core stuck/YADE not {t[0, 1]}, YADE stuck/salt_core not {t[1, 0]}")
+
+
+def agreement_table(yp: YadePoint) -> Table:
+    """The 2x2 (and undecided) table of one u*: salt_core's outcome against YADE's on the same entries."""
+    t = yp.table()
+    labels = ("stuck", "not stuck", "no outcome (censored)")
+    return Table(
+        title=f"Same entries, salt_core vs YADE at u* = {yp.u_star:.4f} m/s (u*/u*c = {yp.stage:.2f})",
+        columns=["salt_core \\ YADE", "stuck", "not stuck (left_zone, passed_through)",
+                 "undecided (left_bed, time_limit, failed)"],
+        rows=[[f"salt_core {labels[i]}", *map(int, t[i])] for i in range(3)],
+        caption="YADE statuses: " + ", ".join(f"{s} {yp.yade_statuses.count(s)}"
+                                              for s in sorted(set(yp.yade_statuses)))
+                + f"; YADE wall time per scene {np.mean(yp.wall_times):.2f} s on average.")
+
+
 def tc_difference(main: YadePoint, check: YadePoint):
     """YADE's sticking probability at the main tc minus that at the check tc, on the entries YADE decided at both
     (the same entries, in the same order): Newcombe's (d, lo, hi) and that number of entries."""
@@ -836,19 +866,7 @@ def run(preset, workdir) -> Section:
                f"run are correlated, so more than 1 per dof is expected); {failed} bootstrap fits failed; "
                f"interpolated crossing {on.u50_interp:.4f} m/s ({on.lo_interp:.4f} to {on.hi_interp:.4f} m/s)"))
 
-    for yp in yade_points:
-        pa, py, (d, d_lo, d_hi), n_both = agreement(yp)
-        enough = n_both >= max(1, math.ceil(DECIDED_MIN * len(yp.yade_verdicts)))
-        t = yp.table()
-        section.checks.append(Check(
-            name=f"salt_core vs YADE per-entry sticking at u* = {yp.u_star:.4f} m/s (u*/u*c = {yp.stage:.2f})",
-            value=f"salt_core {_fmt_p(*pa)}, YADE {_fmt_p(*py)}; difference {d:+.3f}, 95 % interval "
-                  f"[{d_lo:+.3f}, {d_hi:+.3f}] ({n_both} of {len(yp.yade_verdicts)} entries decided in both)",
-            tolerance=f"the 95 % interval of p_salt_core - p_YADE (Newcombe's hybrid score, combining the two "
-                      f"Wilson intervals) contains 0 and lies within ±{DIFFERENCE_HALF_WIDTH:g} of the difference, "
-                      f"with at least {_pct(DECIDED_MIN)} of the entries decided in both",
-            passed=bool(enough and d_lo <= 0.0 <= d_hi and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH),
-            detail=f"discordant entries: salt_core stuck/YADE not {t[0, 1]}, YADE stuck/salt_core not {t[1, 0]}"))
+    section.checks += [agreement_check(yp) for yp in yade_points]
 
     if tc_check is not None:
         tc_row_check, tc_table = _tc_sensitivity(setup, tc_point[0], u_c, yade_points, tc_check)
@@ -891,17 +909,7 @@ def run(preset, workdir) -> Section:
                 f"between the two u* around it); CIs from "
                 f"{setup.n_boot} cluster-bootstrap replicates (runs resampled within each u*)."))
 
-    for yp in yade_points:
-        t = yp.table()
-        labels = ("stuck", "not stuck", "no outcome (censored)")
-        section.tables.append(Table(
-            title=f"Same entries, salt_core vs YADE at u* = {yp.u_star:.4f} m/s (u*/u*c = {yp.stage:.2f})",
-            columns=["salt_core \\ YADE", "stuck", "not stuck (left_zone, passed_through)",
-                     "undecided (left_bed, time_limit, failed)"],
-            rows=[[f"salt_core {labels[i]}", *map(int, t[i])] for i in range(3)],
-            caption="YADE statuses: " + ", ".join(f"{s} {yp.yade_statuses.count(s)}"
-                                                  for s in sorted(set(yp.yade_statuses)))
-                    + f"; YADE wall time per scene {np.mean(yp.wall_times):.2f} s on average."))
+    section.tables += [agreement_table(yp) for yp in yade_points]
 
     if tc_check is not None:
         section.tables.append(tc_table)

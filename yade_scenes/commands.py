@@ -102,7 +102,7 @@ def export_command(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     write_scenes(specs, out / "scenes.json",
                  about={"config": None if args.config is None else str(args.config), "seed": args.seed,
-                        "entries": len(specs),
+                        "entries": len(specs), "params": params.to_dict(), "margin_rings": args.margin_rings,
                         "note": "bed sphere index k < n_sector is salt_core's sector index; margin spheres follow"})
     short = f" (only {len(specs)} of the {args.entries} asked for were found)" if len(specs) < args.entries else ""
     print(f"wrote {len(specs)} scenes to {out / 'scenes.json'}{short}")
