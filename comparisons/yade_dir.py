@@ -26,7 +26,7 @@ from comparisons.sections import Section
 
 __all__ = ["is_export_dir", "read_export", "export_pairs", "compare_export"]
 
-#: A scene's start state and its entry's drawn again must agree to this (relative) tolerance.
+#: A scene's start state and sector and its entry's drawn again must agree to this tolerance (relative, and [m]).
 STATE_TOLERANCE = 1e-9
 
 
@@ -89,9 +89,13 @@ def export_pairs(d: Path):
                          f"holds {len(specs)} scenes: it was made by another version of salt_core")
     pairs, outside, touched = [], 0, 0
     for k, (spec, entry, result) in enumerate(zip(specs, entries, results)):
-        if not np.allclose(spec.state0, entry.state0, rtol=STATE_TOLERANCE, atol=STATE_TOLERANCE):
-            raise ValueError(f"scene {spec.name!r} of {d / 'scenes.json'} does not start where entry {k} drawn again "
-                             f"from its config and seed does: it was made by another version of salt_core")
+        sector = [b.centre for b in spec.bed if not b.margin]
+        if not (np.allclose(spec.state0, entry.state0, rtol=STATE_TOLERANCE, atol=STATE_TOLERANCE)
+                and np.shape(sector) == np.shape(entry.sector.centres)
+                and np.allclose(sector, entry.sector.centres, rtol=0.0, atol=STATE_TOLERANCE)):
+            raise ValueError(f"scene {spec.name!r} of {d / 'scenes.json'} is not entry {k} drawn again from its "
+                             f"config and seed (another start state or sector): another seed or version of salt_core "
+                             f"made it")
         kept, fixed, dropped, _ = dem_runs.fixed_bed_run(entry, spec, params)
         record = dem_runs.EntryRecord.from_entry(fixed, kept)
         record.dropped = dropped
