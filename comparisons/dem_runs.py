@@ -413,8 +413,11 @@ def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeou
         if not again:
             return
         for k in again:
+            # the extension ahead doubles with each attempt: a grain that hops on along the bed is caught up
+            # with in a few exports, not one stretch of MARGIN_AHEAD_TIME at a time
             specs[k], records[k] = rebuild(k, f"{specs[k].name.split('_m')[0]}_m{attempt}",
-                                           records[k].margin_path + dem_path(results[k], records[k].d_b),
+                                           records[k].margin_path + dem_path(results[k], records[k].d_b,
+                                                                             2.0 ** (attempt - 1)),
                                            records[k].widenings + 1)
         redo = run_scenes([specs[k] for k in again], Path(workdir) / f"margin{attempt}", processes=processes,
                           timeout=timeout)
@@ -428,12 +431,12 @@ MARGIN_AHEAD_TIME = 0.1
 MARGIN_AHEAD_MIN, MARGIN_AHEAD_MAX = 4.0, 16.0
 
 
-def _ahead(x, z, vx, vz, d_b):
-    """Points every d_b/2 ahead of (x, z) [m] along (vx, vz) [m/s] (see MARGIN_AHEAD_TIME)."""
+def _ahead(x, z, vx, vz, d_b, scale=1.0):
+    """Points every d_b/2 ahead of (x, z) [m] along (vx, vz) [m/s] (see MARGIN_AHEAD_TIME), ``scale`` times as far."""
     speed = math.hypot(vx, vz)
     if not speed > 0.0:
         return []
-    ahead = min(max(speed * MARGIN_AHEAD_TIME, MARGIN_AHEAD_MIN * d_b), MARGIN_AHEAD_MAX * d_b)
+    ahead = scale * min(max(speed * MARGIN_AHEAD_TIME, MARGIN_AHEAD_MIN * d_b), MARGIN_AHEAD_MAX * d_b)
     return [[x + 0.5 * k * d_b * vx / speed, z + 0.5 * k * d_b * vz / speed] for k in range(1, int(2 * ahead / d_b) + 1)]
 
 
@@ -450,13 +453,13 @@ def ahead_of_last_contact(entry, d_b: float) -> list:
                   float(last[col("vz_after")]), d_b)
 
 
-def dem_path(result, d_b: float) -> list:
+def dem_path(result, d_b: float, scale: float = 1.0) -> list:
     """(x, z) [m] of a scene's trajectory samples and final state, extended ahead along its horizontal velocity
-    (``MARGIN_AHEAD_TIME``), every d_b/2."""
+    (``MARGIN_AHEAD_TIME``, ``scale`` times as far), every d_b/2."""
     points = [[s[1], s[3]] for s in result.samples or ()]
     if result.final_state:
         x, _, z, vx, _, vz = result.final_state[:6]
-        points += [[x, z]] + _ahead(x, z, vx, vz, d_b)
+        points += [[x, z]] + _ahead(x, z, vx, vz, d_b, scale)
     return points
 
 

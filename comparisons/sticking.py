@@ -970,7 +970,7 @@ def run(preset, workdir) -> Section:
         "YADE contact": f"ViscElMat calibrated to (e, mu, beta0), tc = {setup.tc:g} s, dt = {setup.dt:g} s, "
                         f"contact inertia M, margin rings {setup.margin_rings}",
         "YADE t_max [s]": setup.t_max,
-        "YADE stuck criterion": (f"in contact and |v| + (d_s/2)|w| < {specs[0].stop.stuck_speed:g} m/s for "
+        "YADE stuck criterion": (f"in contact and |v| < {specs[0].stop.stuck_speed:g} m/s for "
                                  f"{specs[0].stop.stuck_time:g} s") if specs else "n/a",
         "confidence": CONFIDENCE,
     })

@@ -91,3 +91,13 @@ def test_a_bed_bigger_than_salt_cores_fixed_bed_loses_its_spheres_farthest_from_
     far = {b.index: np.hypot(b.centre[0] - x0, b.centre[2] - z0) for b in big.bed}
     assert min(far[k] for k in dropped) >= max(far[b.index] for b in spec.bed)
     assert all(b.index < 19 or b.margin for b in spec.bed) and sum(b.index < 19 for b in spec.bed) == 19
+
+
+def test_each_widening_reaches_twice_as_far_ahead_of_the_dem_grain():
+    from types import SimpleNamespace
+
+    # a grain hopping on along the bed at 0.2 m/s: 0.1 s of travel is 4 d_b, then 8, 16, ... with each attempt
+    result = SimpleNamespace(samples=[[0.0, 0.0, 0.0, 0.0]], final_state=[0.01, 0.0, 0.0, 0.2, 0.0, 0.0])
+    reach = [max(x for x, _ in dem_runs.dem_path(result, D, 2.0 ** k)) - 0.01 for k in range(4)]
+    assert reach == pytest.approx([4 * D, 8 * D, 16 * D, 32 * D])
+    assert all(z == 0.0 for _, z in dem_runs.dem_path(result, D, 8.0))

@@ -11,6 +11,7 @@ import math
 import os
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -99,6 +100,24 @@ def test_pocket_landing_cheap_loop_rests_where_the_every_step_loop_rests(runs):
     # the settling's micro-bounces shift the moment of rest, not its place
     assert cheap.t_final == pytest.approx(ref.t_final, rel=0.05)
     assert cheap.n_steps < ref.n_steps
+
+
+def test_a_grain_held_in_the_pocket_is_stuck_while_it_still_spins(tmp_path):
+    """salt_core's rest is the centre's: a grain held by three spheres whose spin only grinds there is stuck, not
+    left to the time limit. Spun about the vertical axis on the pocket's axis, the friction forces of the three
+    contacts cancel and the centre stays put while the spin decays (about 400 rad/s^2 at mu = 0.1)."""
+    find_yade()
+    spec = pocket_landing()
+    r = D / math.sqrt(3.0)
+    rest = math.sqrt(D * D - r * r)
+    spec = replace(spec, name="spinning", state0=(0.0, rest + 0.005 * D, 0.0, 0.0, 0.0, 0.0, 0.0, 300.0, 0.0))
+    res = run_scenes([spec], tmp_path, processes=1, timeout=300)[0]
+    assert res.status == "stuck", (res.message, res.stderr)
+    assert len(res.open_contacts) == 3
+    assert np.allclose(res.final_state[0:3:2], 0.0, atol=1e-6)
+    # stuck long before the spin is gone: it still turns at most of its start rate
+    assert res.t_final < 0.3
+    assert np.linalg.norm(res.final_state[6:9]) > 100.0
 
 
 def test_free_flight_step_is_refused_below_the_contact_step():

@@ -279,7 +279,6 @@ def run_scene(scene):
     mass = scene["derived"]["yade_mass"]
     inertia = scene["derived"]["inertia"]
     inertia_contact = scene["derived"].get("inertia_contact", inertia)
-    a_rad = 0.5 * scene["d_s"]
     zone = scene["zone"]
     stop = scene["stop"]
     n_stop = scene["stop_after_collisions"]
@@ -355,7 +354,9 @@ def run_scene(scene):
             status, message = "failed", "non-finite particle state (time step too large for the contact?)"
             break
         # endings
-        speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) + a_rad * math.sqrt(w[0] ** 2 + w[1] ** 2 + w[2] ** 2)
+        # at rest is the centre at rest, as in salt_core: a grain held in a pocket while the flow spins it only
+        # grinds there
+        speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
         if active and speed < stop["stuck_speed"]:
             if slow_since is None:
                 slow_since = t

@@ -136,7 +136,8 @@ class StopRules:
     """When a scene ends besides ``t_max``.
 
     stuck_speed [m/s], stuck_time [s]: *stuck* when the particle has been in contact with the bed without a break
-    and its speed |v| + (d/2)|ω| has stayed below ``stuck_speed`` for ``stuck_time``.
+    and the speed |v| of its centre has stayed below ``stuck_speed`` for ``stuck_time`` (salt_core's rest: a spin
+    left in a pocket, with the centre at rest, does not move the grain on).
     """
 
     stuck_speed: float = 2e-3
