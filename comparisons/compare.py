@@ -32,8 +32,8 @@ def read_sections(out: Path, keys=DEM_PARTS) -> list:
 
     out = Path(out)
     if not out.is_dir():
-        raise ValueError(f"`DIR` must be a report directory or a yade-run directory (got {str(out)!r}, which "
-                         f"{'is a file' if out.exists() else 'does not exist'})")
+        raise ValueError(f"`DIR` must be a report directory (got {str(out)!r}, which "
+                         f"{'is a file' if out.exists() else 'does not exist'}), or a yade-run directory")
     sections_dir = out / "sections"
     found = []
     for key in keys:
@@ -49,8 +49,9 @@ def read_sections(out: Path, keys=DEM_PARTS) -> list:
         if data.get("state") in ("passed", "failed"):
             found.append((section, data.get("state"), data.get("wall_time")))
     if not found and not sections_dir.is_dir():
-        raise ValueError(f"`DIR` {str(out)!r} is neither a report directory (no sections/) nor a yade-run directory "
-                         f"(no scenes.json); give the --out of `saltation report` or of `saltation yade-export`")
+        raise ValueError(f"`DIR` {str(out)!r} holds no finished part among {', '.join(keys)} and is no yade-run "
+                         f"directory either (neither sections/ nor scenes.json); give the --out of `saltation "
+                         f"report` or of `saltation yade-export`")
     if not found:
         raise ValueError(f"`DIR` {str(out)!r} holds no finished part among {', '.join(keys)} (no "
                          f"sections/<part>.json of a part that ran to its end); run `saltation report --out "

@@ -122,12 +122,12 @@ def test_compare_on_a_directory_of_neither_kind_is_one_line(tmp_path, capsys):
     (tmp_path / "d").mkdir()
     code, out, err = _saltation(["compare", str(tmp_path / "d")], capsys)
     assert code == 2 and out == ""
-    assert err == (f"saltation compare: error: `DIR` {str(tmp_path / 'd')!r} is neither a report directory (no "
-                   f"sections/) nor a yade-run directory (no scenes.json); give the --out of `saltation report` or "
-                   f"of `saltation yade-export`\n")
+    assert err == (f"saltation compare: error: `DIR` {str(tmp_path / 'd')!r} holds no finished part among rebound, "
+                   f"sequences, sticking, speed and is no yade-run directory either (neither sections/ nor "
+                   f"scenes.json); give the --out of `saltation report` or of `saltation yade-export`\n")
     code, out, err = _saltation(["compare", str(tmp_path / "none")], capsys)
-    assert code == 2 and err == (f"saltation compare: error: `DIR` must be a report directory or a yade-run "
-                                 f"directory (got {str(tmp_path / 'none')!r}, which does not exist)\n")
+    assert code == 2 and err == (f"saltation compare: error: `DIR` must be a report directory (got "
+                                 f"{str(tmp_path / 'none')!r}, which does not exist), or a yade-run directory\n")
 
 
 def test_compare_out_only_for_a_yade_run_directory(tmp_path, capsys):
