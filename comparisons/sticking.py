@@ -781,13 +781,13 @@ def run(preset, workdir) -> Section:
     setup = setup_for(preset)
     section = Section(KEY, TITLE)
     base = dem_runs.case_params(preset)
-    # the paper's Fig. 4 point and check belong to the default case only
-    fig4_case = base.to_dict() == SaltationParams().to_dict()
+    # the paper's Fig. 4 point and check belong to the default case only (the part sets u* itself)
+    fig4_case = base.replace(flow={"u_star": FIG4_U_STAR}) == SaltationParams()
     sigma_rels = (base.bed.sigma_rel,) + tuple(s for s in SIGMA_RELS[1:]
                                                if not math.isclose(s, base.bed.sigma_rel))
     if base.contact.wet:
         raise ValueError("the sticking part needs `contact.wet` = false (the DEM contact has one restitution)")
-    if base.numerics.max_jumps < JUMPS_WITHIN:
+    if fig4_case and base.numerics.max_jumps < JUMPS_WITHIN:
         raise ValueError(f"`numerics.max_jumps` must be >= {JUMPS_WITHIN} for the Fig. 4 check "
                          f"(got {base.numerics.max_jumps})")
     u_c = base.critical_shear_velocity
