@@ -77,8 +77,9 @@ def read_export(d: Path):
 
 
 def export_pairs(d: Path):
-    """(DemSetup, DemRun) of an export directory: each entry run by salt_core on its scene's spheres, with its YADE
-    result, and the number of exported spheres outside salt_core's bed and of entries whose DEM grain touched one."""
+    """(DemSetup, DemRun, spheres, entries) of an export directory: the DemRun pairs each entry run by salt_core on
+    its scene's spheres with its YADE result; ``spheres`` counts the exported spheres outside salt_core's bed,
+    ``entries`` the entries whose DEM grain touched one."""
     from salt_core.saltation import COLLISION_COLUMNS, bed_entries
 
     specs, results, about, params = read_export(d)
@@ -137,7 +138,7 @@ def _sticking_section(run) -> Section:
     return section
 
 
-def compare_export(d: Path, out: Path, progress=print) -> list:
+def compare_export(d: Path, out: Path) -> list:
     """Compare the export directory ``d`` with salt_core and write the sections as a report directory ``out``
     (``out/index.html``, ``out/sections/<part>.json`` and the figures); returns the report's PartResults."""
     from comparisons import rebound, sequences
