@@ -169,3 +169,28 @@ def test_a_fixed_bed_is_taken_as_given():
     run = simulate(p, np.random.default_rng(10), bed=pocket,
                    state0=[0.00005, 0.009, 0.00002, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     assert set(run.spheres[:, LAYER]) == {0} and len(run.spheres) % 3 == 0
+
+
+def test_an_exported_bed_carries_the_support_layer_under_its_margin_too():
+    from salt_core.saltation import bed_entries
+    from yade_scenes.export import scene_from_bed_entry
+
+    p = _params("hexagonal", u_star=0.06, numerics={"max_jumps": 5})
+    entry = bed_entries(p, np.random.default_rng(4), 1)[0]
+    spec = scene_from_bed_entry(entry, p, name="e0", margin_rings=1, margin_path=[(entry.state0[0] + 0.02,
+                                                                                   entry.state0[2])])
+    bed = spec.bed
+    depth = support_depth(p)
+    margin = [b for b in bed if b.margin]
+    assert len(margin) > 0 and len(margin) % 2 == 0
+    y0 = entry.sector.y0
+    # every margin sphere is followed by its support sphere, at the support level, in its site's hollow
+    for top, under in zip(margin[0::2], margin[1::2]):
+        assert top.site == under.site and under.centre[1] == pytest.approx(y0 - depth, abs=1e-15)
+        u = L.support_xz(entry.sector.kind, p.bed.diameter, entry.sector.origin_x, entry.sector.origin_z,
+                         entry.sector.theta, *top.site)
+        assert (under.centre[0], under.centre[2]) == pytest.approx(u, abs=1e-15)
+    assert [b.index for b in bed] == list(range(len(bed)))
+    c = np.array([b.centre for b in bed])
+    d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=2) + np.eye(len(c)) * 1e9
+    assert d.min() >= p.bed.diameter * (1.0 - 1e-12)

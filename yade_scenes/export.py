@@ -64,42 +64,50 @@ def path_sites(sector, points, width: float, exclude=()) -> np.ndarray:
     return np.array(sorted(found, key=lambda s: (s[1], s[0])), dtype=np.int64).reshape(-1, 2)
 
 
-def bed_spheres(sector, *, margin_rings: int = 1, margin_seed=0, path=(), path_width=None) -> tuple:
+def bed_spheres(sector, *, margin_rings: int = 1, margin_seed=0, path=(), path_width=None, support=0.0) -> tuple:
     """The sector's spheres (exact centres, indices 0..n−1) followed by the margin (flagged): the ring, then the
     sites within ``path_width`` [m] (default 2 d_b) of the horizontal ``path`` points ((x, z) [m]; a path a grain
     took over the edge of a smaller export). A path site's level is drawn from its own generator, seeded by
-    ``margin_seed`` and the site, so that exporting along a longer path keeps the spheres already there."""
+    ``margin_seed`` and the site, so that exporting along a longer path keeps the spheres already there. With a
+    support layer (``support`` > 0: its depth below the sector level [m], salt_core.bed.support_depth; the sector
+    then holds its own support spheres) each margin sphere is followed by its support sphere."""
     from salt_core import bed as sb
+    from salt_core import lattice as sl
 
     spheres = [BedSphere(index=k, centre=tuple(float(c) for c in sector.centres[k]), d=float(sector.d_b),
                          site=tuple(int(s) for s in sector.sites[k]))
                for k in range(sector.centres.shape[0])]
+
+    def add(i, j, level):
+        x, z = sb.site_xz(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta, int(i), int(j))
+        spheres.append(BedSphere(index=len(spheres), centre=(float(x), float(level), float(z)), d=float(sector.d_b),
+                                 site=(int(i), int(j)), margin=True))
+        if support > 0.0:
+            x, z = sl.support_xz(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta, int(i),
+                                 int(j))
+            spheres.append(BedSphere(index=len(spheres), centre=(float(x), float(sector.y0 - support), float(z)),
+                                     d=float(sector.d_b), site=(int(i), int(j)), margin=True))
+
     extra = margin_sites(sector, margin_rings)
     levels = np.empty(extra.shape[0])
     sb.draw_levels(np.random.default_rng(margin_seed), float(sector.y0), float(sector.sigma), levels)
-    n = len(spheres)
     for k, (i, j) in enumerate(extra):
-        x, z = sb.site_xz(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta, int(i), int(j))
-        spheres.append(BedSphere(index=n + k, centre=(float(x), float(levels[k]), float(z)), d=float(sector.d_b),
-                                 site=(int(i), int(j)), margin=True))
+        add(i, j, levels[k])
     if len(path):
         width = 2.0 * sector.d_b if path_width is None else float(path_width)
         base = int(np.random.default_rng(margin_seed).integers(2**62))
         level = np.empty(1)
-        n = len(spheres)
-        for k, (i, j) in enumerate(path_sites(sector, path, width, exclude=extra)):
+        for i, j in path_sites(sector, path, width, exclude=extra):
             sb.draw_levels(np.random.default_rng([base, int(i) + 2**31, int(j) + 2**31]), float(sector.y0),
                            float(sector.sigma), level)
-            x, z = sb.site_xz(sector.kind, sector.d_b, sector.origin_x, sector.origin_z, sector.theta, int(i), int(j))
-            spheres.append(BedSphere(index=n + k, centre=(float(x), float(level[0]), float(z)), d=float(sector.d_b),
-                                     site=(int(i), int(j)), margin=True))
+            add(i, j, level[0])
     return tuple(spheres)
 
 
 def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, t0=0.0, tc=DEFAULT_TC,
                      dt=None, t_max=0.5, margin_rings=1, margin_seed=0, law="viscel", stop=None,
                      sample_dt=0.0, contact_inertia="m", dt_free=None, force_interval=0.0,
-                     near_force_steps=1, margin_path=()) -> SceneSpec:
+                     near_force_steps=1, margin_path=(), support=0.0) -> SceneSpec:
     """A SceneSpec from the fields of a bed entry.
 
     Parameters
@@ -116,6 +124,7 @@ def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, 
     contact_inertia : "m" or "M", see SceneSpec (matters only with added mass on).
     dt_free, force_interval, near_force_steps : the free-flight step and the fluid force's refresh, see SceneSpec.
     margin_path : (x, z) points [m] along which the margin is widened (:func:`bed_spheres`).
+    support : depth of the bed's support layer below the sector level [m] (0: none), see :func:`bed_spheres`.
     """
     from salt_core import dynamics as dy
 
@@ -126,7 +135,8 @@ def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, 
     gravity = (model[dy.M_GX], model[dy.M_GY], model[dy.M_GZ])
     return SceneSpec(
         name=name, d_s=float(d_s), rho_s=float(rho_s), state0=tuple(float(s) for s in state0),
-        bed=bed_spheres(sector, margin_rings=margin_rings, margin_seed=margin_seed, path=margin_path),
+        bed=bed_spheres(sector, margin_rings=margin_rings, margin_seed=margin_seed, path=margin_path,
+                        support=support),
         gravity=gravity,
         model=model, contact=contact, dt=contact.tc / DEFAULT_DT_FRACTION if dt is None else float(dt),
         t_max=float(t_max), t0=float(t0), zone=tuple(float(z) for z in zone),
@@ -150,7 +160,7 @@ def scene_from_bed_entry(entry, params, *, name, margin_seed=0, **options) -> Sc
         name=name, sector=entry.sector, state0=entry.state0, model=saltation.model_vector(params),
         contact=(params.contact.restitution, params.contact.friction, params.contact.beta0),
         d_s=params.particle.diameter, rho_s=params.particle.density, zone=saltation.bed_zone(params),
-        t0=entry.t0, margin_seed=margin_seed, **options)
+        t0=entry.t0, margin_seed=margin_seed, support=saltation.support_depth(params), **options)
 
 
 def write_scenes(specs, path, *, about: dict | None = None) -> None:
