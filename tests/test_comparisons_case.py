@@ -12,17 +12,10 @@ import pytest
 
 from comparisons import config, dem_runs, sticking
 from comparisons.sections import Preset
+from test_comparisons_config import _saltation
 
 CASE = {"particle": {"diameter": 0.002}, "bed": {"diameter": 0.005}, "contact": {"restitution": 0.8}}
 EXAMPLE = Path(__file__).resolve().parent.parent / "examples" / "report_config.toml"
-
-
-def _saltation(argv, capsys):
-    from comparisons.cli import main
-    with pytest.raises(SystemExit) as exit_info:
-        main(list(argv))
-    out = capsys.readouterr()
-    return exit_info.value.code, out.out, out.err
 
 
 def _needs_yade():
