@@ -360,7 +360,8 @@ def run(preset, workdir) -> Section:
             # of the first impact, pays the first-call costs inside YADE and is left out
             warm = dataclasses.replace(specs[0], name="warm-up")
             t0 = time.perf_counter()
-            results = run_scenes([warm] + specs + wp_specs, workdir / "yade", processes=1, timeout=120.0)
+            results = run_scenes([warm] + specs + wp_specs, workdir / "yade", processes=1, timeout=120.0,
+                                 reuse=False)   # timed: never read from the scene cache
             startup = max(0.0, time.perf_counter() - t0 - sum(r.wall_time for r in results))
             wp_rows = dem_work_precision(results[1 + len(specs):], wp_owner, dem_params)
             for (regime, tc, k), res in zip(keys, results[1:1 + len(specs)]):

@@ -7,10 +7,18 @@ chunk of the scenes (start-up costs 1–2 s, a scene under a millisecond to buil
 ``start`` line before and a ``result`` line after each scene, so when a process dies (abort, segfault) or a scene
 exceeds ``timeout`` wall seconds, that scene is recorded as ``failed`` with the process's stderr and a new process
 continues with the next scene.
+
+Every scene that ends (any status but ``failed``) is written at once to ``WORKDIR/scenes/<key>.json``, ``key`` a
+digest of the scene's spec, the yade_scenes code, the scene script and the YADE executable; a later call with
+the same work directory reads those instead of running them again, so a batch killed half-way (even SIGKILL)
+loses only the scenes that were running. A failed scene is never stored: it runs again.
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import hashlib
 import json
 import os
 import shutil
@@ -23,13 +31,15 @@ from pathlib import Path
 
 from .spec import FORMAT, UNITS
 
-__all__ = ["SceneResult", "YadeNotFoundError", "find_yade", "launch_command", "clean_environment", "run_scenes", "write_results",
-           "read_results", "SCRIPT"]
+__all__ = ["SceneResult", "YadeNotFoundError", "find_yade", "launch_command", "clean_environment", "run_scenes",
+           "scene_key", "write_results", "read_results", "SCRIPT", "SCENE_CACHE"]
 
 SCRIPT = Path(__file__).with_name("scene_script.py")
 REPO_ROOT = Path(__file__).resolve().parent.parent
 STARTUP_ALLOWANCE = 30.0  # wall seconds a process may take before its first scene starts
 STDERR_TAIL = 4000
+SCENE_CACHE = "scenes"                 # sub-directory of the work directory holding one file per finished scene
+SCENE_CACHE_FORMAT = "saltation-scene-result/1"
 
 
 class YadeNotFoundError(RuntimeError):
@@ -137,6 +147,60 @@ class _Progress:
         return bool(lines)
 
 
+@functools.lru_cache(maxsize=None)
+def _code_digest(script) -> str:
+    """Digest of the code a scene's result depends on: yade_scenes' modules and the scene script."""
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")) + [Path(script)]:
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def scene_key(spec, yade: str, script=SCRIPT, legacy: bool = False) -> str:
+    """The cache key of ``spec``'s result: a digest of the spec (every field, its name too), the code, the scene
+    script, the launch and the YADE executable (its path, size and modification time)."""
+    st = os.stat(yade)
+    doc = {"format": SCENE_CACHE_FORMAT, "spec": spec.to_json(), "code": _code_digest(str(script)),
+           "legacy": bool(legacy), "yade": [os.path.realpath(yade), st.st_size, st.st_mtime_ns]}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:32]
+
+
+def _cached(path: Path, key: str) -> dict | None:
+    """The result record stored under ``path`` for ``key``, or None (missing, unreadable, another key)."""
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    if not isinstance(doc, dict) or doc.get("format") != SCENE_CACHE_FORMAT or doc.get("key") != key:
+        return None
+    return doc.get("record")
+
+
+def _store(path: Path, key: str, record: dict) -> None:
+    """Write one finished scene's record atomically (a temporary file of this thread, then a rename)."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+    tmp.write_text(json.dumps({"format": SCENE_CACHE_FORMAT, "key": key, "record": record}) + "\n")
+    os.replace(tmp, path)
+
+
+def _die_with_parent():
+    """preexec_fn: YADE gets SIGKILL when the thread that launched it ends (its launcher was killed), so that a
+    killed batch leaves no YADE process running on. Linux only; elsewhere nothing."""
+    if _PRCTL is not None:
+        _PRCTL(1, int(signal.SIGKILL))   # PR_SET_PDEATHSIG
+
+
+def _libc_prctl():
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+
+
+_PRCTL = _libc_prctl()   # looked up here, not in the forked child, which must not load libraries
+
+
 def _kill(proc):
     try:
         os.killpg(proc.pid, signal.SIGKILL)
@@ -146,11 +210,20 @@ def _kill(proc):
 
 
 def _run_chunk(yade, batch_path: Path, n: int, workdir: Path, tag: str, timeout: float, poll: float = 0.05,
-               script=SCRIPT, legacy: bool = False):
-    """Run all ``n`` scenes of one batch file, re-launching after crashes and time-outs; {index: record}."""
+               script=SCRIPT, legacy: bool = False, finished=None):
+    """Run all ``n`` scenes of one batch file, re-launching after crashes and time-outs; {index: record}.
+    ``finished(index, record)`` is called once for every scene the script reports, as soon as it is read."""
     progress_path = workdir / f"progress-{tag}.jsonl"
     progress_path.unlink(missing_ok=True)
     progress = _Progress(progress_path)
+    reported = set()
+
+    def report():
+        for i in [i for i in progress.results if i not in reported]:
+            reported.add(i)
+            if finished is not None:
+                finished(i, progress.results[i])
+
     done = {}
     first = 0
     launch = 0
@@ -164,19 +237,22 @@ def _run_chunk(yade, batch_path: Path, n: int, workdir: Path, tag: str, timeout:
                        else launch_command(yade, script, *args))
             proc = subprocess.Popen(command,
                                     stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL,
-                                    env=clean_environment(), cwd=str(workdir), start_new_session=True)
+                                    env=clean_environment(), cwd=str(workdir), start_new_session=True,
+                                    preexec_fn=_die_with_parent)
             last_change, limit = time.monotonic(), timeout + STARTUP_ALLOWANCE
             timed_out = False
             while proc.poll() is None:
                 time.sleep(poll)
                 if progress.update():
                     last_change, limit = time.monotonic(), timeout
+                    report()
                 if time.monotonic() - last_change > limit:
                     timed_out = True
                     _kill(proc)
                     break
             code = proc.returncode
         progress.update()
+        report()
         for i, rec in progress.results.items():
             if i >= first:
                 done[i] = rec
@@ -206,11 +282,13 @@ def _run_chunk(yade, batch_path: Path, n: int, workdir: Path, tag: str, timeout:
 
 
 def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, yade: str | None = None,
-               script=SCRIPT, legacy_launch: bool = False):
+               script=SCRIPT, legacy_launch: bool = False, reuse: bool = True):
     """Run ``specs`` (SceneSpec) in up to ``processes`` YADE processes; returns a SceneResult per spec, in order.
 
     ``timeout`` is the wall-time limit of one scene [s]. ``workdir`` receives the batch files, progress logs and
-    stderr of every process. Raises YadeNotFoundError when YADE is missing; a scene that fails does not raise.
+    stderr of every process, and ``scenes/<key>.json`` for every scene that ended (module docstring): with
+    ``reuse`` (the default) a scene found there is read, not run. ``reuse=False`` runs every scene (timings).
+    Raises YadeNotFoundError when YADE is missing; a scene that fails does not raise.
     ``script`` and ``legacy_launch`` (``yade -n -x script``, with YADE's servers) are for benchmarks of other
     scene scripts.
     """
@@ -223,23 +301,34 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
     exe = find_yade(yade)
     # absolute: YADE runs with the work directory as its cwd, where a relative path would point elsewhere
     workdir = Path(workdir).resolve()
-    workdir.mkdir(parents=True, exist_ok=True)
-    if not specs:
-        return []
-    k = min(processes, len(specs))
-    bounds = [round(i * len(specs) / k) for i in range(k + 1)]
+    cache = workdir / SCENE_CACHE
+    cache.mkdir(parents=True, exist_ok=True)
+    keys = [scene_key(spec, exe, script, legacy_launch) for spec in specs]
     records = {}
+    if reuse:
+        for i, key in enumerate(keys):
+            rec = _cached(cache / f"{key}.json", key)
+            if rec is not None:
+                records[i] = rec
+    todo = [i for i in range(len(specs)) if i not in records]
+    k = min(processes, len(todo))
+    bounds = [round(c * len(todo) / k) for c in range(k + 1)] if k else [0]
     errors = []
 
     def work(c):
-        lo, hi = bounds[c], bounds[c + 1]
+        chunk = todo[bounds[c]:bounds[c + 1]]
         batch = workdir / f"batch-{c}.json"
         batch.write_text(json.dumps({"format": FORMAT, "units": UNITS, "repo_root": str(REPO_ROOT),
-                                     "scenes": [s.to_json() for s in specs[lo:hi]]}))
+                                     "scenes": [specs[i].to_json() for i in chunk]}))
+
+        def finished(j, rec):
+            if rec.get("status") != "failed":
+                _store(cache / f"{keys[chunk[j]]}.json", keys[chunk[j]], rec)
+
         try:
-            for i, rec in _run_chunk(exe, batch, hi - lo, workdir, str(c), timeout, script=script,
-                                     legacy=legacy_launch).items():
-                records[lo + i] = rec
+            for j, rec in _run_chunk(exe, batch, len(chunk), workdir, str(c), timeout, script=script,
+                                     legacy=legacy_launch, finished=finished).items():
+                records[chunk[j]] = rec
         except BaseException as exc:  # pragma: no cover - reported below
             errors.append(exc)
 
@@ -253,6 +342,7 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
     out = []
     for i, spec in enumerate(specs):
         rec = dict(records.get(i, {"status": "failed", "message": "no result recorded"}))
+        rec.pop("event", None)
         rec.update(name=spec.name, index=i)
         out.append(SceneResult.from_record(rec))
     return out
