@@ -20,7 +20,7 @@ import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
-           "add_executor_arguments", "executor_from_args", "TaskProgress", "guarded"]
+           "add_executor_arguments", "executor_from_args", "TaskProgress", "guarded", "worker_name"]
 
 #: wall seconds allowed to reach a Dask scheduler before giving up
 DASK_CONNECT_TIMEOUT = 30.0
@@ -34,6 +34,16 @@ def guarded(fn, task):
         where = traceback.extract_tb(exc.__traceback__)[-1]
         text = " ".join(str(exc).split())
         return "failed", f"{type(exc).__name__}: {text} (at {os.path.basename(where.filename)}:{where.lineno})"
+
+
+def worker_name() -> str:
+    """Where this task runs, for its error messages: the Dask worker's address, else host and process id."""
+    try:
+        from distributed import get_worker
+        return get_worker().address
+    except (ImportError, ValueError):   # no distributed, or not inside a Dask task
+        import socket
+        return f"{socket.gethostname()} (process {os.getpid()})"
 
 
 class Executor:

@@ -22,9 +22,20 @@ The sweep file (TOML; every section but one of ``grid`` and ``points`` is option
     # [[points]]
     # "flow.u_star" = 0.08
 
+    [dem]                  # optional: a DEM cross-check of every point (YADE on the workers)
+    entries = 20           # bed entries per point, each run in salt_core and in YADE on one exported bed
+    entries_per_task = 5   # entries in one DEM task
+    tc = 3e-5              # ViscElMat contact time [s]
+    t_max = 0.5            # simulated time limit of a scene [s]
+
 Run ``k`` of every point uses the random stream ``SeedSequence(seed, spawn_key=(k,))`` (``SeedSequence(seed)
 .spawn(runs)[k]``), as :func:`salt_core.ensemble.run_ensembles` does: a point's numbers depend only on its
 parameters and the seed, never on the executor, the workers, the chunking or the order tasks finish in.
+
+DEM entry ``k`` of a point is the ``discard + 1``-th bed entry with a collision of the stream of run ``k`` (the
+trajectory of run ``k``, continued by new trajectories of that stream when it ends first), exported with the margin
+seed ``SeedSequence(seed, spawn_key=(k, DEM_MARGIN_KEY))``: again independent of executor and chunking. A DEM task
+on a worker where YADE is missing fails with a reason naming the worker; the other tasks finish.
 
 Statistics stream: a task returns one :class:`salt_core.ensemble.RunSummary` per run (a few numbers), never the
 jumps, so the memory of a sweep is that of one trajectory per worker whatever the number of runs per point.
@@ -36,6 +47,7 @@ Layout of the output directory (docs/sweeps.md describes every column)::
     points.csv, points.parquet  one row per point: its parameters and statistics with intervals
     runs.csv, runs.parquet      one row per run: its seed and summary
     failures.csv                the failed tasks with their reasons (header only when none failed)
+    dem.csv, dem.parquet        with [dem]: one row per DEM entry (first spheres, Δ rebound angle, why not compared)
     figure.png                  the main statistics against the first swept parameter
     log.txt                     executor and wall time of each session: the one file that differs between runs
 """
@@ -70,7 +82,12 @@ LOG = "log.txt"
 SWEEP_KEYS = {"seed": (0, "an integer in [0, 2^63)"), "runs": (20, "an integer in [1, 1e7]"),
               "runs_per_task": (10, "an integer in [1, 1e7]"), "confidence": (0.95, "a number in (0, 1)"),
               "discard": (DISCARD_JUMPS, "an integer in [0, 1e6]")}
-TOP_KEYS = ("sweep", "base", "grid", "points")
+TOP_KEYS = ("sweep", "base", "grid", "points", "dem")
+#: [dem] keys -> (default, what is allowed, unit, low, high, integer)
+DEM_KEYS = {"entries": (None, 1, 10 ** 6, True, ""), "entries_per_task": (10, 1, 10 ** 6, True, ""),
+            "tc": (3e-5, 0.0, 1e-2, False, "s"), "t_max": (0.5, 0.0, 100.0, False, "s")}
+#: spawn-key tag of the margin seeds of the DEM entries (run k's margin: SeedSequence(seed, spawn_key=(k, tag)))
+DEM_MARGIN_KEY = 0x44454D
 #: statistics of a point: column stem -> (RunSummary attribute, what)
 QUANTITIES = {"length_over_d_s": "length", "height_over_d_s": "height", "velocity_over_u_star": "velocity"}
 
@@ -83,14 +100,15 @@ class SweepError(ValueError):
 
 @dataclass(frozen=True)
 class Task:
-    """Runs ``first`` .. ``stop - 1`` of point ``point``."""
+    """Runs (``kind`` "runs") or DEM entries (``kind`` "dem") ``first`` .. ``stop - 1`` of point ``point``."""
     point: int
     first: int
     stop: int
+    kind: str = "runs"
 
     @property
     def id(self) -> str:
-        return f"p{self.point:05d}-r{self.first:07d}"
+        return f"p{self.point:05d}-{'r' if self.kind == 'runs' else 'd'}{self.first:07d}"
 
 
 @dataclass(frozen=True)
@@ -104,6 +122,7 @@ class SweepConfig:
     base: dict
     names: tuple
     values: tuple          # one tuple per point, aligned with ``names``
+    dem: dict | None = None   # the [dem] settings (every key of DEM_KEYS), None without a DEM cross-check
 
     @property
     def n_points(self) -> int:
@@ -122,13 +141,21 @@ class SweepConfig:
         return params_from_dict(self.point_dict(i))
 
     def tasks(self) -> list:
-        return [Task(i, a, min(a + self.runs_per_task, self.runs))
-                for i in range(self.n_points) for a in range(0, self.runs, self.runs_per_task)]
+        """The DEM tasks (first: they are the long ones), then the run tasks."""
+        dem = []
+        if self.dem is not None:
+            n, per = self.dem["entries"], self.dem["entries_per_task"]
+            dem = [Task(i, a, min(a + per, n), "dem") for i in range(self.n_points) for a in range(0, n, per)]
+        return dem + [Task(i, a, min(a + self.runs_per_task, self.runs))
+                      for i in range(self.n_points) for a in range(0, self.runs, self.runs_per_task)]
 
     def to_dict(self) -> dict:
-        return {"seed": self.seed, "runs": self.runs, "runs_per_task": self.runs_per_task,
-                "confidence": self.confidence, "discard": self.discard, "base": self.base,
-                "names": list(self.names), "values": [list(v) for v in self.values]}
+        out = {"seed": self.seed, "runs": self.runs, "runs_per_task": self.runs_per_task,
+               "confidence": self.confidence, "discard": self.discard, "base": self.base,
+               "names": list(self.names), "values": [list(v) for v in self.values]}
+        if self.dem is not None:
+            out["dem"] = dict(self.dem)
+        return out
 
     @property
     def digest(self) -> str:
@@ -170,6 +197,39 @@ def _sweep_number(name, value):
     if not ok:
         raise SweepError(f"[sweep] `{name}` must be {allowed} (got {value!r})")
     return value
+
+
+def _dem_settings(table, where) -> dict:
+    """The [dem] table checked, with the defaults filled in."""
+    for key in table:
+        if key not in DEM_KEYS:
+            raise SweepError(f"{where}: {_unknown(key, DEM_KEYS, '[dem]')}")
+    if "entries" not in table:
+        raise SweepError(f"{where}: [dem] must set `entries` (bed entries per point followed in YADE), e.g. "
+                         f"entries = 20")
+    out = {}
+    for key, (default, low, high, integer, unit) in DEM_KEYS.items():
+        value = table.get(key, default)
+        if integer:
+            ok = isinstance(value, int) and not isinstance(value, bool) and low <= value <= high
+            allowed = f"an integer in [{low}, {high:g}]"
+        else:
+            ok = (isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+                  and low < value <= high)
+            value = float(value) if ok else value
+            allowed = f"a number in ({low:g}, {high:g}] {unit}"
+        if not ok:
+            raise SweepError(f"{where}: [dem] `{key}` must be {allowed} (got {value!r}{' ' + unit if unit else ''})")
+        out[key] = value
+    return out
+
+
+def _check_dem_point(params) -> None:
+    """The exported scenes reproduce neither the wet restitution nor the Basset force: refuse them up front."""
+    for section, key in (("contact", "wet"), ("forces", "basset")):
+        if getattr(getattr(params, section), key):
+            raise ValueError(f"[dem] needs `{section}.{key}` = false (got true): the DEM scene cannot reproduce it; "
+                             f"set it to false or leave out [dem]")
 
 
 def load_sweep(path) -> SweepConfig:
@@ -230,10 +290,13 @@ def load_sweep(path) -> SweepConfig:
                              f"(set it to the base value there)")
         values = tuple(tuple(p[n] for n in names) for p in points)
 
-    cfg = SweepConfig(base=base, names=names, values=values, **numbers)
+    dem = _dem_settings(doc["dem"], where) if "dem" in doc else None
+    cfg = SweepConfig(base=base, names=names, values=values, dem=dem, **numbers)
     for i in range(cfg.n_points):
         try:
             p = cfg.params(i)
+            if dem is not None:
+                _check_dem_point(p)
         except (ValueError, TypeError) as exc:
             raise SweepError(f"{where}, point {i} ({_describe_point(cfg, i)}): {exc}") from None
         # the values as the parameters hold them (floats as floats), so the tables have one type a column
@@ -257,13 +320,16 @@ def _describe_point(cfg, i) -> str:
 # -- one task ------------------------------------------------------------------------------------------------------
 
 def run_task(payload: dict) -> list:
-    """The :class:`salt_core.ensemble.RunSummary` of runs ``first`` .. ``stop - 1`` of one point, as dicts.
+    """The :class:`salt_core.ensemble.RunSummary` of runs ``first`` .. ``stop - 1`` of one point, as dicts; for a
+    payload of ``kind`` "dem", :func:`run_dem_task`.
 
     ``payload``: ``params`` (nested dict), ``seed``, ``first``, ``stop``, ``discard``. Runs on a worker: the
     physics warnings were shown once when the sweep file was read.
     """
     from salt_core.ensemble import summarize_run
     from salt_core.params import PhysicsWarning, params_from_dict
+    if payload.get("kind") == "dem":
+        return run_dem_task(payload)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicsWarning)
         params = params_from_dict(payload["params"])
@@ -272,33 +338,93 @@ def run_task(payload: dict) -> list:
                 for k in range(payload["first"], payload["stop"])]
 
 
+def run_dem_task(payload: dict) -> list:
+    """DEM entries ``first`` .. ``stop - 1`` of one point (module docstring), each in salt_core and in YADE on one
+    exported bed (:func:`comparisons.dem_runs.identical_bed_pair`, widened where a grain goes over its edge), and
+    their first collisions compared (:func:`comparisons.rebound.first_impact`): one dict per entry.
+
+    ``payload`` as for :func:`run_task`, with ``dem`` (the [dem] settings). The scenes run in one YADE process in a
+    temporary directory of the worker. Raises YadeNotFoundError naming the worker when it has no YADE.
+    """
+    import tempfile
+
+    from comparisons import dem_runs, rebound
+    from comparisons.executors import worker_name
+    from salt_core.params import PhysicsWarning, params_from_dict
+    from salt_core.saltation import bed_entries
+    from yade_scenes.runner import YadeNotFoundError, find_yade, run_scenes
+    try:
+        find_yade()
+    except YadeNotFoundError as exc:
+        raise YadeNotFoundError(f"YADE not found on worker {worker_name()}: {exc}") from None
+    dem, seed, first, stop = payload["dem"], payload["seed"], payload["first"], payload["stop"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PhysicsWarning)
+        params = params_from_dict(payload["params"])
+    setup = dem_runs.DemSetup(preset="sweep", seed=seed, u_star=params.flow.u_star, n_entries=stop - first,
+                              tc=dem["tc"], t_max=dem["t_max"], sweep_tcs=(), n_sweep=0)
+    ks = list(range(first, stop))
+    entries = [bed_entries(params, np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(k,))),
+                           payload["discard"] + 1)[-1] for k in ks]
+    margin = [np.random.SeedSequence(seed, spawn_key=(k, DEM_MARGIN_KEY)) for k in ks]
+    made = [dem_runs.identical_bed_pair(setup, params, e, m, f"entry{k:07d}") for k, e, m in zip(ks, entries, margin)]
+    specs, records = [m[0] for m in made], [m[1] for m in made]
+    with tempfile.TemporaryDirectory(prefix="saltation-dem-") as tmp:
+        results = run_scenes(specs, tmp, processes=1, timeout=setup.timeout)
+        dem_runs.widen_and_rerun(specs, records, results,
+                                 lambda j, name, path, n: dem_runs.identical_bed_pair(setup, params, entries[j],
+                                                                                      margin[j], name, path, n),
+                                 tmp, 1, setup.timeout)
+    c = params.contact
+    out = []
+    for k, record, result in zip(ks, records, results):
+        impact = rebound.first_impact(record, result, (c.restitution, c.friction, c.beta0))
+        angle = impact.diff.get("angle_xy")
+        out.append({"entry": k, "scene_status": result.status, "sphere_salt_core": impact.sphere_ana,
+                    "sphere_dem": -1 if impact.sphere_dem is None else impact.sphere_dem,
+                    "compared": impact.compared, "regime": impact.regime,
+                    "d_angle_xy": None if angle is None or not math.isfinite(angle) else float(angle),
+                    "reason": impact.reason})
+    return out
+
+
 def _payload(cfg: SweepConfig, task: Task) -> dict:
-    return {"params": cfg.point_dict(task.point), "seed": cfg.seed, "first": task.first, "stop": task.stop,
-            "discard": cfg.discard}
+    payload = {"params": cfg.point_dict(task.point), "seed": cfg.seed, "first": task.first, "stop": task.stop,
+               "discard": cfg.discard}
+    if task.kind == "dem":
+        payload.update(kind="dem", dem=dict(cfg.dem))
+    return payload
 
 
 def _task_record(cfg: SweepConfig, task: Task, outcome) -> dict:
     state, value = outcome
-    return {"format": FORMAT, "task": task.id, "point": task.point, "runs": [task.first, task.stop],
+    span, results = ("entries", "dem") if task.kind == "dem" else ("runs", "summaries")
+    return {"format": FORMAT, "task": task.id, "kind": task.kind, "point": task.point, span: [task.first, task.stop],
             "status": state, "reason": "" if state == "ok" else str(value), "seed_entropy": cfg.seed,
             "spawn_keys": [[k] for k in range(task.first, task.stop)],
-            "summaries": value if state == "ok" else []}
+            results: value if state == "ok" else []}
 
 
 # -- the output directory ---------------------------------------------------------------------------------------
 
-def code_digest() -> str:
-    """Digest of the code that makes a run's numbers (salt_core's modules and this one)."""
+def code_digest(dem: bool = False) -> str:
+    """Digest of the code that makes a run's numbers (salt_core's modules and this one; with ``dem``, yade_scenes'
+    modules and the DEM comparison's too)."""
     import salt_core
+    import yade_scenes
     h = hashlib.sha256()
-    for p in sorted(Path(salt_core.__file__).parent.glob("*.py")) + [Path(__file__)]:
+    paths = sorted(Path(salt_core.__file__).parent.glob("*.py")) + [Path(__file__)]
+    if dem:
+        here = Path(__file__).parent
+        paths += sorted(Path(yade_scenes.__file__).parent.glob("*.py")) + [here / "dem_runs.py", here / "rebound.py"]
+    for p in paths:
         h.update(p.name.encode())
         h.update(p.read_bytes())
     return h.hexdigest()[:16]
 
 
 def _manifest(cfg: SweepConfig) -> dict:
-    return {"format": FORMAT, "digest": cfg.digest, "code": code_digest(), "config": cfg.to_dict(),
+    return {"format": FORMAT, "digest": cfg.digest, "code": code_digest(cfg.dem is not None), "config": cfg.to_dict(),
             "tasks": [t.id for t in cfg.tasks()]}
 
 
@@ -370,7 +496,7 @@ class SweepResult:
     @property
     def tables(self) -> list:
         return [self.out / n for n in ("points.csv", "points.parquet", "runs.csv", "runs.parquet",
-                                       "failures.csv", "figure.png")]
+                                       "failures.csv", "figure.png", "dem.csv", "dem.parquet") if (self.out / n).exists()]
 
 
 def warm_up_payload(cfg: SweepConfig) -> dict:
@@ -438,8 +564,9 @@ def point_rows(cfg: SweepConfig, records: list) -> dict:
     by_point = [[] for _ in range(cfg.n_points)]
     failed = [0] * cfg.n_points
     for rec in records:
-        by_point[rec["point"]].extend(RunSummary(**s) for s in rec["summaries"])
-        failed[rec["point"]] += rec["status"] != "ok"
+        if rec["kind"] == "runs":
+            by_point[rec["point"]].extend(RunSummary(**s) for s in rec["summaries"])
+            failed[rec["point"]] += rec["status"] != "ok"
     cols: dict = {"point": list(range(cfg.n_points))}
     for j, name in enumerate(cfg.names):
         cols[name] = [v[j] for v in cfg.values]
@@ -459,10 +586,48 @@ def point_rows(cfg: SweepConfig, records: list) -> dict:
         for regime, _ in REGIMES:   # the share of a run's time in each regime of motion, over the runs
             row.update(_interval_columns(f"{regime}_time_share",
                                          mean_interval([getattr(r, f"{regime}_share") for r in runs], cfg.confidence)))
+        if cfg.dem is not None:
+            row.update(_dem_columns(cfg, [rec for rec in records if rec["kind"] == "dem" and rec["point"] == i]))
         rows.append(row)
     for key in rows[0]:
         cols[key] = [r[key] for r in rows]
     return cols
+
+
+def _dem_columns(cfg: SweepConfig, records: list) -> dict:
+    """A point's DEM columns: entries done, failed DEM tasks, the share of entries whose first contact is with the
+    same sphere in both models (Wilson interval over the entries whose scene did not fail) and the median
+    |Δ rebound angle, x–y plane| [deg] over the compared entries (distribution-free interval)."""
+    from salt_core.analysis import wilson_interval
+    rows = [r for rec in records for r in rec["dem"]]
+    judged = [r for r in rows if r["scene_status"] != "failed" and r["sphere_salt_core"] >= 0]
+    same = sum(r["sphere_dem"] == r["sphere_salt_core"] for r in judged)
+    out = {"dem_entries": cfg.dem["entries"], "dem_entries_done": len(rows),
+           "dem_tasks_failed": sum(rec["status"] != "ok" for rec in records),
+           "dem_compared": sum(r["compared"] for r in rows)}
+    out.update(_interval_columns("dem_same_first_sphere_share", (*wilson_interval(same, len(judged), cfg.confidence),
+                                                                 len(judged)), "entries"))
+    angles = [abs(r["d_angle_xy"]) for r in rows if r["compared"] and r["d_angle_xy"] is not None]
+    median, lo, hi, n = median_interval(angles, cfg.confidence)
+    stem = "dem_abs_d_rebound_angle"
+    out.update({f"{stem}_median": median, f"{stem}_ci_low": lo, f"{stem}_ci_high": hi, f"{stem}_n": n})
+    return out
+
+
+def median_interval(values, confidence: float) -> tuple:
+    """(median, lo, hi, n): the sample median and the distribution-free interval [x_(r), x_(n+1-r)] of the
+    order statistics, r the largest rank with P(B <= r - 1) <= (1 - confidence)/2 for B ~ Binomial(n, 1/2)
+    (coverage at least ``confidence``); NaN bounds when n is too small for any r >= 1, NaN for n = 0."""
+    from scipy.stats import binom
+    x = np.sort(np.asarray(values, dtype=float))
+    n = len(x)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    alpha = 0.5 * (1.0 - confidence)
+    r = int(np.searchsorted(binom.cdf(np.arange(n), n, 0.5), alpha, side="right"))   # ranks with cdf(r-1) <= alpha
+    if r < 1:
+        return float(np.median(x)), math.nan, math.nan, n
+    return float(np.median(x)), float(x[r - 1]), float(x[n - r]), n
 
 
 def _interval_columns(stem, stat, count="n") -> dict:
@@ -478,7 +643,7 @@ def run_rows(cfg: SweepConfig, records: list) -> dict:
     renamed = {"length": "length_over_d_s", "height": "height_over_d_s", "velocity": "velocity_over_u_star"}
     cols = {"point": [], "run": [], "seed_entropy": [], "spawn_key": []}
     cols.update({renamed.get(n, n): [] for n in names})
-    for rec in records:
+    for rec in (r for r in records if r["kind"] == "runs"):
         for k, summary in zip(range(*rec["runs"]), rec["summaries"]):
             cols["point"].append(rec["point"])
             cols["run"].append(k)
@@ -489,10 +654,24 @@ def run_rows(cfg: SweepConfig, records: list) -> dict:
     return cols
 
 
+def dem_rows(records: list) -> dict:
+    """The DEM table as {column: values}: one row per DEM entry of the finished DEM tasks."""
+    names = ("entry", "scene_status", "sphere_salt_core", "sphere_dem", "compared", "regime", "d_angle_xy", "reason")
+    cols = {"point": [], **{n: [] for n in names}}
+    for rec in (r for r in records if r["kind"] == "dem"):
+        for row in rec["dem"]:
+            cols["point"].append(rec["point"])
+            for n in names:
+                cols[n].append(math.nan if row[n] is None else row[n])
+    return cols
+
+
 def failure_rows(records: list) -> dict:
+    """The failed tasks; a DEM task's runs are those whose streams its entries come from (its entries' numbers)."""
     bad = [r for r in records if r["status"] != "ok"]
-    return {"task": [r["task"] for r in bad], "point": [r["point"] for r in bad],
-            "first_run": [r["runs"][0] for r in bad], "last_run": [r["runs"][1] - 1 for r in bad],
+    span = [r["runs" if r["kind"] == "runs" else "entries"] for r in bad]
+    return {"task": [r["task"] for r in bad], "kind": [r["kind"] for r in bad], "point": [r["point"] for r in bad],
+            "first_run": [a for a, _ in span], "last_run": [b - 1 for _, b in span],
             "reason": [r["reason"] for r in bad]}
 
 
@@ -507,7 +686,8 @@ def _arrow_table(cols: dict):
         elif values and all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) for v in values):
             arrays[name] = pa.array(values, pa.int64())
         elif not values:
-            arrays[name] = pa.array([], pa.string() if name in ("task", "reason") else pa.int64())
+            arrays[name] = pa.array([], pa.string() if name in ("task", "kind", "reason", "scene_status", "regime")
+                                    else pa.int64())
         else:
             arrays[name] = pa.array([float(v) for v in values], pa.float64())
     return pa.table(arrays)
@@ -536,6 +716,8 @@ def write_tables(cfg: SweepConfig, out: Path, records: list) -> None:
     _write_table(points, out, "points")
     _write_table(run_rows(cfg, records), out, "runs")
     _write_table(failure_rows(records), out, "failures", parquet=False)
+    if cfg.dem is not None:
+        _write_table(dem_rows(records), out, "dem")
     write_atomically(out / "figure.png", figure_png(cfg, points))
 
 
@@ -612,14 +794,17 @@ def sweep_command(args) -> int:
     check_output(out, cfg, args.resume)
     args.kept = (f"the finished tasks are in {str(out / TASKS_DIR)!r}; `--resume` finishes the sweep")
     with executor_from_args(args) as executor:
-        n_tasks = len(cfg.tasks())
-        print(f"sweep: {cfg.n_points} points x {cfg.runs} runs = {n_tasks} tasks of up to {cfg.runs_per_task} "
-              f"runs, on {executor.name}; writing {out}", flush=True)
+        tasks = cfg.tasks()
+        n_dem = sum(t.kind == "dem" for t in tasks)
+        dem = (f" and {n_dem} DEM tasks of up to {cfg.dem['entries_per_task']} of its {cfg.dem['entries']} bed "
+               f"entries" if n_dem else "")
+        print(f"sweep: {cfg.n_points} points x {cfg.runs} runs = {len(tasks) - n_dem} tasks of up to "
+              f"{cfg.runs_per_task} runs{dem}, on {executor.name}; writing {out}", flush=True)
         result = run_sweep(cfg, out, executor, resume=args.resume)
     kept = result.n_tasks - result.ran
     line = (f"sweep: {result.n_tasks} tasks ({result.ran} run now{f', {kept} kept from before' if kept else ''}) "
             f"in {result.wall_time:.1f} s; wrote {out / 'points.csv'}, points.parquet, runs.csv, runs.parquet, "
-            f"figure.png")
+            f"figure.png{', dem.csv, dem.parquet' if n_dem else ''}")
     print(line)
     if result.failed:
         print(f"saltation sweep: {len(result.failed)} of {result.n_tasks} tasks failed (first: {result.failed[0]['task']}"

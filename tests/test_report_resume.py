@@ -1,7 +1,14 @@
-"""`saltation report --resume`: the parts an earlier report finished are kept, the others run."""
+"""`saltation report --resume`: the parts an earlier report finished are kept, the others run; a part killed in the
+middle runs only its unfinished YADE scenes again."""
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 import types
+from pathlib import Path
 
 import pytest
 
@@ -69,3 +76,63 @@ def test_resume_reruns_a_part_whose_figure_is_gone(tmp_path):
     CALLS.clear()
     write_report(preset, tmp_path, parts=parts, progress=lambda line: None, resume=True)
     assert CALLS == ["two"]
+
+
+def _yade_processes_of(directory) -> list:
+    """Pids of the processes whose command line names a file under ``directory`` (YADE's batch files)."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        try:
+            if proc.name.isdigit() and str(directory) in (proc / "cmdline").read_bytes().decode(errors="replace"):
+                found.append(int(proc.name))
+        except OSError:
+            pass
+    return found
+
+
+def _started_scenes(work) -> list:
+    """Names of the scenes YADE started, from every progress file under ``work`` (a run of scenes rewrites them)."""
+    return sorted(rec["name"] for path in Path(work).rglob("progress-*.jsonl")
+                  for rec in map(json.loads, path.read_text().splitlines()) if rec["event"] == "start")
+
+
+@pytest.mark.yade
+@pytest.mark.slow
+def test_a_report_killed_in_the_rebound_part_runs_only_its_unfinished_scenes_again(tmp_path):
+    from yade_scenes.runner import SCENE_CACHE, find_yade
+    find_yade()
+    config = tmp_path / "dem.toml"
+    config.write_text("[dem]\nn_entries = 3\n")
+    cmd = [sys.executable, "-m", "comparisons.cli", "report", "--preset", "tiny", "--parts", "rebound",
+           "--processes", "1", "--config", str(config), "--out"]
+    whole = subprocess.run(cmd + [str(tmp_path / "whole")], capture_output=True, text=True, timeout=600)
+    assert whole.returncode == 0, whole.stderr
+    n_scenes = len(_started_scenes(tmp_path / "whole" / "work"))
+
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(cmd + [str(killed)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    scenes = killed / "work" / "dem_runs"
+    try:
+        deadline = time.monotonic() + 300
+        while not list(scenes.glob(f"entries-*/{SCENE_CACHE}/*.json")) and time.monotonic() < deadline:
+            time.sleep(0.005)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    kept = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in scenes.rglob(f"{SCENE_CACHE}/*.json")}
+    kept_names = sorted(json.loads(data)["record"]["name"] for data, _ in kept.values())
+    entries = sorted(f"entry{k:04d}" for k in range(3))
+    assert 1 <= len(kept) < 3 and set(kept_names) < set(entries), "the kill must land among the entry scenes"
+    assert not list(scenes.glob("entries-*.json")) and not (killed / "sections" / "rebound.json").exists()
+    time.sleep(0.5)
+    assert not _yade_processes_of(killed), "YADE must die with the killed report"
+
+    done = subprocess.run(cmd + [str(killed), "--resume"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    started = _started_scenes(killed / "work")
+    assert [n for n in started if n.startswith("entry") and "_" not in n] == sorted(set(entries) - set(kept_names))
+    assert len(started) == n_scenes - len(kept)            # every scene but the kept ones ran, each once
+    assert {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in kept} == kept   # and those were not rewritten
+    a, b = (json.loads((d / "sections" / "rebound.json").read_text()) for d in (tmp_path / "whole", killed))
+    assert a["tables"] == b["tables"] and a["checks"] == b["checks"]
