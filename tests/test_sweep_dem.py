@@ -1,0 +1,120 @@
+"""`saltation sweep` with a [dem] section: DEM tasks per point next to the run tasks; a worker without YADE fails
+its DEM tasks only, naming itself; the same DEM rows whatever the executor and chunking; bad [dem] input."""
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+from comparisons import executors, sweep
+
+SWEEP = """
+[sweep]
+seed = 3
+runs = 4
+runs_per_task = 2
+
+[base.numerics]
+max_jumps = 20
+
+[grid]
+"flow.u_star" = [0.07, 0.09]
+{dem}
+"""
+DEM = "[dem]\nentries = {entries}\nentries_per_task = {per_task}\n"
+
+
+def _config(tmp_path, name, dem="") -> sweep.SweepConfig:
+    path = tmp_path / name
+    path.write_text(SWEEP.format(dem=dem))
+    return sweep.load_sweep(path)
+
+
+def _table(path) -> dict:
+    import pyarrow.parquet as pq
+    return pq.read_table(path).to_pydict()
+
+
+def test_a_worker_without_yade_fails_the_dem_tasks_only_and_names_itself(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    import logging
+    cfg = _config(tmp_path, "dem.toml", DEM.format(entries=2, per_task=1))
+    plain = _config(tmp_path, "plain.toml")
+    sweep.run_sweep(plain, tmp_path / "plain", executors.SerialExecutor(), terminal=False)
+    # the workers' PATH without the directories that hold a `yade`
+    path = os.pathsep.join(d for d in os.environ.get("PATH", "").split(os.pathsep) if not (Path(d) / "yade").exists())
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                  silence_logs=logging.ERROR, env={"PATH": path}) as cluster:
+        with executors.DaskExecutor(scheduler=cluster.scheduler_address) as dask:
+            workers = set(dask._client.nthreads())
+            result = sweep.run_sweep(cfg, tmp_path / "out", dask, terminal=False)
+    dem_tasks = [t.id for t in cfg.tasks() if t.kind == "dem"]
+    assert sorted(r["task"] for r in result.failed) == sorted(dem_tasks) and len(dem_tasks) == 4
+    for record in result.failed:
+        match = re.fullmatch(r"YadeNotFoundError: YADE not found on worker (\S+): YADE executable 'yade' not found "
+                             r"on PATH; install it with `apt-get install -y yade` \(Debian/Ubuntu\) or give the path "
+                             r"of a YADE executable \(at sweep\.py:\d+\)", record["reason"])
+        assert match and match.group(1) in workers, record["reason"]
+    points = _table(tmp_path / "out" / "points.parquet")
+    assert points["runs_done"] == [4, 4] and points["tasks_failed"] == [0, 0]
+    assert points["dem_tasks_failed"] == [2, 2] and points["dem_entries_done"] == [0, 0]
+    # the runs are those of the same sweep without [dem], to the byte
+    assert (tmp_path / "out" / "runs.parquet").read_bytes() == (tmp_path / "plain" / "runs.parquet").read_bytes()
+    failures = (tmp_path / "out" / "failures.csv").read_text().splitlines()
+    assert failures[0] == '"task","kind","point","first_run","last_run","reason"' and len(failures) == 5
+    assert all(',"dem",' in line for line in failures[1:])
+
+
+@pytest.mark.yade
+def test_the_dem_rows_do_not_depend_on_the_executor_or_the_chunking(tmp_path):
+    from yade_scenes.runner import find_yade
+    find_yade()
+    serial = _config(tmp_path, "a.toml", DEM.format(entries=2, per_task=2))
+    chunked = _config(tmp_path, "b.toml", DEM.format(entries=2, per_task=1))
+    sweep.run_sweep(serial, tmp_path / "serial", executors.SerialExecutor(), terminal=False)
+    with executors.ProcessExecutor(2) as pool:
+        result = sweep.run_sweep(chunked, tmp_path / "pool", pool, terminal=False)
+    assert not result.failed
+    for name in ("dem.csv", "dem.parquet", "points.csv", "points.parquet"):
+        assert (tmp_path / "serial" / name).read_bytes() == (tmp_path / "pool" / name).read_bytes(), name
+    a, pa = _table(tmp_path / "serial" / "dem.parquet"), _table(tmp_path / "serial" / "points.parquet")
+    assert a["point"] == [0, 0, 1, 1] and a["entry"] == [0, 1, 0, 1] and pa["dem_entries_done"] == [2, 2]
+    # the columns are the rows counted: same first sphere over the judged entries, the median over the compared
+    for i in range(2):
+        rows = [k for k, p in enumerate(a["point"]) if p == i]
+        same = sum(a["sphere_dem"][k] == a["sphere_salt_core"][k] for k in rows)
+        assert pa["dem_same_first_sphere_share_entries"][i] == 2
+        assert pa["dem_same_first_sphere_share_mean"][i] == same / 2
+        compared = sorted(abs(a["d_angle_xy"][k]) for k in rows if a["compared"][k])
+        assert pa["dem_abs_d_rebound_angle_n"][i] == len(compared)
+        if compared:
+            assert pa["dem_abs_d_rebound_angle_median"][i] == pytest.approx(sum(compared) / len(compared))
+
+
+def test_the_median_interval_is_that_of_the_order_statistics():
+    # n = 10, 95 %: P(B <= 1) = 11/1024 <= 0.025 < P(B <= 2) = 56/1024, so r = 2: [x_(2), x_(9)]
+    assert sweep.median_interval(list(range(10, 0, -1)), 0.95) == (5.5, 2.0, 9.0, 10)
+    # n = 5: P(B <= 0) = 1/32 > 0.025, no interval at 95 % (one at 90 %: [x_(1), x_(5)])
+    m, lo, hi, n = sweep.median_interval([3.0, 1.0, 2.0, 5.0, 4.0], 0.95)
+    assert (m, n) == (3.0, 5) and lo != lo and hi != hi
+    assert sweep.median_interval([3.0, 1.0, 2.0, 5.0, 4.0], 0.9) == (3.0, 1.0, 5.0, 5)
+    assert sweep.median_interval([], 0.95)[3] == 0
+
+
+@pytest.mark.parametrize("dem,message", [
+    ("[dem]\nentries_per_task = 2\n", "[dem] must set `entries` (bed entries per point followed in YADE), e.g. "
+                                      "entries = 20"),
+    ("[dem]\nentries = 0\n", "[dem] `entries` must be an integer in [1, 1e+06] (got 0)"),
+    ("[dem]\nentries = 2\ntc = -1e-5\n", "[dem] `tc` must be a number in (0, 0.01] s (got -1e-05 s)"),
+    ("[dem]\nentries = 2\nentry = 3\n", "unknown key 'entry' in [dem]; did you mean 'entries'?"),
+    ("[dem]\nentries = 2\n[base.contact]\nwet = true\n",
+     "point 0 (flow.u_star = 0.07): [dem] needs `contact.wet` = false (got true): the DEM scene cannot reproduce "
+     "it; set it to false or leave out [dem]"),
+])
+def test_bad_dem_settings_are_one_line_naming_the_key(tmp_path, dem, message):
+    path = tmp_path / "s.toml"
+    path.write_text(SWEEP.format(dem=dem))
+    with pytest.raises(sweep.SweepError) as err:
+        sweep.load_sweep(path)
+    assert message in str(err.value) and "\n" not in str(err.value)
