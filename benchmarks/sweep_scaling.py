@@ -3,9 +3,11 @@
     .venv/bin/python benchmarks/sweep_scaling.py [--tasks 8] [--rounds 2] [--jumps 1000000]
 
 1. The same sweep (tasks of at least a second each) on 1 process, a pool of 2 processes and a local Dask cluster of
-   2 workers, in turns, ``--rounds`` times; prints the best wall time of each and the ratios 1 process / pool
-   (issue #20 asks >= 1.8 on 2 cores) and Dask / pool (within 15 %), and that the tables are identical. On a
-   shared machine only the ratios of one run mean anything.
+   2 workers (with the settings of ``executors.LOCAL_DASK_CONFIG``, and with Dask's own), in turns, ``--rounds``
+   times; prints the best wall time of each and the ratios 1 process / pool (issue #20 asks >= 1.8 on 2 cores) and
+   Dask / pool (within 15 %), and that the tables are identical. Every executor has its kernels loaded before its
+   timed sweep; the start-up (cluster start, kernel loading) is printed beside it. On a shared machine only the
+   ratios of one run mean anything.
 2. A point of at least ``--jumps`` jumps in total (runs of up to 2000 jumps) and one of a tenth as many, each in a fresh process
    in this one process's executor; prints the peak resident memory of both: the statistics stream (a task keeps
    a few numbers per run), so the peak is that of one run, whatever the number of jumps a point.
@@ -71,25 +73,50 @@ def executors_side_by_side(tmp: Path, n_tasks: int, rounds: int) -> None:
     # one task: 25 runs of 2000 jumps (about a second or more on one core)
     config = _write(tmp, "scaling.toml", runs=25 * n_tasks // 2, per_task=25, jumps=JUMPS_PER_RUN,
                     restitutions="[0.6, 0.8]")
-    executors.SerialExecutor().warm_up(sweep.run_task, sweep.warm_up_payload(sweep.load_sweep(config)))
+    cfg = sweep.load_sweep(config)
+    t0 = time.perf_counter()
+    executors.SerialExecutor().warm_up(sweep.run_task, sweep.warm_up_payload(cfg))
+    here = time.perf_counter() - t0
+
+    def dask_defaults():
+        tuned, executors.LOCAL_DASK_CONFIG = executors.LOCAL_DASK_CONFIG, {}
+        try:
+            return executors.DaskExecutor(local_workers=2)
+        finally:
+            executors.LOCAL_DASK_CONFIG = tuned
+
     kinds = {"1 process": lambda: executors.SerialExecutor(),
              "pool of 2 processes": lambda: executors.ProcessExecutor(2),
-             "local Dask, 2 workers": lambda: executors.DaskExecutor(local_workers=2)}
+             "local Dask, 2 workers": lambda: executors.DaskExecutor(local_workers=2),
+             "local Dask, its defaults": dask_defaults}
     best = {k: float("inf") for k in kinds}
+    start = {k: float("inf") for k in kinds}
+    warm = {k: float("inf") for k in kinds}
     tables = {}
     for r in range(rounds):
         for kind, make in kinds.items():
-            out = tmp / f"{kind.replace(' ', '_')}-{r}"
-            with make() as ex:   # a cluster starts outside the timed sweep, as a running one would have
+            out = tmp / f"{kind.replace(' ', '_').replace(',', '')}-{r}"
+            t0 = time.perf_counter()
+            with make() as ex:
+                t1 = time.perf_counter()
+                # the kernels are loaded where the tasks run before the timed sweep, for every executor alike: this
+                # process's were loaded above (the pool's forks inherit them), each Dask worker loads its own
+                ex.warm_up(sweep.run_task, sweep.warm_up_payload(cfg))
+                t2 = time.perf_counter()
                 best[kind] = min(best[kind], _timed_sweep(config, out, ex))
+            start[kind], warm[kind] = min(start[kind], t1 - t0), min(warm[kind], t2 - t1)
             tables[kind] = (out / "points.csv").read_bytes()
     one_task = best["1 process"] / n_tasks
-    print(f"{n_tasks} tasks of about {one_task:.2f} s on one core; best of {rounds} rounds, wall seconds:")
+    print(f"{n_tasks} tasks of about {one_task:.2f} s on one core; best of {rounds} rounds, wall seconds of the "
+          f"sweep (start-up before it):")
     for kind, t in best.items():
-        print(f"  {kind:<24} {t:7.2f} s")
+        first = f"kernels loaded in this process {here:.2f} s" if kind in ("1 process", "pool of 2 processes") \
+            else f"cluster start {start[kind]:.2f} s, kernels loaded on its workers {warm[kind]:.2f} s"
+        print(f"  {kind:<24} {t:7.2f} s   ({first})")
     pool = best["pool of 2 processes"]
     print(f"  1 process / pool of 2:  {best['1 process'] / pool:.2f}x  (asked: >= 1.8)")
-    print(f"  Dask 2 workers / pool:  {best['local Dask, 2 workers'] / pool:.3f}  (asked: within 1.15)")
+    print(f"  Dask 2 workers / pool:  {best['local Dask, 2 workers'] / pool:.3f}  (asked: within 1.15; with Dask's "
+          f"default settings {best['local Dask, its defaults'] / pool:.3f})")
     print(f"  identical points tables: {'yes' if len(set(tables.values())) == 1 else 'NO'}")
 
 
@@ -114,11 +141,13 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", type=int, default=8, help="tasks of the scaling sweep (default 8)")
     parser.add_argument("--rounds", type=int, default=2, help="rounds of the three executors (default 2)")
-    parser.add_argument("--jumps", type=int, default=1_000_000, help="jumps of the memory point (default 1e6)")
+    parser.add_argument("--jumps", type=int, default=1_000_000, help="jumps of the memory point (default 1e6; 0: "
+                                                                      "no memory measurement)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         executors_side_by_side(Path(tmp), args.tasks, args.rounds)
-        memory_of_a_point(Path(tmp), args.jumps)
+        if args.jumps:
+            memory_of_a_point(Path(tmp), args.jumps)
     print(f"(this process: peak {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB)")
 
 

@@ -24,6 +24,13 @@ __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "mak
 
 #: wall seconds allowed to reach a Dask scheduler before giving up
 DASK_CONNECT_TIMEOUT = 30.0
+#: Dask settings of the local clusters started here: no statistical profiler, and the event-loop tick and the
+#: memory and system monitors at 1-2 s instead of 20-500 ms. An idle worker then costs a few thousandths of a core
+#: instead of a few hundredths (and the scheduler process as much), which on a 2-core machine is taken from the tasks.
+#: docs/sweeps.md gives the same settings for the workers of a cluster started with `dask worker`.
+LOCAL_DASK_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                     "distributed.worker.memory.monitor-interval": "1s",
+                     "distributed.admin.system-monitor.interval": "2s"}
 
 
 def guarded(fn, task):
@@ -144,9 +151,13 @@ class DaskExecutor(Executor):
             if not (isinstance(local_workers, int) and local_workers >= 1):
                 raise ValueError(f"`local_workers` must be an integer >= 1 (got {local_workers!r})")
             import logging
-            self._cluster = distributed.LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True,
-                                                     dashboard_address=None, silence_logs=logging.ERROR)
-            self._client = distributed.Client(self._cluster, set_as_default=False)
+
+            import dask
+            with dask.config.set(LOCAL_DASK_CONFIG):   # read by the scheduler and nannies here, sent to the workers
+                self._cluster = distributed.LocalCluster(n_workers=local_workers, threads_per_worker=1,
+                                                         processes=True, dashboard_address=None,
+                                                         silence_logs=logging.ERROR)
+                self._client = distributed.Client(self._cluster, set_as_default=False)
             self.name = f"local Dask cluster of {local_workers} workers"
         self.workers = max(1, sum(self._client.nthreads().values()))
 

@@ -83,7 +83,7 @@ SWEEP_KEYS = {"seed": (0, "an integer in [0, 2^63)"), "runs": (20, "an integer i
               "runs_per_task": (10, "an integer in [1, 1e7]"), "confidence": (0.95, "a number in (0, 1)"),
               "discard": (DISCARD_JUMPS, "an integer in [0, 1e6]")}
 TOP_KEYS = ("sweep", "base", "grid", "points", "dem")
-#: [dem] keys -> (default, what is allowed, unit, low, high, integer)
+#: [dem] keys -> (default, low, high, integer or not, unit); numbers must be in (low, high], integers in [low, high]
 DEM_KEYS = {"entries": (None, 1, 10 ** 6, True, ""), "entries_per_task": (10, 1, 10 ** 6, True, ""),
             "tc": (3e-5, 0.0, 1e-2, False, "s"), "t_max": (0.5, 0.0, 100.0, False, "s")}
 #: spawn-key tag of the margin seeds of the DEM entries (run k's margin: SeedSequence(seed, spawn_key=(k, tag)))

@@ -102,7 +102,7 @@ def test_a_report_killed_in_the_rebound_part_runs_only_its_unfinished_scenes_aga
     from yade_scenes.runner import SCENE_CACHE, find_yade
     find_yade()
     config = tmp_path / "dem.toml"
-    config.write_text("[dem]\nn_entries = 3\n")
+    config.write_text("[dem]\nn_entries = 3\nt_max = 0.15\n")
     cmd = [sys.executable, "-m", "comparisons.cli", "report", "--preset", "tiny", "--parts", "rebound",
            "--processes", "1", "--config", str(config), "--out"]
     whole = subprocess.run(cmd + [str(tmp_path / "whole")], capture_output=True, text=True, timeout=600)

@@ -11,7 +11,6 @@ from yade_scenes.runner import SCENE_CACHE, _cached, _store, find_yade, run_scen
 from yade_scenes.spec import SceneSpec
 
 
-
 def started(workdir) -> list:
     """Names of the scenes YADE started in the last call (its progress files are rewritten by every call)."""
     return [rec["name"] for path in sorted(workdir.glob("progress-*.jsonl"))

@@ -25,9 +25,9 @@ max_jumps = 20
 DEM = "[dem]\nentries = {entries}\nentries_per_task = {per_task}\n"
 
 
-def _config(tmp_path, name, dem="") -> sweep.SweepConfig:
+def _config(tmp_path, name, dem="", u_stars="[0.07, 0.09]") -> sweep.SweepConfig:
     path = tmp_path / name
-    path.write_text(SWEEP.format(dem=dem))
+    path.write_text(SWEEP.format(dem=dem).replace("[0.07, 0.09]", u_stars))
     return sweep.load_sweep(path)
 
 
@@ -70,8 +70,8 @@ def test_a_worker_without_yade_fails_the_dem_tasks_only_and_names_itself(tmp_pat
 def test_the_dem_rows_do_not_depend_on_the_executor_or_the_chunking(tmp_path):
     from yade_scenes.runner import find_yade
     find_yade()
-    serial = _config(tmp_path, "a.toml", DEM.format(entries=2, per_task=2))
-    chunked = _config(tmp_path, "b.toml", DEM.format(entries=2, per_task=1))
+    serial = _config(tmp_path, "a.toml", DEM.format(entries=3, per_task=3), u_stars="[0.07]")
+    chunked = _config(tmp_path, "b.toml", DEM.format(entries=3, per_task=2), u_stars="[0.07]")
     sweep.run_sweep(serial, tmp_path / "serial", executors.SerialExecutor(), terminal=False)
     with executors.ProcessExecutor(2) as pool:
         result = sweep.run_sweep(chunked, tmp_path / "pool", pool, terminal=False)
@@ -79,17 +79,16 @@ def test_the_dem_rows_do_not_depend_on_the_executor_or_the_chunking(tmp_path):
     for name in ("dem.csv", "dem.parquet", "points.csv", "points.parquet"):
         assert (tmp_path / "serial" / name).read_bytes() == (tmp_path / "pool" / name).read_bytes(), name
     a, pa = _table(tmp_path / "serial" / "dem.parquet"), _table(tmp_path / "serial" / "points.parquet")
-    assert a["point"] == [0, 0, 1, 1] and a["entry"] == [0, 1, 0, 1] and pa["dem_entries_done"] == [2, 2]
+    assert a["point"] == [0, 0, 0] and a["entry"] == [0, 1, 2] and pa["dem_entries_done"] == [3]
+    assert set(a["scene_status"]) <= {"left_zone", "stuck", "time_limit", "passed_through", "left_bed"}
     # the columns are the rows counted: same first sphere over the judged entries, the median over the compared
-    for i in range(2):
-        rows = [k for k, p in enumerate(a["point"]) if p == i]
-        same = sum(a["sphere_dem"][k] == a["sphere_salt_core"][k] for k in rows)
-        assert pa["dem_same_first_sphere_share_entries"][i] == 2
-        assert pa["dem_same_first_sphere_share_mean"][i] == same / 2
-        compared = sorted(abs(a["d_angle_xy"][k]) for k in rows if a["compared"][k])
-        assert pa["dem_abs_d_rebound_angle_n"][i] == len(compared)
-        if compared:
-            assert pa["dem_abs_d_rebound_angle_median"][i] == pytest.approx(sum(compared) / len(compared))
+    same = sum(d == s for d, s in zip(a["sphere_dem"], a["sphere_salt_core"]))
+    assert pa["dem_same_first_sphere_share_entries"] == [3]
+    assert pa["dem_same_first_sphere_share_mean"] == [same / 3]
+    compared = sorted(abs(x) for x, c in zip(a["d_angle_xy"], a["compared"]) if c)
+    assert pa["dem_abs_d_rebound_angle_n"] == [len(compared)] and len(compared) >= 1
+    assert pa["dem_abs_d_rebound_angle_median"] == [compared[len(compared) // 2] if len(compared) % 2 else
+                                                    0.5 * (compared[len(compared) // 2 - 1] + compared[len(compared) // 2])]
 
 
 def test_the_median_interval_is_that_of_the_order_statistics():
@@ -118,3 +117,12 @@ def test_bad_dem_settings_are_one_line_naming_the_key(tmp_path, dem, message):
     with pytest.raises(sweep.SweepError) as err:
         sweep.load_sweep(path)
     assert message in str(err.value) and "\n" not in str(err.value)
+
+
+def test_the_example_sweep_files_load():
+    root = Path(__file__).resolve().parent.parent / "examples"
+    plain, dem = sweep.load_sweep(root / "sweep.toml"), sweep.load_sweep(root / "sweep_dem.toml")
+    assert plain.dem is None and len(plain.tasks()) == 6 * 4
+    assert dem.dem == {"entries": 12, "entries_per_task": 4, "tc": 3e-5, "t_max": 0.5}
+    assert [t.id for t in dem.tasks()][:4] == ["p00000-d0000000", "p00000-d0000004", "p00000-d0000008",
+                                               "p00001-d0000000"]
