@@ -59,13 +59,32 @@ def _write(tmp: Path, name: str, **fields) -> Path:
     return path
 
 
-def _timed_sweep(config, out, executor) -> float:
+def _tree_cpu() -> dict:
+    """{pid: CPU seconds} of this process and its descendants (the pool's processes, the Dask workers)."""
+    import psutil
+    me = psutil.Process()
+    out = {}
+    for proc in [me, *me.children(recursive=True)]:
+        try:
+            t = proc.cpu_times()
+            out[proc.pid] = t.user + t.system
+        except psutil.Error:   # ended in between
+            pass
+    return out
+
+
+def _timed_sweep(config, out, executor) -> tuple:
+    """(wall seconds, CPU seconds of this process and its descendants) of one sweep. The CPU seconds do not depend
+    much on what else runs on the machine, so they show an executor's own overhead where the wall time cannot."""
     import io
 
     from comparisons import sweep
+    cpu0 = _tree_cpu()
     t0 = time.perf_counter()
     sweep.run_sweep(sweep.load_sweep(config), out, executor, progress_stream=io.StringIO(), terminal=False)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    cpu1 = _tree_cpu()
+    return wall, sum(c - cpu0.get(pid, 0.0) for pid, c in cpu1.items())
 
 
 def executors_side_by_side(tmp: Path, n_tasks: int, rounds: int) -> None:
@@ -90,6 +109,7 @@ def executors_side_by_side(tmp: Path, n_tasks: int, rounds: int) -> None:
              "local Dask, 2 workers": lambda: executors.DaskExecutor(local_workers=2),
              "local Dask, its defaults": dask_defaults}
     best = {k: float("inf") for k in kinds}
+    cpu = {k: float("inf") for k in kinds}
     start = {k: float("inf") for k in kinds}
     warm = {k: float("inf") for k in kinds}
     tables = {}
@@ -103,20 +123,23 @@ def executors_side_by_side(tmp: Path, n_tasks: int, rounds: int) -> None:
                 # process's were loaded above (the pool's forks inherit them), each Dask worker loads its own
                 ex.warm_up(sweep.run_task, sweep.warm_up_payload(cfg))
                 t2 = time.perf_counter()
-                best[kind] = min(best[kind], _timed_sweep(config, out, ex))
+                wall, used = _timed_sweep(config, out, ex)
+                best[kind], cpu[kind] = min(best[kind], wall), min(cpu[kind], used)
             start[kind], warm[kind] = min(start[kind], t1 - t0), min(warm[kind], t2 - t1)
             tables[kind] = (out / "points.csv").read_bytes()
     one_task = best["1 process"] / n_tasks
-    print(f"{n_tasks} tasks of about {one_task:.2f} s on one core; best of {rounds} rounds, wall seconds of the "
-          f"sweep (start-up before it):")
+    print(f"{n_tasks} tasks of about {one_task:.2f} s on one core; best of {rounds} rounds: wall and CPU seconds "
+          f"of the sweep (CPU: this process and its children), start-up before it:")
     for kind, t in best.items():
         first = f"kernels loaded in this process {here:.2f} s" if kind in ("1 process", "pool of 2 processes") \
             else f"cluster start {start[kind]:.2f} s, kernels loaded on its workers {warm[kind]:.2f} s"
-        print(f"  {kind:<24} {t:7.2f} s   ({first})")
+        print(f"  {kind:<24} {t:7.2f} s  CPU {cpu[kind]:6.2f} s   ({first})")
     pool = best["pool of 2 processes"]
     print(f"  1 process / pool of 2:  {best['1 process'] / pool:.2f}x  (asked: >= 1.8)")
     print(f"  Dask 2 workers / pool:  {best['local Dask, 2 workers'] / pool:.3f}  (asked: within 1.15; with Dask's "
           f"default settings {best['local Dask, its defaults'] / pool:.3f})")
+    print(f"  CPU Dask / pool:        {cpu['local Dask, 2 workers'] / cpu['pool of 2 processes']:.3f}  (with Dask's "
+          f"default settings {cpu['local Dask, its defaults'] / cpu['pool of 2 processes']:.3f})")
     print(f"  identical points tables: {'yes' if len(set(tables.values())) == 1 else 'NO'}")
 
 
