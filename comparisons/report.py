@@ -378,7 +378,8 @@ def write_report(preset: Preset, out: Path, parts=PARTS, progress=print, *, resu
         Receives one line when each part starts and when it ends (wall seconds, checks passed, failures).
     resume : bool
         Keep every part an earlier report in ``out`` (same preset and seed) finished, passed or failed; run the
-        others (never run, interrupted, or raised).
+        others (never run, interrupted, or raised). An interrupted part runs again from its start, but the YADE
+        scenes it had finished are read back from ``out/work`` (:func:`yade_scenes.runner.run_scenes`).
     executor : comparisons.executors.Executor, optional
         Where the parts' ensembles run (:func:`salt_core.ensemble.use_executor`); None: a local pool of
         ``preset.processes``.
@@ -463,7 +464,8 @@ def register(subparsers) -> None:
                    help="comma-separated parts to run, in the report's order (default all: "
                         f"{','.join(map(_provisional_key, PARTS))})")
     p.add_argument("--resume", action="store_true",
-                   help="keep the parts an earlier report in DIR finished (same preset and seed); run the others")
+                   help="keep the parts an earlier report in DIR finished (same preset and seed); run the others, "
+                        "reading back the YADE scenes an interrupted part had finished")
     p.add_argument("--config", default=None, metavar="FILE",
                    help="TOML file setting the DEM parts' sizes and numerics over the preset's ([dem]: n_entries, "
                         "u_star, tc, t_max; [sticking]: runs, yade_entries, yade_u_stars, tc, tc_check, t_max; "

@@ -342,7 +342,6 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
     out = []
     for i, spec in enumerate(specs):
         rec = dict(records.get(i, {"status": "failed", "message": "no result recorded"}))
-        rec.pop("event", None)
         rec.update(name=spec.name, index=i)
         out.append(SceneResult.from_record(rec))
     return out
