@@ -796,8 +796,8 @@ def sweep_command(args) -> int:
     with executor_from_args(args) as executor:
         tasks = cfg.tasks()
         n_dem = sum(t.kind == "dem" for t in tasks)
-        dem = (f" and {n_dem} DEM tasks of up to {cfg.dem['entries_per_task']} of its {cfg.dem['entries']} bed "
-               f"entries" if n_dem else "")
+        dem = (f" and {n_dem} DEM tasks of up to {cfg.dem['entries_per_task']} bed entries ({cfg.dem['entries']} a "
+               f"point)" if n_dem else "")
         print(f"sweep: {cfg.n_points} points x {cfg.runs} runs = {len(tasks) - n_dem} tasks of up to "
               f"{cfg.runs_per_task} runs{dem}, on {executor.name}; writing {out}", flush=True)
         result = run_sweep(cfg, out, executor, resume=args.resume)
