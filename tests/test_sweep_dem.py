@@ -47,7 +47,7 @@ def test_a_worker_without_yade_fails_the_dem_tasks_only_and_names_itself(tmp_pat
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   silence_logs=logging.ERROR, env={"PATH": path}) as cluster:
         with executors.DaskExecutor(scheduler=cluster.scheduler_address) as dask:
-            workers = set(dask._client.nthreads())
+            workers = set(cluster.scheduler_info["workers"])
             result = sweep.run_sweep(cfg, tmp_path / "out", dask, terminal=False)
     dem_tasks = [t.id for t in cfg.tasks() if t.kind == "dem"]
     assert sorted(r["task"] for r in result.failed) == sorted(dem_tasks) and len(dem_tasks) == 4
