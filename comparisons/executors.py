@@ -20,10 +20,17 @@ import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
-           "add_executor_arguments", "executor_from_args", "TaskProgress", "guarded"]
+           "add_executor_arguments", "executor_from_args", "TaskProgress", "guarded", "worker_name"]
 
 #: wall seconds allowed to reach a Dask scheduler before giving up
 DASK_CONNECT_TIMEOUT = 30.0
+#: Dask settings of the local clusters started here: no statistical profiler, and the event-loop tick and the
+#: memory and system monitors at 1-2 s instead of 20-500 ms. An idle worker then costs a few thousandths of a core
+#: instead of a few hundredths (and the scheduler process as much), which on a 2-core machine is taken from the tasks.
+#: docs/sweeps.md gives the same settings for the workers of a cluster started with `dask worker`.
+LOCAL_DASK_CONFIG = {"distributed.worker.profile.enabled": False, "distributed.admin.tick.interval": "1s",
+                     "distributed.worker.memory.monitor-interval": "1s",
+                     "distributed.admin.system-monitor.interval": "2s"}
 
 
 def guarded(fn, task):
@@ -34,6 +41,16 @@ def guarded(fn, task):
         where = traceback.extract_tb(exc.__traceback__)[-1]
         text = " ".join(str(exc).split())
         return "failed", f"{type(exc).__name__}: {text} (at {os.path.basename(where.filename)}:{where.lineno})"
+
+
+def worker_name() -> str:
+    """Where this task runs, for its error messages: the Dask worker's address, else host and process id."""
+    try:
+        from distributed import get_worker
+        return get_worker().address
+    except (ImportError, ValueError):   # no distributed, or not inside a Dask task
+        import socket
+        return f"{socket.gethostname()} (process {os.getpid()})"
 
 
 class Executor:
@@ -134,9 +151,13 @@ class DaskExecutor(Executor):
             if not (isinstance(local_workers, int) and local_workers >= 1):
                 raise ValueError(f"`local_workers` must be an integer >= 1 (got {local_workers!r})")
             import logging
-            self._cluster = distributed.LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True,
-                                                     dashboard_address=None, silence_logs=logging.ERROR)
-            self._client = distributed.Client(self._cluster, set_as_default=False)
+
+            import dask
+            with dask.config.set(LOCAL_DASK_CONFIG):   # read by the scheduler and nannies here, sent to the workers
+                self._cluster = distributed.LocalCluster(n_workers=local_workers, threads_per_worker=1,
+                                                         processes=True, dashboard_address=None,
+                                                         silence_logs=logging.ERROR)
+                self._client = distributed.Client(self._cluster, set_as_default=False)
             self.name = f"local Dask cluster of {local_workers} workers"
         self.workers = max(1, sum(self._client.nthreads().values()))
 
