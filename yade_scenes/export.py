@@ -12,12 +12,11 @@ and flagged ``margin=True``.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
-from .spec import FORMAT, UNITS, BedSphere, ContactLaw, SceneSpec, StopRules
+from .spec import FORMAT, UNITS, BedSphere, ContactLaw, SceneSpec, StopRules, write_json
 
 __all__ = ["margin_sites", "path_sites", "bed_spheres", "scene_from_entry", "scene_from_bed_entry", "write_scenes",
            "read_scenes", "DEFAULT_TC", "DEFAULT_DT_FRACTION"]
@@ -168,10 +167,7 @@ def write_scenes(specs, path, *, about: dict | None = None) -> None:
     doc = {"format": FORMAT, "units": UNITS,
            "about": about or {},
            "scenes": [s.to_json() for s in specs]}
-    path = Path(path)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    os.replace(tmp, path)
+    write_json(path, doc, indent=1)
 
 
 def read_scenes(path) -> list:

@@ -29,7 +29,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from .spec import FORMAT, UNITS
+from .spec import FORMAT, UNITS, write_json
 
 __all__ = ["SceneResult", "YadeNotFoundError", "find_yade", "launch_command", "clean_environment", "run_scenes",
            "scene_key", "write_results", "read_results", "SCRIPT", "SCENE_CACHE"]
@@ -178,10 +178,8 @@ def _cached(path: Path, key: str) -> dict | None:
 
 
 def _store(path: Path, key: str, record: dict) -> None:
-    """Write one finished scene's record atomically (a temporary file of this thread, then a rename)."""
-    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
-    tmp.write_text(json.dumps({"format": SCENE_CACHE_FORMAT, "key": key, "record": record}) + "\n")
-    os.replace(tmp, path)
+    """Write one finished scene's record atomically."""
+    write_json(path, {"format": SCENE_CACHE_FORMAT, "key": key, "record": record})
 
 
 def _die_with_parent():
@@ -349,11 +347,8 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
 
 def write_results(results, path) -> None:
     """Write SceneResults to ``path`` as JSON (atomically)."""
-    path = Path(path)
     doc = {"format": "saltation-yade-results/1", "units": UNITS, "scenes": [asdict(r) for r in results]}
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    os.replace(tmp, path)
+    write_json(path, doc, indent=1)
 
 
 def read_results(path):

@@ -14,10 +14,14 @@ fluid at all (vacuum: no buoyancy, no added mass).
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import threading
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
-__all__ = ["ContactLaw", "BedSphere", "StopRules", "SceneSpec", "FORMAT", "UNITS"]
+__all__ = ["ContactLaw", "BedSphere", "StopRules", "SceneSpec", "FORMAT", "UNITS", "write_json"]
 
 FORMAT = "saltation-yade-scene/1"
 UNITS = "SI: lengths m, times s, masses kg, densities kg/m^3, velocities m/s, spins rad/s, forces N"
@@ -416,3 +420,12 @@ class SceneSpec:
         if data.get("model") is not None:
             data["model"] = tuple(data["model"])
         return cls(**data)
+
+
+def write_json(path, doc, *, indent=None) -> None:
+    """Write ``doc`` as JSON to ``path`` atomically: a temporary file of this process and thread beside it, then a
+    rename, so that a reader (or a batch killed while writing) sees the old file or the whole new one."""
+    path = Path(path)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+    tmp.write_text(json.dumps(doc, indent=indent) + "\n")
+    os.replace(tmp, path)
