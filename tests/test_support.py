@@ -194,3 +194,8 @@ def test_an_exported_bed_carries_the_support_layer_under_its_margin_too():
     c = np.array([b.centre for b in bed])
     d = np.linalg.norm(c[:, None, :] - c[None, :, :], axis=2) + np.eye(len(c)) * 1e9
     assert d.min() >= p.bed.diameter * (1.0 - 1e-12)
+
+
+def test_the_switch_is_validated():
+    with pytest.raises(ValueError, match=r"^`bed.support_layer` must be true or false \(got 'yes'\)$"):
+        SaltationParams().replace(bed={"support_layer": "yes"})
