@@ -74,6 +74,12 @@ class DemSetup:
     (SceneSpec; the benchmark benchmarks/dem_entry_cost.py measures their cost and error).
     sample_dt : the DEM path is sampled every ``sample_dt`` [s] (how close it passed a sphere it did not touch).
     timeout : wall-time limit of one scene [s].
+    ahead_scale : the exported corridor ahead of the random-bed run's last collision reaches ``ahead_scale`` times
+    ``MARGIN_AHEAD_TIME`` of travel (``_ahead``); a widening along a DEM path starts from the same reach.
+    fan_reach : the export also holds the lattice downstream of the zone entry, within ``FAN_HALF_ANGLE`` of the
+    flow direction and ``fan_reach`` bed diameters of the entry point (:func:`downstream_fan`; 0: none), where
+    grains that roll and hop on along the bed go. bed_on_demand : bed spheres enter the YADE scene only as the
+    grain comes near them (SceneSpec), so that a large export costs YADE nothing where the grain does not go.
     """
 
     preset: str
@@ -93,12 +99,18 @@ class DemSetup:
     near_force_steps: int = 1
     sample_dt: float = 1e-4
     timeout: float = 300.0
+    ahead_scale: float = 1.0
+    fan_reach: float = 0.0
+    bed_on_demand: bool = True
 
     def __post_init__(self):
-        for name in ("u_star", "tc", "t_max", "dt_fraction", "sweep_dt_fraction", "sample_dt", "timeout"):
+        for name in ("u_star", "tc", "t_max", "dt_fraction", "sweep_dt_fraction", "sample_dt", "timeout",
+                     "ahead_scale"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"`{name}` must be a positive number (got {value!r})")
+        if not (isinstance(self.fan_reach, (int, float)) and math.isfinite(self.fan_reach) and self.fan_reach >= 0):
+            raise ValueError(f"`fan_reach` must be a number >= 0 bed diameters (got {self.fan_reach!r})")
         for name in ("dt_fraction", "sweep_dt_fraction"):
             if getattr(self, name) < 20:
                 raise ValueError(f"`{name}` must be >= 20: dt must be <= tc/20 (got {getattr(self, name)})")
@@ -311,7 +323,7 @@ def _entry_spec(setup: DemSetup, params, entry, seed, rings, name, path):
                                 t_max=setup.t_max, margin_rings=rings, contact_inertia=setup.contact_inertia,
                                 sample_dt=setup.sample_dt, dt_free=setup.dt_free,
                                 force_interval=setup.force_interval, near_force_steps=setup.near_force_steps,
-                                margin_path=path)
+                                margin_path=path, bed_on_demand=setup.bed_on_demand)
 
 
 def fixed_bed_run(entry, spec, params, path=()):
@@ -343,7 +355,8 @@ def fixed_bed_run(entry, spec, params, path=()):
                for b in kept]
         keep = set(np.argsort(far, kind="stable")[:MAX_FIXED_BED].tolist())
         kept = [b for k, b in enumerate(kept) if k in keep]
-    dropped = [b.index for b in spec.bed if b not in kept]
+    kept_index = {b.index for b in kept}
+    dropped = [b.index for b in spec.bed if b.index not in kept_index]
     spec = replace(spec, bed=tuple(kept))
     run = simulate(params, np.random.default_rng(0), state0=entry.state0, bed=[b.centre for b in kept])
     outcomes, _ = entry_outcomes(run.sectors)
@@ -385,7 +398,9 @@ def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=(), wide
     """
     from salt_core.saltation import COLLISION_COLUMNS
 
-    path = [list(map(float, p)) for p in path] or ahead_of_last_contact(entry, params.bed.diameter)
+    d_b = params.bed.diameter
+    path = ([list(map(float, p)) for p in path]
+            or ahead_of_last_contact(entry, d_b, setup.ahead_scale) + downstream_fan(entry, d_b, setup.fan_reach))
     for _ in range(MARGIN_TRIES + 1):
         spec = _entry_spec(setup, params, entry, seed, setup.margin_rings, name, path)
         spec, fixed, dropped, walked = fixed_bed_run(entry, spec, params, path)
@@ -401,11 +416,11 @@ def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=(), wide
     return spec, record
 
 
-def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeout) -> None:
+def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeout, ahead_scale=1.0) -> None:
     """Export again, wider along the DEM path, each entry whose YADE grain went over the edge of its bed, and run
     it again in both models (up to ``MARGIN_TRIES`` times); ``specs``, ``records`` and ``results`` are updated in
     place. ``rebuild(k, name, path, widenings)`` returns entry k's (spec, EntryRecord) with the margin widened along
-    path."""
+    path, which reaches ``ahead_scale`` times ``MARGIN_AHEAD_TIME`` ahead of the grain at the first attempt."""
     from yade_scenes.runner import run_scenes
 
     for attempt in range(1, MARGIN_TRIES + 1):
@@ -416,8 +431,8 @@ def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeou
             # the extension ahead doubles with each attempt: a grain that hops on along the bed is caught up
             # with in a few exports, not one stretch of MARGIN_AHEAD_TIME at a time
             specs[k], records[k] = rebuild(k, f"{specs[k].name.split('_m')[0]}_m{attempt}",
-                                           records[k].margin_path + dem_path(results[k], records[k].d_b,
-                                                                             2.0 ** (attempt - 1)),
+                                           records[k].margin_path + dem_path(
+                                               results[k], records[k].d_b, ahead_scale * 2.0 ** (attempt - 1)),
                                            records[k].widenings + 1)
         redo = run_scenes([specs[k] for k in again], Path(workdir) / f"margin{attempt}", processes=processes,
                           timeout=timeout)
@@ -440,8 +455,9 @@ def _ahead(x, z, vx, vz, d_b, scale=1.0):
     return [[x + 0.5 * k * d_b * vx / speed, z + 0.5 * k * d_b * vz / speed] for k in range(1, int(2 * ahead / d_b) + 1)]
 
 
-def ahead_of_last_contact(entry, d_b: float) -> list:
-    """(x, z) [m] ahead of the random-bed run's last collision of the entry, along the velocity after it."""
+def ahead_of_last_contact(entry, d_b: float, scale: float = 1.0) -> list:
+    """(x, z) [m] ahead of the random-bed run's last collision of the entry, along the velocity after it
+    (:func:`_ahead`)."""
     from salt_core.saltation import COLLISION_COLUMNS
 
     rows = np.asarray(entry.collisions)
@@ -450,7 +466,31 @@ def ahead_of_last_contact(entry, d_b: float) -> list:
     col = COLLISION_COLUMNS.index
     last = rows[-1]
     return _ahead(float(last[col("x")]), float(last[col("z")]), float(last[col("vx_after")]),
-                  float(last[col("vz_after")]), d_b)
+                  float(last[col("vz_after")]), d_b, scale)
+
+
+#: Half angle of the downstream fan [degrees]: where 90 % of the DEM grains that went over the edge of a bed of the
+#: random-bed run's path and corridor went, measured in the sticking part near the onset (docs/dem.md).
+FAN_HALF_ANGLE = 40.0
+
+
+def downstream_fan(entry, d_b: float, reach: float) -> list:
+    """(x, z) [m] points every ``2.5 d_b`` in the fan downstream (+x) of the entry's zone-entry point, within
+    ``FAN_HALF_ANGLE`` of the flow and ``reach`` bed diameters of it; with the path width of 2 d_b the lattice
+    sites within 2 d_b of them cover the fan. [] for ``reach`` = 0."""
+    if not reach > 0.0:
+        return []
+    x0, z0 = float(entry.state0[0]), float(entry.state0[2])
+    half = math.radians(FAN_HALF_ANGLE)
+    step = 2.5 * d_b
+    n = int(math.ceil(reach * d_b / step))
+    points = []
+    for a in range(0, n + 1):
+        for b in range(-n, n + 1):
+            dx, dz = a * step, b * step
+            if math.hypot(dx, dz) <= reach * d_b + step and abs(math.atan2(dz, dx)) <= half + 1e-12:
+                points.append([x0 + dx, z0 + dz])
+    return points
 
 
 def dem_path(result, d_b: float, scale: float = 1.0) -> list:

@@ -21,9 +21,10 @@ What is run
    (:func:`comparisons.dem_runs.identical_bed_pair`; a bed that a grain leaves is exported again, wider along its
    path). YADE's verdict (``stuck`` against ``left_zone`` or
    ``passed_through``; ``left_bed``, ``time_limit`` and ``failed`` are undecided) is set against salt_core's outcome
-   of the same entry in a 2x2 table, and the two probabilities are compared with Newcombe's interval of their
-   difference. The entries of one u* (the one nearest p = 1/2) run again at a second contact time ``tc_check``: the
-   tc-sensitivity row, YADE's probability at both with Newcombe's interval of their difference.
+   of the same entry in a 2x2 table, and the two probabilities are compared with Newcombe's interval for paired
+   data of their difference (the entries on which the models agree narrow it). The entries of one u* (the one
+   nearest p = 1/2) run again at a second contact time ``tc_check``: the tc-sensitivity row, YADE's probability at
+   both with the paired interval of their difference.
 
 Time limit. 3 s of simulated time (quick, full): long enough for the grains that hop low inside the zone near the
 onset (docs/dem.md). Contact time. A stuck scene lasts 0.3-0.8 s of simulated time, most of it rolling and resting in
@@ -48,7 +49,8 @@ from .sections import Check, Figure, Section, Table, Timer, figure_png
 __all__ = ["KEY", "TITLE", "FIG4_U_STAR", "SIGMA_RELS", "StickingSetup", "setup_for", "EntryCounts", "SweepPoint",
            "LogisticFit", "Onset", "YadePoint", "entry_counts", "u_star_grid", "run_sweep", "crossing",
            "refined_sweep", "fit_logistic", "logistic_midpoint", "interpolated_crossing", "bootstrap_midpoint",
-           "newcombe_interval", "monotone_decrease", "yade_grid_indices", "yade_verdict", "yade_point", "agreement",
+           "newcombe_interval", "paired_newcombe_interval", "monotone_decrease", "yade_grid_indices", "yade_verdict",
+           "yade_point", "agreement",
            "tc_difference", "agreement_check", "agreement_table", "run"]
 
 KEY = "sticking"
@@ -68,7 +70,7 @@ STICK_FRACTION_MIN = 0.5
 BOOT_FAIL_MAX = 0.05
 #: Smallest fraction of the YADE entries that must be decided in both models for the agreement check.
 DECIDED_MIN = 0.98
-#: Acceptance: the 95 % interval of the sticking difference is at most this far from its estimate on either side.
+#: Acceptance: the interval of the sticking difference is at most this far from its estimate on either side.
 DIFFERENCE_HALF_WIDTH = 0.15
 #: Wall-time limit of one YADE scene [s].
 SCENE_TIMEOUT = 120.0
@@ -96,9 +98,14 @@ class StickingSetup:
         (comparisons.dem_runs.identical_bed_pair), and salt_core's verdict is its run on exactly those spheres.
     dt_free, force_interval, near_force_steps : the scenes' free-flight step and fluid-force refresh (SceneSpec);
     sample_dt : DEM path sampling [s] (the path along which a bed is widened).
+    ahead_scale, fan_reach : how far the export reaches ahead of the random-bed run's last collision, and
+        downstream of the zone entry [d_b] (comparisons.dem_runs.DemSetup); grains near the onset roll and hop on
+        along the bed for up to 40 d_b (docs/dem.md).
     yade_u_stars : the u* [m/s] compared with YADE; empty: ``yade_points`` of the grid, chosen around the onset.
     tc_check : contact time [s] of the tc-sensitivity row: the entries of one u* (the YADE point nearest the onset)
-        run again in YADE at this tc, dt = tc_check / dt_fraction; 0: no row.
+        run again in YADE at this tc, dt = tc_check / dt_fraction; 0: no row. tc_check_entries : how many of
+        them (the first ones; 0: all); paired with themselves at the main tc, 60 entries give an interval of
+        about ±0.1.
     """
 
     n_grid: int
@@ -116,6 +123,9 @@ class StickingSetup:
     force_interval: float = 5e-5
     near_force_steps: int = 4
     sample_dt: float = 2e-3
+    ahead_scale: float = 1.0
+    fan_reach: float = 32.0
+    tc_check_entries: int = 0
     yade_u_stars: tuple = ()
     tc_check: float = 0.0
 
@@ -132,7 +142,7 @@ def setup_for(preset) -> StickingSetup:
         tiny=StickingSetup(n_grid=5, n_refine=2, runs=10, sigma_runs=6, n_boot=100, yade_points=2, yade_entries=6,
                            tc=1e-3, tc_check=2e-3, t_max=1.0),
         quick=StickingSetup(n_grid=9, n_refine=3, runs=50, sigma_runs=30, n_boot=400, yade_points=5,
-                            yade_entries=100, tc_check=5e-4),
+                            yade_entries=100, tc_check=5e-4, tc_check_entries=60),
         full=StickingSetup(n_grid=13, n_refine=5, runs=150, sigma_runs=80, n_boot=2000, yade_points=7,
                            yade_entries=1000, dt_fraction=50.0, tc_check=1e-4)), **preset.overrides("sticking"))
 
@@ -446,6 +456,47 @@ def newcombe_interval(k1: int, n1: int, k2: int, n2: int, confidence: float = CO
     return d, d - math.hypot(p1 - l1, u2 - p2), d + math.hypot(u1 - p1, p2 - l2)
 
 
+def paired_newcombe_interval(a: int, b: int, c: int, d: int, confidence: float = CONFIDENCE):
+    """Difference p1 - p2 of two proportions measured on the same items, with Newcombe's square-and-add interval
+    for paired data (Newcombe 1998, Stat. Med. 17, 2635, method 10).
+
+    ``a``: items positive in both; ``b``: positive in the first only; ``c``: in the second only; ``d``: in neither;
+    p1 = (a + b)/n, p2 = (a + c)/n. The two Wilson intervals (l_i, u_i) are combined with the correlation of the
+    pair, phi = max(ad - bc - n/2, 0) / sqrt((a+b)(c+d)(a+c)(b+d)) (a negative ad - bc is kept as it is):
+    ``d - sqrt((p1-l1)^2 - 2 phi (p1-l1)(u2-p2) + (u2-p2)^2)`` to
+    ``d + sqrt((u1-p1)^2 - 2 phi (u1-p1)(p2-l2) + (p2-l2)^2)``. Items that agree narrow it: with phi = 0 it is
+    :func:`newcombe_interval` of the two margins.
+
+    Returns
+    -------
+    d, lo, hi : float
+        NaN when there is no item.
+
+    Examples
+    --------
+    >>> d, lo, hi = paired_newcombe_interval(36, 12, 2, 0)     # Newcombe (1998), paired, example (a)
+    >>> round(d, 4), round(lo, 4), round(hi, 4)
+    (0.2, 0.0569, 0.3404)
+    """
+    from salt_core.analysis import wilson_interval
+
+    n = a + b + c + d
+    p1, l1, u1 = wilson_interval(a + b, n, confidence)
+    p2, l2, u2 = wilson_interval(a + c, n, confidence)
+    if n == 0:
+        return math.nan, math.nan, math.nan
+    margins = (a + b) * (c + d) * (a + c) * (b + d)
+    cross = a * d - b * c
+    if margins == 0 or 0 <= cross <= n / 2:
+        phi = 0.0
+    else:
+        phi = (cross - n / 2 if cross > 0 else cross) / math.sqrt(margins)
+    diff = p1 - p2
+    lo = diff - math.sqrt(max((p1 - l1) ** 2 - 2.0 * phi * (p1 - l1) * (u2 - p2) + (u2 - p2) ** 2, 0.0))
+    hi = diff + math.sqrt(max((u1 - p1) ** 2 - 2.0 * phi * (u1 - p1) * (p2 - l2) + (p2 - l2) ** 2, 0.0))
+    return diff, lo, hi
+
+
 def monotone_decrease(p, lo, hi) -> tuple[bool, str]:
     """Whether proportions ordered by increasing u* decrease within their intervals.
 
@@ -534,27 +585,37 @@ def yade_point(u_star: float, u_c: float, pairs) -> YadePoint:
                      yade_statuses=[r.status for _, r in pairs], wall_times=[r.wall_time for _, r in pairs])
 
 
-def agreement(point: YadePoint):
-    """(salt_core p, YADE p, each (p, lo, hi) Wilson; d = p_salt_core - p_YADE with Newcombe's (d, lo, hi);
-    entries decided in both) of one YadePoint."""
+def agreement(point: YadePoint, confidence: float = CONFIDENCE):
+    """(salt_core p, YADE p, each (p, lo, hi) Wilson; d = p_salt_core - p_YADE with Newcombe's paired (d, lo, hi);
+    entries decided in both) of one YadePoint, at ``confidence``: both models ran the same entries."""
     from salt_core.analysis import wilson_interval
 
     k_a, k_y, n = point.decided()
-    return wilson_interval(k_a, n), wilson_interval(k_y, n), newcombe_interval(k_a, n, k_y, n), n
+    (a, b), (c, d) = point.table()[:2, :2]
+    return (wilson_interval(k_a, n, confidence), wilson_interval(k_y, n, confidence),
+            paired_newcombe_interval(int(a), int(b), int(c), int(d), confidence), n)
 
 
-def agreement_check(yp: YadePoint) -> Check:
-    """The check of one u*: salt_core's and YADE's per-entry sticking probabilities on the same entries agree."""
-    pa, py, (d, d_lo, d_hi), n_both = agreement(yp)
+def agreement_check(yp: YadePoint, family: int = 1) -> Check:
+    """The check of one u*: salt_core's and YADE's per-entry sticking probabilities on the same entries agree.
+
+    ``family``: how many such checks the part makes. Each is judged at 1 - (1 - CONFIDENCE)/family (Bonferroni),
+    so that all of them hold together at CONFIDENCE when the models agree: at 95 % each, 5 checks of two models that
+    agree would fail one of them in about one report in four."""
+    level = 1.0 - (1.0 - CONFIDENCE) / max(1, family)
+    pa, py, (d, d_lo, d_hi), n_both = agreement(yp, level)
     enough = n_both >= max(1, math.ceil(DECIDED_MIN * len(yp.yade_verdicts)))
     t = yp.table()
+    joint = (f"the {_pct(level)} interval (so that the {family} u* hold together at {_pct(CONFIDENCE)}, "
+             f"Bonferroni)" if family > 1 else f"the {_pct(CONFIDENCE)} interval")
     return Check(
         name=f"salt_core vs YADE per-entry sticking at u* = {yp.u_star:.4f} m/s (u*/u*c = {yp.stage:.2f})",
-        value=f"salt_core {_fmt_p(*pa)}, YADE {_fmt_p(*py)}; difference {d:+.3f}, 95 % interval "
+        value=f"salt_core {_fmt_p(*pa)}, YADE {_fmt_p(*py)}; difference {d:+.3f}, {_pct(level)} interval "
               f"[{d_lo:+.3f}, {d_hi:+.3f}] ({n_both} of {len(yp.yade_verdicts)} entries decided in both)",
-        tolerance=f"the 95 % interval of p_salt_core - p_YADE (Newcombe's hybrid score, combining the two "
-                  f"Wilson intervals) contains 0 and lies within ±{DIFFERENCE_HALF_WIDTH:g} of the difference, "
-                  f"with at least {_pct(DECIDED_MIN)} of the entries decided in both",
+        tolerance=f"{joint} of p_salt_core - p_YADE (Newcombe's square-and-add for paired data, "
+                  f"combining the two Wilson intervals with the entries' correlation) contains 0 and lies within "
+                  f"±{DIFFERENCE_HALF_WIDTH:g} of the difference, with at least {_pct(DECIDED_MIN)} of the "
+                  f"entries decided in both",
         passed=bool(enough and d_lo <= 0.0 <= d_hi and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH),
         detail=f"discordant entries: salt_core stuck/YADE not {t[0, 1]}, YADE stuck/salt_core not {t[1, 0]}")
 
@@ -575,10 +636,11 @@ def agreement_table(yp: YadePoint) -> Table:
 
 def tc_difference(main: YadePoint, check: YadePoint):
     """YADE's sticking probability at the main tc minus that at the check tc, on the entries YADE decided at both
-    (the same entries, in the same order): Newcombe's (d, lo, hi) and that number of entries."""
+    (the same entries, in the same order): Newcombe's paired (d, lo, hi) and that number of entries."""
     both = [(a, b) for a, b in zip(main.yade_verdicts, check.yade_verdicts) if a is not None and b is not None]
-    n = len(both)
-    return newcombe_interval(sum(a for a, _ in both), n, sum(b for _, b in both), n), n
+    cells = [sum(1 for pair in both if pair == key) for key in ((True, True), (True, False), (False, True),
+                                                                (False, False))]
+    return paired_newcombe_interval(*cells), len(both)
 
 
 def _scene_name(grid_index: int, entry) -> str:
@@ -621,10 +683,11 @@ def dem_setup(setup: StickingSetup, u_star: float):
                              margin_rings=setup.margin_rings, contact_inertia="M", sample_dt=setup.sample_dt,
                              timeout=SCENE_TIMEOUT, dt_free=max(setup.dt_free, setup.dt),
                              force_interval=max(setup.force_interval, setup.dt),
-                             near_force_steps=setup.near_force_steps)
+                             near_force_steps=setup.near_force_steps, ahead_scale=setup.ahead_scale,
+                             fan_reach=setup.fan_reach)
 
 
-def _run_yade(specs, records, builders, workdir, processes, timing: dict):
+def _run_yade(specs, records, builders, workdir, processes, timing: dict, ahead_scale: float = 1.0):
     """``run_scenes``, then the entries whose grain went over the edge of its bed again on a wider one (both models;
     ``specs`` and ``records`` are updated); wall time in ``timing["wall"]`` [s]."""
     from yade_scenes.runner import run_scenes
@@ -632,7 +695,7 @@ def _run_yade(specs, records, builders, workdir, processes, timing: dict):
     with Timer(timing, "wall"):
         results = run_scenes(specs, workdir, processes=processes, timeout=SCENE_TIMEOUT)
         dem_runs.widen_and_rerun(specs, records, results, lambda k, name, path, n: builders[k](name, path, n),
-                                 workdir, processes, SCENE_TIMEOUT)
+                                 workdir, processes, SCENE_TIMEOUT, ahead_scale)
         return results
 
 
@@ -641,18 +704,19 @@ def _tc_check_run(setup: StickingSetup, u_star, specs, records, builders, prefix
     bed its main run ended on (widened again where a grain goes over its edge): (records, results) of those
     entries, records as salt_core ran them on the tc-check beds."""
     mine = [k for k, sp in enumerate(specs) if sp.name.startswith(prefix)]
+    mine = mine[:setup.tc_check_entries or len(mine)]
     alt = dem_setup(replace(setup, tc=setup.tc_check), u_star)
     rebuild = [functools.partial(builders[k], dem=alt) for k in mine]
     made = [b(f"{specs[k].name.split('_m')[0]}-tc", records[k].margin_path, records[k].widenings)
             for b, k in zip(rebuild, mine)]
     tc_specs, tc_records = [m[0] for m in made], [m[1] for m in made]
-    results = _run_yade(tc_specs, tc_records, rebuild, workdir, processes, timing)
+    results = _run_yade(tc_specs, tc_records, rebuild, workdir, processes, timing, setup.ahead_scale)
     return tc_records, results
 
 
 def _run_all_yade(setup, specs, records, builders, workdir, processes, timing, tc_point):
     """The main YADE run, then (``tc_point`` = (u*, scene-name prefix), or None) the tc-sensitivity run."""
-    results = _run_yade(specs, records, builders, workdir, processes, timing)
+    results = _run_yade(specs, records, builders, workdir, processes, timing, setup.ahead_scale)
     if tc_point is None:
         return results, None
     check_timing = {}
@@ -665,7 +729,7 @@ def _run_all_yade(setup, specs, records, builders, workdir, processes, timing, t
 # -- the part ---------------------------------------------------------------------------------------------------
 
 def _pct(x: float) -> str:
-    return f"{100 * x:.0f} %" if math.isfinite(x) else "n/a"
+    return f"{100 * x:.3g} %" if math.isfinite(x) else "n/a"
 
 
 def _fmt_p(p, lo, hi) -> str:
@@ -737,16 +801,19 @@ def _fig4(main, u_c):
 def _tc_sensitivity(setup: StickingSetup, u_star: float, u_c: float, yade_points, tc_check):
     """(Check, Table) of the tc-sensitivity run at ``u_star`` [m/s]: ``tc_check`` = (records, results) of its
     entries at ``setup.tc_check``, set against the YadePoint of the main run at that u*."""
-    main_tc = next(yp for yp in yade_points if yp.u_star == u_star)
     check_tc = yade_point(u_star, u_c, list(zip(*tc_check)))
+    n = len(check_tc.yade_verdicts)      # the first n entries of the main run at that u*
+    main = next(yp for yp in yade_points if yp.u_star == u_star)
+    main_tc = replace(main, entry_verdicts=main.entry_verdicts[:n], yade_verdicts=main.yade_verdicts[:n],
+                      yade_statuses=main.yade_statuses[:n], wall_times=main.wall_times[:n])
     (d, d_lo, d_hi), n_tc = tc_difference(main_tc, check_tc)
     check = Check(
         name=f"YADE per-entry sticking, tc = {setup.tc:g} s against tc = {setup.tc_check:g} s at u* = "
              f"{u_star:.4f} m/s (the same entries)",
         value=f"difference {d:+.3f}, 95 % interval [{d_lo:+.3f}, {d_hi:+.3f}] ({n_tc} of "
               f"{len(main_tc.yade_verdicts)} entries decided at both tc)",
-        tolerance=f"the 95 % interval (Newcombe) contains 0 and lies within ±{DIFFERENCE_HALF_WIDTH:g} of the "
-                  f"difference, with at least {_pct(DECIDED_MIN)} of the entries decided at both tc",
+        tolerance=f"the 95 % interval (Newcombe, paired) contains 0 and lies within ±{DIFFERENCE_HALF_WIDTH:g} of "
+                  f"the difference, with at least {_pct(DECIDED_MIN)} of the entries decided at both tc",
         passed=bool(n_tc >= max(1, math.ceil(DECIDED_MIN * len(main_tc.yade_verdicts))) and d_lo <= 0.0 <= d_hi
                     and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH))
     rows = []
@@ -762,7 +829,7 @@ def _tc_sensitivity(setup: StickingSetup, u_star: float, u_c: float, yade_points
     table = Table(
         title=f"YADE contact-time sensitivity at u* = {u_star:.4f} m/s (u*/u*c = {u_star / u_c:.2f})",
         columns=["YADE tc [s]", "dt [s]", "entries", "decided in both models", "salt_core p [95 % Wilson]",
-                 "YADE p [95 % Wilson]", "salt_core - YADE [95 % Newcombe]", "YADE undecided",
+                 "YADE p [95 % Wilson]", "salt_core - YADE [95 % Newcombe, paired]", "YADE undecided",
                  "YADE wall time per scene [s]"],
         rows=rows,
         caption="The same bed entries run in YADE at two contact times, each on the bed its main run ended on "
@@ -866,7 +933,7 @@ def run(preset, workdir) -> Section:
                f"run are correlated, so more than 1 per dof is expected); {failed} bootstrap fits failed; "
                f"interpolated crossing {on.u50_interp:.4f} m/s ({on.lo_interp:.4f} to {on.hi_interp:.4f} m/s)"))
 
-    section.checks += [agreement_check(yp) for yp in yade_points]
+    section.checks += [agreement_check(yp, len(yade_points)) for yp in yade_points]
 
     if tc_check is not None:
         tc_row_check, tc_table = _tc_sensitivity(setup, tc_point[0], u_c, yade_points, tc_check)

@@ -260,11 +260,13 @@ def fixed_bed(centres, params: SaltationParams) -> np.ndarray:
     if not np.isfinite(c).all():
         raise ValueError("`bed` sphere centres must be finite [m]")
     # a duplicated centre is a mistake in the input, never a bed: its contacts would be resolved twice
-    gap = np.sqrt(((c[:, None, :] - c[None, :, :]) ** 2).sum(axis=2)) + np.diag(np.full(len(c), np.inf))
-    if (gap <= COINCIDENT_REL * params.bed.diameter).any():
-        i, j = sorted(int(k) for k in np.unravel_index(np.argmin(gap), gap.shape))
-        raise ValueError(f"`bed` spheres {i} and {j} coincide (centres {gap[i, j]:.3g} m apart, at "
-                         f"({c[i, 0]:.6g}, {c[i, 1]:.6g}, {c[i, 2]:.6g}) m): remove the duplicate")
+    from scipy.spatial import cKDTree
+
+    pairs = cKDTree(c).query_pairs(COINCIDENT_REL * params.bed.diameter, output_type="ndarray")
+    if len(pairs):
+        i, j = (int(k) for k in pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))[0]])
+        raise ValueError(f"`bed` spheres {i} and {j} coincide (centres {np.linalg.norm(c[i] - c[j]):.3g} m apart, "
+                         f"at ({c[i, 0]:.6g}, {c[i, 1]:.6g}, {c[i, 2]:.6g}) m): remove the duplicate")
     # a sphere whose top the particle could touch above the zone would be missed there (a deep one is touched
     # only from above, inside the zone)
     y_low, y_high = bed_zone(params)

@@ -452,7 +452,7 @@ def test_the_whole_report_with_the_real_parts(tmp_path):
     agreement = [c for (key, name), c in checks.items() if key == "sticking" and "vs YADE" in name]
     assert agreement
     for c in agreement:
-        d, lo, hi = (float(x) for x in re.search(r"difference ([-+.\d]+), 95 % interval \[([-+.\d]+), ([-+.\d]+)\]",
-                                                 c.value).groups())
+        d, lo, hi = (float(x) for x in re.search(
+            r"difference ([-+.\d]+), [.\d]+ % interval \[([-+.\d]+), ([-+.\d]+)\]", c.value).groups())
         assert lo <= 0.0 <= hi, c.value
         assert not c.passed and max(d - lo, hi - d) > sticking.DIFFERENCE_HALF_WIDTH, c.value

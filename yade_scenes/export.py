@@ -95,18 +95,18 @@ def bed_spheres(sector, *, margin_rings: int = 1, margin_seed=0, path=(), path_w
     if len(path):
         width = 2.0 * sector.d_b if path_width is None else float(path_width)
         base = int(np.random.default_rng(margin_seed).integers(2**62))
-        level = np.empty(1)
+        # the kernel's own source, run as Python: a compiled call boxes the Generator (about 0.3 ms a call)
+        draw_level = getattr(sb._draw_level, "py_func", sb._draw_level)
         for i, j in path_sites(sector, path, width, exclude=extra):
-            sb.draw_levels(np.random.default_rng([base, int(i) + 2**31, int(j) + 2**31]), float(sector.y0),
-                           float(sector.sigma), level)
-            add(i, j, level[0])
+            add(i, j, draw_level(np.random.default_rng([base, int(i) + 2**31, int(j) + 2**31]), float(sector.y0),
+                                 float(sector.sigma)))
     return tuple(spheres)
 
 
 def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, t0=0.0, tc=DEFAULT_TC,
                      dt=None, t_max=0.5, margin_rings=1, margin_seed=0, law="viscel", stop=None,
                      sample_dt=0.0, contact_inertia="m", dt_free=None, force_interval=0.0,
-                     near_force_steps=1, margin_path=(), support=0.0) -> SceneSpec:
+                     near_force_steps=1, margin_path=(), support=0.0, bed_on_demand=False) -> SceneSpec:
     """A SceneSpec from the fields of a bed entry.
 
     Parameters
@@ -124,6 +124,7 @@ def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, 
     dt_free, force_interval, near_force_steps : the free-flight step and the fluid force's refresh, see SceneSpec.
     margin_path : (x, z) points [m] along which the margin is widened (:func:`bed_spheres`).
     support : depth of the bed's support layer below the sector level [m] (0: none), see :func:`bed_spheres`.
+    bed_on_demand : bed spheres enter the YADE scene as the particle comes near them (SceneSpec).
     """
     from salt_core import dynamics as dy
 
@@ -141,6 +142,7 @@ def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, 
         t_max=float(t_max), t0=float(t0), zone=tuple(float(z) for z in zone),
         stop=stop if stop is not None else StopRules(), sample_dt=sample_dt, contact_inertia=contact_inertia,
         dt_free=dt_free, force_interval=force_interval, near_force_steps=near_force_steps,
+        bed_on_demand=bool(bed_on_demand),
     )
 
 

@@ -112,7 +112,9 @@ def hertz_young(law, m_eff, r_eff):
 
 
 def build_scene(scene):
-    """O.reset() and build the bodies, materials and engines of ``scene``; returns (particle id, {body id: bed})."""
+    """O.reset() and build the bodies, materials and engines of ``scene``; returns (particle id, {body id: bed},
+    insert), ``insert(bed)`` adding a bed sphere to the scene later. With ``bed_on_demand`` the bed spheres are left
+    to ``insert`` (:class:`OnDemandBed`)."""
     from yade import O, utils
     from yade.wrapper import (Bo1_Sphere_Aabb, ForceResetter, FrictMat, HydroForceEngine, Ig2_Sphere_Sphere_ScGeom,
                               InsertionSortCollider, InteractionLoop, Ip2_FrictMat_FrictMat_MindlinPhys,
@@ -138,16 +140,26 @@ def build_scene(scene):
         law2 = Law2_ScGeom_MindlinPhys_Mindlin()
     O.materials.append(mat)
     bed_of = {}
-    for bed in scene["bed"]:
+
+    def insert(bed):
         body = utils.sphere(to_yade(bed["centre"], native), 0.5 * bed["d"], fixed=True, material=mat, mask=0b11)
         if law["kind"] == "viscel":
             body.state.mass *= law["fixed_mass_factor"]
         bed_of[O.bodies.append(body)] = bed
-    s = scene["state0"]
-    body = utils.sphere(to_yade(s[0:3], native), 0.5 * d_s, fixed=False, material=mat, mask=0b01)
-    body.state.mass = derived["yade_mass"]
-    body.state.inertia = (derived["inertia"],) * 3
-    pid = O.bodies.append(body)
+
+    def particle():
+        s = scene["state0"]
+        body = utils.sphere(to_yade(s[0:3], native), 0.5 * d_s, fixed=False, material=mat, mask=0b01)
+        body.state.mass = derived["yade_mass"]
+        body.state.inertia = (derived["inertia"],) * 3
+        return O.bodies.append(body)
+
+    if scene.get("bed_on_demand"):
+        pid = particle()
+    else:
+        for bed in scene["bed"]:
+            insert(bed)
+        pid = particle()
     gravity = to_yade(scene["gravity"], native)
     engines = [
         ForceResetter(),
@@ -168,7 +180,7 @@ def build_scene(scene):
         hydro.initialization()  # after the bodies exist (else segfault, docs/yade.md)
         hydro.vxFluid = nat["vx_fluid"]
         hydro.phiPart = [0.0] * nat["n_cell"]
-    return pid, bed_of
+    return pid, bed_of, insert
 
 
 class Contacts:
@@ -221,18 +233,66 @@ class Contacts:
         return changed
 
 
-def bed_gap(x, centres, reach):
+def bed_gap(x, centres, reach, top=None):
     """Smallest surface gap [m] between the particle at ``x`` and the bed spheres, and whether the particle is off
     the bed's edge: no sphere centre within contact reach horizontally, at a level where the lattice would hold it
-    (below the highest contact level). (inf, False) without a bed."""
-    if centres is None:
+    (below the highest contact level ``top``, default that of ``centres``). (inf, False) without a bed."""
+    if centres is None or not len(centres):
         return math.inf, False
     import numpy
 
     d = centres - numpy.array(x)
     horizontal = d[:, 0] * d[:, 0] + d[:, 2] * d[:, 2]
-    off = bool((horizontal > reach * reach).all() and x[1] < float((centres[:, 1] + reach).max()))
+    top = float((centres[:, 1] + reach).max()) if top is None else top
+    off = bool((horizontal > reach * reach).all() and x[1] < top)
     return float((numpy.sqrt(horizontal + d[:, 1] * d[:, 1]) - reach).min()), off
+
+
+#: With ``bed_on_demand``, a bed sphere enters the scene once the particle's centre comes within its contact reach
+#: plus INSERT_REACH bed diameters horizontally of it, measured from the place of the last insertion (the anchor),
+#: which moves on when the particle is REFRESH_STEP bed diameters from it; between two checks the particle travels
+#: at most MAX_TRAVEL bed diameters. A sphere not yet in the scene is then more than INSERT_REACH - REFRESH_STEP
+#: (> MAX_TRAVEL) diameters beyond reach at every check: it cannot be touched before the next one inserts it.
+INSERT_REACH, REFRESH_STEP, MAX_TRAVEL = 2.0, 0.5, 1.0
+
+
+class OnDemandBed:
+    """The bed spheres of a ``bed_on_demand`` scene: which are in YADE's scene, and the gap to the bed.
+
+    ``gap(x)`` is :func:`bed_gap` over the spheres in the scene, capped at the least gap a sphere not yet in it can
+    have ((INSERT_REACH - REFRESH_STEP) d_b): exact wherever it decides a step (the near-bed distance is far
+    smaller). The off-edge test needs only the spheres in the scene (those within contact reach are all there)."""
+
+    def __init__(self, beds, centres, reach, d_b, insert):
+        import numpy
+
+        self.beds, self.centres, self.reach, self.insert = beds, centres, reach, insert
+        self.pending = numpy.ones(len(beds), dtype=bool)
+        self.refresh_step, self.cap = REFRESH_STEP * d_b, (INSERT_REACH - REFRESH_STEP) * d_b
+        self.insert_reach = reach + INSERT_REACH * d_b
+        self.top = float((centres[:, 1] + reach).max())
+        self.anchor = None
+        self.inside = numpy.zeros(0, dtype=numpy.int64)
+
+    def refresh(self, x):
+        """Insert the spheres near ``x`` once the particle has moved REFRESH_STEP from the anchor; True if any."""
+        import numpy
+
+        if self.anchor is not None and math.hypot(x[0] - self.anchor[0], x[2] - self.anchor[2]) <= self.refresh_step:
+            return False
+        self.anchor = x
+        d0, d2 = self.centres[:, 0] - x[0], self.centres[:, 2] - x[2]
+        new = numpy.flatnonzero(self.pending & (d0 * d0 + d2 * d2 < self.insert_reach * self.insert_reach))
+        for k in new:
+            self.insert(self.beds[int(k)])
+        self.pending[new] = False
+        if new.size:
+            self.inside = numpy.flatnonzero(~self.pending)
+        return bool(new.size)
+
+    def gap(self, x):
+        gap, off = bed_gap(x, self.centres[self.inside], self.reach[self.inside], self.top)
+        return min(gap, self.cap), off
 
 
 def safe_time(distance, speed, acc):
@@ -265,7 +325,7 @@ def run_scene(scene):
         os.abort()
     while scene.get("crash") == "hang":
         time.sleep(1.0)
-    pid, bed_of = build_scene(scene)
+    pid, bed_of, insert = build_scene(scene)
     native = scene.get("flow_engine") == "native"
     st = O.bodies[pid].state
     dt_contact = scene["dt"]
@@ -289,6 +349,15 @@ def run_scene(scene):
 
         centres = numpy.array([b["centre"] for b in scene["bed"]], dtype=float)
         reach = numpy.array([0.5 * (b["d"] + scene["d_s"]) for b in scene["bed"]], dtype=float)
+    on_demand = None
+    if scene.get("bed_on_demand") and centres is not None:
+        d_b = max(b["d"] for b in scene["bed"])
+        on_demand = OnDemandBed(scene["bed"], centres, reach, d_b, insert)
+        on_demand.refresh(tuple(scene["state0"][0:3]))
+        max_travel = MAX_TRAVEL * d_b
+
+    def gap_to_bed(x):
+        return on_demand.gap(x) if on_demand is not None else bed_gap(x, centres, reach)
 
     fluid = None
     if scene["model"] is not None:
@@ -309,7 +378,7 @@ def run_scene(scene):
     v = tuple(scene["state0"][3:6])
     w = tuple(scene["state0"][6:9])
     f, tq = force_torque(x, v, w)
-    far = dt_free > dt_contact and bed_gap(x, centres, reach)[0] > (near_gap + 2.0 * math.sqrt(
+    far = dt_free > dt_contact and gap_to_bed(x)[0] > (near_gap + 2.0 * math.sqrt(
         sum(c * c for c in v)) * dt_free)
     dt = dt_free if far else dt_contact
     inertia_now = inertia
@@ -380,7 +449,9 @@ def run_scene(scene):
             status = "time_limit"
             break
         # the time step: the contact's near the bed, the free-flight one elsewhere
-        gap, off_edge = bed_gap(x, centres, reach)
+        if on_demand is not None:
+            on_demand.refresh(x)
+        gap, off_edge = gap_to_bed(x)
         if off_edge and not active:
             status, message = "left_bed", "went over the edge of the exported bed (margin too small for this path)"
             break
@@ -432,6 +503,8 @@ def run_scene(scene):
                 span = min(span, safe_time(0.5 * (gap - near), vel, a_max))
             else:
                 span = min(span, 0.5 * dt_free)
+        if on_demand is not None and vel > 0.0:
+            span = min(span, max_travel / vel)
         n = max(1, int(span / dt + 1e-9))
         measured_from = (step, vh, wh) if n == 1 and not switched else None
         if far:

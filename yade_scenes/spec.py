@@ -198,6 +198,10 @@ class SceneSpec:
         contact begins or ends. near_force_steps : near the bed and in contact (at ``dt``), every this many steps
         (with ``force_interval`` > 0).
     near_gap : see ``dt_free`` [m]; None: ``NEAR_GAP_FRACTION`` d_s.
+    bed_on_demand : a bed sphere enters the YADE scene only once the particle comes within ``INSERT_REACH`` bed
+        diameters (horizontally, beyond contact reach) of it, and stays. Spheres it never comes near cost YADE
+        nothing, so that an export can reach far ahead of the grain; the contacts are those of the whole bed (a
+        sphere is in the scene before the particle can reach it). Not with ``flow_engine`` = 'native'.
     """
 
     name: str
@@ -225,6 +229,7 @@ class SceneSpec:
     force_interval: float = 0.0
     near_force_steps: int = 1
     near_gap: float | None = None
+    bed_on_demand: bool = False
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -258,6 +263,9 @@ class SceneSpec:
             raise ValueError(f"`contact_inertia` must be 'm' or 'M' (got {self.contact_inertia!r})")
         if self.flow_engine not in ("python", "native"):
             raise ValueError(f"`flow_engine` must be 'python' or 'native' (got {self.flow_engine!r})")
+        if self.flow_engine == "native" and self.bed_on_demand:
+            raise ValueError("`bed_on_demand` needs `flow_engine` = 'python' (HydroForceEngine sizes its arrays on "
+                             "the bodies of the scene at its start)")
         if self.flow_engine == "native":
             self._check_native()
         self._check_schedule()
@@ -404,6 +412,7 @@ class SceneSpec:
             "force_interval": self.force_interval,
             "near_force_steps": self.near_force_steps,
             "near_gap": self.near_gap,
+            "bed_on_demand": self.bed_on_demand,
             "derived": {"mass": self.mass, "yade_mass": self.yade_mass, "inertia": self.inertia,
                         "inertia_contact": self.inertia if self.contact_inertia == "m" else
                         self.yade_mass * self.d_s**2 / 10.0,
