@@ -312,6 +312,21 @@ def _simulate_apart(simulate, params, seq):
     return value
 
 
+def cmd_compile(args):
+    """Compile the kernels into numba's on-disk cache, or load them from it: one short run of the loop."""
+    from . import _jit
+    from .params import SaltationParams
+    from .saltation import simulate
+
+    t = time.perf_counter()
+    simulate(SaltationParams().replace(flow={"u_star": 0.07}, numerics={"max_jumps": 2}), np.random.default_rng(0))
+    if _jit.COMPILED:
+        print(f"kernels ready in {time.perf_counter() - t:.1f} s; cache {os.environ.get('NUMBA_CACHE_DIR')}")
+    else:
+        print("numba is missing or NUMBA_DISABLE_JIT is set: the kernels run as plain Python, nothing to compile")
+    return 0
+
+
 def build_parser(extra_commands=()):
     """The parser with the core commands; each of ``extra_commands`` is called with the sub-parsers to add more."""
     parser = _Parser(prog="saltation", description="Saltation of a sphere over a random bed of spheres.")
@@ -339,6 +354,8 @@ def build_parser(extra_commands=()):
     ss.add_argument("--out", required=True, metavar="DIR",
                     help="output directory: new, empty, or an earlier run's (replaced as a whole)")
     ss.set_defaults(func=cmd_simulate)
+    sc = sub.add_parser("compile", help="compile the kernels into the cache now (a first run would wait for it)")
+    sc.set_defaults(func=cmd_compile)
     for register in extra_commands:
         register(sub)
     return parser

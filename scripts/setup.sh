@@ -21,6 +21,10 @@ if [ ! -x .venv/bin/python ]; then
 fi
 .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[dev]" 2>&1 | grep -v '^WARNING: Location' >&2 || true
 .venv/bin/python -c "import salt_core, numpy, scipy, numba, matplotlib, pytest, hypothesis, tqdm, pyarrow, distributed"
+if [ -n "$apt_pid" ] && kill -0 "$apt_pid" 2>/dev/null; then
+    # YADE is still installing: compile the kernels meanwhile (the first run would wait for them)
+    .venv/bin/saltation compile >&2 || true
+fi
 if [ -n "$apt_pid" ] && ! wait "$apt_pid"; then
     echo "setup: 'apt-get install -y yade' failed; the DEM parts need YADE (see the lines above)" >&2
     exit 1

@@ -12,6 +12,7 @@ import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -41,6 +42,21 @@ def assert_one_line_error(proc, *fragments):
     for fragment in fragments:
         assert fragment in lines[0], (fragment, lines[0])
     assert proc.stdout == ""
+
+
+# -- saltation compile ------------------------------------------------------------------------------------------
+
+def test_compile_fills_the_cache_that_the_runs_read():
+    from salt_core import _jit
+
+    proc = subprocess.run([sys.executable, "-m", "salt_core.cli", "compile"], capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    found = re.fullmatch(r"kernels ready in [\d.]+ s; cache (\S+)\n", proc.stdout)
+    assert found and found.group(1) == _jit._cache_dir(), proc.stdout
+    # module.function-line.pyXY.nbi: one index per compiled kernel
+    cached = {p.name.split(".")[1].rsplit("-", 1)[0] for p in Path(found.group(1)).rglob("*.nbi")}
+    assert {"run_trajectory", "_loop", "dp5_step"} <= cached, sorted(cached)
 
 
 # -- saltation params -------------------------------------------------------------------------------------------
