@@ -191,7 +191,7 @@ def setup_for(preset) -> DemSetup:
     return DemSetup(
         preset=preset.name, seed=preset.seed, u_star=case_u_star(preset),
         n_entries=n_entries,
-        tc=over.pop("tc", preset.pick(tiny=3e-5, quick=3e-5, full=2e-5)),
+        tc=over.pop("tc", preset.pick(tiny=3e-5, quick=2e-5, full=2e-5)),
         t_max=over.pop("t_max", preset.pick(tiny=0.25, quick=0.5, full=0.5)),
         sweep_tcs=preset.pick(tiny=(1e-4, 1e-5), quick=(1e-4, 3e-5, 1e-5, 3e-6),
                               full=(1e-4, 3e-5, 1e-5, 3e-6)),

@@ -647,8 +647,13 @@ def _scene_name(grid_index: int, entry) -> str:
     return f"u{grid_index}-e{entry.index}"
 
 
-def _yade_specs(params, u_stars, grid_index, setup: StickingSetup, seed_sequence):
-    """Bed entries of salt_core runs at each chosen u* and their scenes.
+def _bed_pair(task):
+    """identical_bed_pair of one (DemSetup, params, entry, margin seed, name): a task for the executor."""
+    return dem_runs.identical_bed_pair(*task)
+
+
+def _yade_specs(params, u_stars, grid_index, setup: StickingSetup, seed_sequence, processes: int = 1):
+    """Bed entries of salt_core runs at each chosen u* and their scenes, exported in ``processes`` processes.
 
     Returns (specs, entries per u*); the specs are interleaved across u* (first entry of every u*, then the second,
     ...) because ``run_scenes`` gives each process a contiguous chunk, and the stuck scenes of the low u* cost
@@ -656,19 +661,33 @@ def _yade_specs(params, u_stars, grid_index, setup: StickingSetup, seed_sequence
     """
     from salt_core.saltation import bed_entries
 
+    from .executors import ProcessExecutor, SerialExecutor
+
     children = seed_sequence.spawn(len(u_stars))   # one per grid point, so a point's entries do not depend on
-    per_u, entries, builders = [], [], []            # which other points are chosen
+    points = []                                      # which other points are chosen
     for gi in grid_index:
         p = params.replace(flow={"u_star": float(u_stars[gi])})
         dem = dem_setup(setup, float(u_stars[gi]))
         entry_seed, margin_seed = children[gi].spawn(2)
         found = bed_entries(p, np.random.default_rng(entry_seed), setup.yade_entries)
-        margins = margin_seed.spawn(len(found))
+        points.append((gi, p, dem, found, margin_seed.spawn(len(found))))
+    tasks = [(dem, p, e, m, _scene_name(gi, e)) for gi, p, dem, found, margins in points
+             for e, m in zip(found, margins)]
+    made = [None] * len(tasks)
+    with (ProcessExecutor(processes) if processes > 1 and len(tasks) > 1 else SerialExecutor()) as executor:
+        for k, (state, value) in executor.map_unordered(_bed_pair, tasks):
+            if state != "ok":
+                raise RuntimeError(f"exporting the bed of scene {tasks[k][-1]}: {value}")
+            made[k] = value
+    per_u, entries, builders = [], [], []
+    start = 0
+    for gi, p, dem, found, margins in points:
 
         def build(e, m, name, path=(), widenings=0, p=p, dem=dem):
             return dem_runs.identical_bed_pair(dem, p, e, m, name, path, widenings)
 
-        pairs = [build(e, m, _scene_name(gi, e)) for e, m in zip(found, margins)]
+        pairs = made[start:start + len(found)]
+        start += len(found)
         per_u.append([(sp, rec, functools.partial(build, e, m)) for (sp, rec), e, m in zip(pairs, found, margins)])
         entries.append([rec for _, rec in pairs])
     longest = max((len(sp) for sp in per_u), default=0)
@@ -875,7 +894,7 @@ def run(preset, workdir) -> Section:
                                                    include=FIG4_U_STAR if fig4_case else None)
 
     with Timer(section.timings, "bed entries for YADE [s]"):
-        specs, records, builders, _ = _yade_specs(base, yade_u, chosen, setup, yade_seed)
+        specs, records, builders, _ = _yade_specs(base, yade_u, chosen, setup, yade_seed, preset.processes)
     # YADE works in its own processes; the other sigma sweeps run in this thread meanwhile
     # the tc-sensitivity row at the YADE point whose salt_core probability is nearest 1/2 (the steepest one)
     tc_index = (min(chosen, key=lambda i: abs(probs[i][0] - 0.5)) if not setup.yade_u_stars else chosen[0]) \
