@@ -475,21 +475,28 @@ FAN_HALF_ANGLE = 40.0
 
 
 def downstream_fan(entry, d_b: float, reach: float) -> list:
-    """(x, z) [m] points every ``2.5 d_b`` in the fan downstream (+x) of the entry's zone-entry point, within
-    ``FAN_HALF_ANGLE`` of the flow and ``reach`` bed diameters of it; with the path width of 2 d_b the lattice
-    sites within 2 d_b of them cover the fan. [] for ``reach`` = 0."""
+    """(x, z) [m] points of a square grid of ``2.5 d_b`` over the fan downstream (+x) of the entry's zone-entry
+    point, within ``FAN_HALF_ANGLE`` of the flow and ``reach`` bed diameters of it: the grid points within half a
+    cell's diagonal (1.77 d_b) of the fan, so that every place of the fan lies within 1.77 d_b of one, inside the
+    export's path width of 2 d_b. [] for ``reach`` = 0."""
     if not reach > 0.0:
         return []
     x0, z0 = float(entry.state0[0]), float(entry.state0[2])
-    half = math.radians(FAN_HALF_ANGLE)
+    half, radius = math.radians(FAN_HALF_ANGLE), reach * d_b
     step = 2.5 * d_b
-    n = int(math.ceil(reach * d_b / step))
+    edge = (math.cos(half), math.sin(half))
+    n = int(math.ceil(radius / step)) + 1
     points = []
-    for a in range(0, n + 1):
+    for a in range(-1, n + 1):
         for b in range(-n, n + 1):
-            dx, dz = a * step, b * step
-            if math.hypot(dx, dz) <= reach * d_b + step and abs(math.atan2(dz, dx)) <= half + 1e-12:
-                points.append([x0 + dx, z0 + dz])
+            dx, dz = a * step, abs(b) * step
+            if math.atan2(dz, dx) <= half:
+                gap = max(0.0, math.hypot(dx, dz) - radius)
+            else:   # beside the fan: the distance to its straight edge
+                t = min(max(dx * edge[0] + dz * edge[1], 0.0), radius)
+                gap = math.hypot(dx - t * edge[0], dz - t * edge[1])
+            if gap <= step / math.sqrt(2.0):
+                points.append([x0 + a * step, z0 + b * step])
     return points
 
 

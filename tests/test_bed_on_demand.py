@@ -133,3 +133,25 @@ def test_a_pocket_landing_rests_in_the_same_place_with_the_bed_on_demand(runs):
     assert ref.status == lazy.status == "stuck", (ref.message, lazy.message)
     assert [c["bed_index"] for c in lazy.collisions] == [c["bed_index"] for c in ref.collisions]
     assert np.allclose(lazy.final_state[:3], ref.final_state[:3], rtol=0, atol=1e-12)
+
+
+# -- the downstream fan of the sticking part's exports -------------------------------------------------------------
+
+def test_the_downstream_fan_covers_its_wedge_within_the_export_width():
+    from types import SimpleNamespace
+
+    from comparisons import dem_runs
+
+    entry = SimpleNamespace(state0=np.array([0.01, 0.02, -0.003, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    assert dem_runs.downstream_fan(entry, D, 0.0) == []
+    points = np.array(dem_runs.downstream_fan(entry, D, 32.0))
+    rel = points - [0.01, -0.003]
+    assert (rel[:, 0] >= -2.5 * D).all() and (np.hypot(rel[:, 0], rel[:, 1]) <= 34.0 * D).all()
+    assert len(points) == len({tuple(p) for p in points.tolist()})
+    # every place of the wedge lies within the export's path width (2 d_b) of a fan point
+    rng = np.random.default_rng(0)
+    r = 32.0 * D * np.sqrt(rng.uniform(0, 1, 4000))
+    a = np.radians(dem_runs.FAN_HALF_ANGLE) * rng.uniform(-1, 1, 4000)
+    probe = np.column_stack([r * np.cos(a), r * np.sin(a)])
+    nearest = np.sqrt(((probe[:, None, :] - rel[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
+    assert nearest.max() < 2.0 * D
