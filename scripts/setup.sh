@@ -19,11 +19,21 @@ PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
     "$PY" -m venv .venv
 fi
+# the kernels need numpy, scipy and numba only: with those in, they compile beside the rest of the install (a first
+# run would otherwise wait for them)
+kernel_deps=$(.venv/bin/python -c 'import tomllib; print(" ".join(d for d in tomllib.load(open("pyproject.toml", "rb"))
+["project"]["dependencies"] if d.split(">")[0].split("=")[0].strip() in ("numpy", "scipy", "numba")))' 2>/dev/null || true)
+compile_pid=""
+if [ -n "$kernel_deps" ]; then
+    # shellcheck disable=SC2086 # one requirement per word
+    .venv/bin/python -m pip install -q --disable-pip-version-check $kernel_deps 2>&1 | grep -v '^WARNING: Location' >&2 || true
+    PYTHONPATH="$PWD" .venv/bin/python -m salt_core.cli compile >&2 &
+    compile_pid=$!
+fi
 .venv/bin/python -m pip install -q --disable-pip-version-check -e ".[dev]" 2>&1 | grep -v '^WARNING: Location' >&2 || true
 .venv/bin/python -c "import salt_core, numpy, scipy, numba, matplotlib, pytest, hypothesis, tqdm, pyarrow, distributed"
-if [ -n "$apt_pid" ] && kill -0 "$apt_pid" 2>/dev/null; then
-    # YADE is still installing: compile the kernels meanwhile (the first run would wait for them)
-    .venv/bin/saltation compile >&2 || true
+if [ -n "$compile_pid" ]; then
+    wait "$compile_pid" || echo "setup: compiling the kernels failed; the first run compiles them" >&2
 fi
 if [ -n "$apt_pid" ] && ! wait "$apt_pid"; then
     echo "setup: 'apt-get install -y yade' failed; the DEM parts need YADE (see the lines above)" >&2

@@ -419,7 +419,7 @@ def run_scene(scene):
         if sample_dt and t >= next_sample - 1e-12 * sample_dt:
             samples.append([t0 + t, *x, *v, *w])
             next_sample += sample_dt
-        if not all(math.isfinite(c) for c in x + v + w):
+        if not math.isfinite(sum(x) + sum(v) + sum(w)):   # a NaN or an infinity in any component
             status, message = "failed", "non-finite particle state (time step too large for the contact?)"
             break
         # endings
@@ -451,7 +451,8 @@ def run_scene(scene):
         # the time step: the contact's near the bed, the free-flight one elsewhere
         if on_demand is not None:
             on_demand.refresh(x)
-        gap, off_edge = gap_to_bed(x)
+        # in contact the step is the contact's and the scene cannot leave the bed: no gap needed
+        gap, off_edge = (0.0, False) if active else gap_to_bed(x)
         if off_edge and not active:
             status, message = "left_bed", "went over the edge of the exported bed (margin too small for this path)"
             break
