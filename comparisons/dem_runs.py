@@ -74,8 +74,6 @@ class DemSetup:
     (SceneSpec; the benchmark benchmarks/dem_entry_cost.py measures their cost and error).
     sample_dt : the DEM path is sampled every ``sample_dt`` [s] (how close it passed a sphere it did not touch).
     timeout : wall-time limit of one scene [s].
-    ahead_scale : the exported corridor ahead of the random-bed run's last collision reaches ``ahead_scale`` times
-    ``MARGIN_AHEAD_TIME`` of travel (``_ahead``); a widening along a DEM path starts from the same reach.
     fan_reach : the export also holds the lattice downstream of the zone entry, within ``FAN_HALF_ANGLE`` of the
     flow direction and ``fan_reach`` bed diameters of the entry point (:func:`downstream_fan`; 0: none), where
     grains that roll and hop on along the bed go. bed_on_demand : bed spheres enter the YADE scene only as the
@@ -99,13 +97,11 @@ class DemSetup:
     near_force_steps: int = 1
     sample_dt: float = 1e-4
     timeout: float = 300.0
-    ahead_scale: float = 1.0
     fan_reach: float = 0.0
     bed_on_demand: bool = True
 
     def __post_init__(self):
-        for name in ("u_star", "tc", "t_max", "dt_fraction", "sweep_dt_fraction", "sample_dt", "timeout",
-                     "ahead_scale"):
+        for name in ("u_star", "tc", "t_max", "dt_fraction", "sweep_dt_fraction", "sample_dt", "timeout"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ValueError(f"`{name}` must be a positive number (got {value!r})")
@@ -400,7 +396,7 @@ def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=(), wide
 
     d_b = params.bed.diameter
     path = ([list(map(float, p)) for p in path]
-            or ahead_of_last_contact(entry, d_b, setup.ahead_scale) + downstream_fan(entry, d_b, setup.fan_reach))
+            or ahead_of_last_contact(entry, d_b) + downstream_fan(entry, d_b, setup.fan_reach))
     for _ in range(MARGIN_TRIES + 1):
         spec = _entry_spec(setup, params, entry, seed, setup.margin_rings, name, path)
         spec, fixed, dropped, walked = fixed_bed_run(entry, spec, params, path)
@@ -416,11 +412,11 @@ def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=(), wide
     return spec, record
 
 
-def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeout, ahead_scale=1.0) -> None:
+def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeout) -> None:
     """Export again, wider along the DEM path, each entry whose YADE grain went over the edge of its bed, and run
     it again in both models (up to ``MARGIN_TRIES`` times); ``specs``, ``records`` and ``results`` are updated in
     place. ``rebuild(k, name, path, widenings)`` returns entry k's (spec, EntryRecord) with the margin widened along
-    path, which reaches ``ahead_scale`` times ``MARGIN_AHEAD_TIME`` ahead of the grain at the first attempt."""
+    path."""
     from yade_scenes.runner import run_scenes
 
     for attempt in range(1, MARGIN_TRIES + 1):
@@ -431,8 +427,8 @@ def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeou
             # the extension ahead doubles with each attempt: a grain that hops on along the bed is caught up
             # with in a few exports, not one stretch of MARGIN_AHEAD_TIME at a time
             specs[k], records[k] = rebuild(k, f"{specs[k].name.split('_m')[0]}_m{attempt}",
-                                           records[k].margin_path + dem_path(
-                                               results[k], records[k].d_b, ahead_scale * 2.0 ** (attempt - 1)),
+                                           records[k].margin_path + dem_path(results[k], records[k].d_b,
+                                                                             2.0 ** (attempt - 1)),
                                            records[k].widenings + 1)
         redo = run_scenes([specs[k] for k in again], Path(workdir) / f"margin{attempt}", processes=processes,
                           timeout=timeout)
@@ -455,9 +451,8 @@ def _ahead(x, z, vx, vz, d_b, scale=1.0):
     return [[x + 0.5 * k * d_b * vx / speed, z + 0.5 * k * d_b * vz / speed] for k in range(1, int(2 * ahead / d_b) + 1)]
 
 
-def ahead_of_last_contact(entry, d_b: float, scale: float = 1.0) -> list:
-    """(x, z) [m] ahead of the random-bed run's last collision of the entry, along the velocity after it
-    (:func:`_ahead`)."""
+def ahead_of_last_contact(entry, d_b: float) -> list:
+    """(x, z) [m] ahead of the random-bed run's last collision of the entry, along the velocity after it."""
     from salt_core.saltation import COLLISION_COLUMNS
 
     rows = np.asarray(entry.collisions)
@@ -466,7 +461,7 @@ def ahead_of_last_contact(entry, d_b: float, scale: float = 1.0) -> list:
     col = COLLISION_COLUMNS.index
     last = rows[-1]
     return _ahead(float(last[col("x")]), float(last[col("z")]), float(last[col("vx_after")]),
-                  float(last[col("vz_after")]), d_b, scale)
+                  float(last[col("vz_after")]), d_b)
 
 
 #: Half angle of the downstream fan [degrees]: where 90 % of the DEM grains that went over the edge of a bed of the

@@ -98,9 +98,8 @@ class StickingSetup:
         (comparisons.dem_runs.identical_bed_pair), and salt_core's verdict is its run on exactly those spheres.
     dt_free, force_interval, near_force_steps : the scenes' free-flight step and fluid-force refresh (SceneSpec);
     sample_dt : DEM path sampling [s] (the path along which a bed is widened).
-    ahead_scale, fan_reach : how far the export reaches ahead of the random-bed run's last collision, and
-        downstream of the zone entry [d_b] (comparisons.dem_runs.DemSetup); grains near the onset roll and hop on
-        along the bed for up to 40 d_b (docs/dem.md).
+    fan_reach : how far downstream of the zone entry the export reaches [d_b] (comparisons.dem_runs.DemSetup);
+        grains near the onset roll and hop on along the bed for up to 40 d_b (docs/dem.md).
     yade_u_stars : the u* [m/s] compared with YADE; empty: ``yade_points`` of the grid, chosen around the onset.
     tc_check : contact time [s] of the tc-sensitivity row: the entries of one u* (the YADE point nearest the onset)
         run again in YADE at this tc, dt = tc_check / dt_fraction; 0: no row. tc_check_entries : how many of
@@ -123,7 +122,6 @@ class StickingSetup:
     force_interval: float = 5e-5
     near_force_steps: int = 4
     sample_dt: float = 2e-3
-    ahead_scale: float = 1.0
     fan_reach: float = 32.0
     tc_check_entries: int = 0
     yade_u_stars: tuple = ()
@@ -702,11 +700,11 @@ def dem_setup(setup: StickingSetup, u_star: float):
                              margin_rings=setup.margin_rings, contact_inertia="M", sample_dt=setup.sample_dt,
                              timeout=SCENE_TIMEOUT, dt_free=max(setup.dt_free, setup.dt),
                              force_interval=max(setup.force_interval, setup.dt),
-                             near_force_steps=setup.near_force_steps, ahead_scale=setup.ahead_scale,
+                             near_force_steps=setup.near_force_steps,
                              fan_reach=setup.fan_reach)
 
 
-def _run_yade(specs, records, builders, workdir, processes, timing: dict, ahead_scale: float = 1.0):
+def _run_yade(specs, records, builders, workdir, processes, timing: dict):
     """``run_scenes``, then the entries whose grain went over the edge of its bed again on a wider one (both models;
     ``specs`` and ``records`` are updated); wall time in ``timing["wall"]`` [s]."""
     from yade_scenes.runner import run_scenes
@@ -714,7 +712,7 @@ def _run_yade(specs, records, builders, workdir, processes, timing: dict, ahead_
     with Timer(timing, "wall"):
         results = run_scenes(specs, workdir, processes=processes, timeout=SCENE_TIMEOUT)
         dem_runs.widen_and_rerun(specs, records, results, lambda k, name, path, n: builders[k](name, path, n),
-                                 workdir, processes, SCENE_TIMEOUT, ahead_scale)
+                                 workdir, processes, SCENE_TIMEOUT)
         return results
 
 
@@ -729,13 +727,13 @@ def _tc_check_run(setup: StickingSetup, u_star, specs, records, builders, prefix
     made = [b(f"{specs[k].name.split('_m')[0]}-tc", records[k].margin_path, records[k].widenings)
             for b, k in zip(rebuild, mine)]
     tc_specs, tc_records = [m[0] for m in made], [m[1] for m in made]
-    results = _run_yade(tc_specs, tc_records, rebuild, workdir, processes, timing, setup.ahead_scale)
+    results = _run_yade(tc_specs, tc_records, rebuild, workdir, processes, timing)
     return tc_records, results
 
 
 def _run_all_yade(setup, specs, records, builders, workdir, processes, timing, tc_point):
     """The main YADE run, then (``tc_point`` = (u*, scene-name prefix), or None) the tc-sensitivity run."""
-    results = _run_yade(specs, records, builders, workdir, processes, timing, setup.ahead_scale)
+    results = _run_yade(specs, records, builders, workdir, processes, timing)
     if tc_point is None:
         return results, None
     check_timing = {}

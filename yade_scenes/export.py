@@ -95,7 +95,8 @@ def bed_spheres(sector, *, margin_rings: int = 1, margin_seed=0, path=(), path_w
     if len(path):
         width = 2.0 * sector.d_b if path_width is None else float(path_width)
         base = int(np.random.default_rng(margin_seed).integers(2**62))
-        # the kernel's own source, run as Python: a compiled call boxes the Generator (about 0.3 ms a call)
+        # the kernel's own source, run as Python: a compiled call boxes the Generator, which costs far more than
+        # the one draw
         draw_level = getattr(sb._draw_level, "py_func", sb._draw_level)
         for i, j in path_sites(sector, path, width, exclude=extra):
             add(i, j, draw_level(np.random.default_rng([base, int(i) + 2**31, int(j) + 2**31]), float(sector.y0),
