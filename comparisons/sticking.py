@@ -136,13 +136,18 @@ class StickingSetup:
 def setup_for(preset) -> StickingSetup:
     """The sizes of ``preset`` (tiny: tests, quick: the default report, full: a longer run), with the settings of its
     config's [sticking] table over them."""
-    return replace(preset.pick(
+    setup = replace(preset.pick(
         tiny=StickingSetup(n_grid=5, n_refine=2, runs=10, sigma_runs=6, n_boot=100, yade_points=2, yade_entries=6,
                            tc=1e-3, tc_check=2e-3, t_max=1.0),
         quick=StickingSetup(n_grid=9, n_refine=3, runs=50, sigma_runs=30, n_boot=400, yade_points=5,
                             yade_entries=100, tc_check=5e-4, tc_check_entries=60),
         full=StickingSetup(n_grid=13, n_refine=5, runs=150, sigma_runs=80, n_boot=2000, yade_points=7,
                            yade_entries=1000, dt_fraction=50.0, tc_check=1e-4)), **preset.overrides("sticking"))
+    n = setup.tc_check_entries
+    if not (isinstance(n, int) and not isinstance(n, bool) and 0 <= n <= setup.yade_entries):
+        raise ValueError(f"`tc_check_entries` must be an integer in [0, yade_entries = {setup.yade_entries}] "
+                         f"(0: all of them; got {n!r})")
+    return setup
 
 
 # -- salt_core: entries, sweeps ---------------------------------------------------------------------------------

@@ -21,8 +21,12 @@ if [ ! -x .venv/bin/python ]; then
 fi
 # the kernels need numpy, scipy and numba only: with those in, they compile beside the rest of the install (a first
 # run would otherwise wait for them)
-kernel_deps=$(.venv/bin/python -c 'import tomllib; print(" ".join(d for d in tomllib.load(open("pyproject.toml", "rb"))
-["project"]["dependencies"] if d.split(">")[0].split("=")[0].strip() in ("numpy", "scipy", "numba")))' 2>/dev/null || true)
+kernel_deps=$(.venv/bin/python - 2>/dev/null <<'EOF' || true
+import re, tomllib
+deps = tomllib.load(open("pyproject.toml", "rb"))["project"]["dependencies"]
+print(" ".join(d for d in deps if re.match(r"(numpy|scipy|numba)\b", d)))
+EOF
+)
 compile_pid=""
 if [ -n "$kernel_deps" ]; then
     # shellcheck disable=SC2086 # one requirement per word

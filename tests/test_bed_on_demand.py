@@ -155,3 +155,18 @@ def test_the_downstream_fan_covers_its_wedge_within_the_export_width():
     probe = np.column_stack([r * np.cos(a), r * np.sin(a)])
     nearest = np.sqrt(((probe[:, None, :] - rel[None, :, :]) ** 2).sum(axis=2)).min(axis=1)
     assert nearest.max() < 2.0 * D
+
+
+def test_the_new_export_and_tc_row_options_name_their_bad_values():
+    from comparisons import dem_runs, sticking
+    from comparisons.config import ReportConfig
+    from comparisons.sections import Preset
+
+    base = dict(preset="test", seed=0, u_star=0.05, n_entries=1, tc=2e-4, t_max=1.0, sweep_tcs=(), n_sweep=0)
+    with pytest.raises(ValueError, match=r"^`fan_reach` must be a number >= 0 bed diameters \(got -1.0\)$"):
+        dem_runs.DemSetup(**base, fan_reach=-1.0)
+    assert dem_runs.DemSetup(**base, fan_reach=0.0).fan_reach == 0.0
+    config = Preset("quick", config=ReportConfig(sticking={"tc_check_entries": 101}))
+    with pytest.raises(ValueError, match=r"^`tc_check_entries` must be an integer in \[0, yade_entries = 100\] "
+                                         r"\(0: all of them; got 101\)$"):
+        sticking.setup_for(config)
