@@ -37,7 +37,8 @@ import numpy as np
 
 __all__ = ["U_STAR", "DT_FRACTION", "SWEEP_LEAD", "MARGIN_TRIES", "DemSetup", "EntryRecord", "DemPair", "DemRun",
            "SweepRun", "case_params", "case_u_star", "case_parameters", "fixed_bed_run", "polyline_distance",
-           "identical_bed_pair", "widen_and_rerun", "dem_path", "dem_params",
+           "identical_bed_pair", "widen_and_rerun", "CENSORED_OUTCOMES", "margin_cells", "margin_check", "dem_path",
+           "dem_params",
            "setup_for", "cache_dir", "entry_run", "timed_entry_run", "record_timings", "tc_sweep", "sweep_scene",
            "first_contact", "contact_sequence_records"]
 
@@ -434,6 +435,49 @@ def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeou
                           timeout=timeout)
         for k, r in zip(again, redo):
             results[k] = r
+
+
+#: Outcomes of salt_core's run that decide nothing: the whole run stopped inside the entry (its record is cut).
+CENSORED_OUTCOMES = ("run_ended", "open")
+
+
+def margin_cells(records, outcome: str) -> tuple[tuple[int, int, int, int], int]:
+    """salt_core's exported-bed run against its random-bed run of the same entries, for one ``outcome``.
+
+    Returns ((a, b, c, d), censored): a entries ended ``outcome`` on both beds, b on the exported bed only, c on
+    the random bed only, d on neither; ``censored`` entries are left out, those whose run on either bed stopped
+    inside the entry (:data:`CENSORED_OUTCOMES`: a random-bed run cut at the end of its trajectory decides
+    nothing, while the exported-bed run from the same zone-entry state is followed to the entry's end)."""
+    decided = [(r.outcome == outcome, r.random_outcome == outcome) for r in records
+               if r.outcome not in CENSORED_OUTCOMES and r.random_outcome not in CENSORED_OUTCOMES]
+    cells = tuple(sum(pair == key for pair in decided)
+                  for key in ((True, True), (True, False), (False, True), (False, False)))
+    return cells, len(records) - len(decided)
+
+
+def margin_check(records, outcome: str, what: str, family: int = 1):
+    """The check that the exported bed (the sector and its margin) leaves salt_core's ``outcome`` fraction as the
+    random bed gives it: Newcombe's paired interval of (exported - random) on the same entries contains 0.
+
+    ``what``: the entries, for the check's name; ``family``: how many such checks the part makes (each is judged at
+    1 - 0.05/family, Bonferroni, as the parts' other paired checks)."""
+    from comparisons.sections import Check
+    from comparisons.sticking import CONFIDENCE, paired_newcombe_interval
+
+    level = 1.0 - (1.0 - CONFIDENCE) / max(1, family)
+    (a, b, c, d), censored = margin_cells(records, outcome)
+    n = a + b + c + d
+    diff, lo, hi = paired_newcombe_interval(a, b, c, d, level)
+    return Check(
+        name=f"the exported bed leaves salt_core's {outcome} fraction as the random bed gives it ({what})",
+        value=(f"{outcome}: {a + b}/{n} on the exported bed, {a + c}/{n} on the random bed; difference "
+               f"{100 * diff:+.2f} points, {100 * level:.3g} % interval [{100 * lo:+.2f}, {100 * hi:+.2f}]")
+        if n else "no entry decided on both beds",
+        tolerance=f"the {100 * level:.3g} % paired interval (Newcombe) of exported - random contains 0",
+        passed=bool(n and lo <= 0.0 <= hi),
+        detail=f"discordant entries: {outcome} on the exported bed only {b}, on the random bed only {c}; "
+               f"{censored} entries left out, their random-bed run cut at the end of its trajectory inside the "
+               f"entry (censored)")
 
 
 #: A path over the edge of the bed is extended ahead of where the grain left it, by what it travels in this time

@@ -356,26 +356,6 @@ def _bed_table(pairs) -> Table:
                 f"bigger than its {saltation.MAX_FIXED_BED}, farthest from the entry's path).")
 
 
-def _bed_check(pairs) -> Check:
-    """The margin leaves salt_core's outcome statistics as they are: the exported-bed runs' left-zone fraction
-    within the 95 % Wilson interval of the random-bed runs'."""
-    from salt_core.analysis import wilson_interval
-
-    records = [p.entry for p in pairs]
-    n = len(records)
-    k_random = sum(r.random_outcome == "left_zone" for r in records)
-    k_fixed = sum(r.outcome == "left_zone" for r in records)
-    p, lo, hi = wilson_interval(k_random, n)
-    return Check(
-        name="the exported bed leaves salt_core's outcomes as the random bed gives them",
-        value=f"left the zone: {k_fixed}/{n} on the exported bed, {k_random}/{n} on the random bed "
-              f"(95 % Wilson [{100 * lo:.1f}, {100 * hi:.1f}] %)",
-        tolerance="the exported-bed fraction inside the random-bed fraction's 95 % interval",
-        passed=bool(n and lo <= k_fixed / n <= hi),
-        detail="same sphere sequence in "
-               f"{sum(r.random_spheres == [c['sphere'] for c in r.collisions] for r in records)} of {n} entries")
-
-
 def _counts_figure(comparisons):
     import matplotlib
     matplotlib.use("Agg")
@@ -537,7 +517,7 @@ def analyse(section, setup, dem_run) -> Section:
         passed=n > 0 and p_seq >= AGREEMENT_TOLERANCE and seq_lo >= AGREEMENT_LOWER,
         detail=f"same first sphere: {prefix_texts[1]}; same outcome: {out_text}"))
     section.tables.append(_bed_table(dem_run.pairs))
-    section.checks.append(_bed_check(dem_run.pairs))
+    section.checks.append(dem_runs.margin_check([p.entry for p in dem_run.pairs], "left_zone", "the entries"))
     undecided = [p.scene.status for p in dem_run.pairs if p.scene.status in UNDECIDED_STATUSES]
     section.checks.append(Check(
         name="DEM scenes that end undecided",

@@ -956,6 +956,8 @@ def run(preset, workdir) -> Section:
                f"interpolated crossing {on.u50_interp:.4f} m/s ({on.lo_interp:.4f} to {on.hi_interp:.4f} m/s)"))
 
     section.checks += [agreement_check(yp, len(yade_points)) for yp in yade_points]
+    section.checks.append(dem_runs.margin_check([rec for rec, _ in by_scene.values()], "stuck",
+                                                f"the YADE entries of the {len(yade_points)} u*"))
 
     if tc_check is not None:
         tc_row_check, tc_table = _tc_sensitivity(setup, tc_point[0], u_c, yade_points, tc_check)

@@ -101,3 +101,33 @@ def test_each_widening_reaches_twice_as_far_ahead_of_the_dem_grain():
     reach = [max(x for x, _ in dem_runs.dem_path(result, D, 2.0 ** k)) - 0.01 for k in range(4)]
     assert reach == pytest.approx([4 * D, 8 * D, 16 * D, 32 * D])
     assert all(z == 0.0 for _, z in dem_runs.dem_path(result, D, 8.0))
+
+
+def _records(pairs):
+    from types import SimpleNamespace
+
+    return [SimpleNamespace(outcome=fixed, random_outcome=random) for fixed, random in pairs]
+
+
+def test_margin_cells_pair_the_two_beds_and_leave_out_runs_cut_inside_the_entry():
+    records = _records([("left_zone", "left_zone")] * 5 + [("stuck", "stuck")] * 2 + [("left_zone", "stuck")]
+                       + [("stuck", "left_zone")] * 3 + [("left_zone", "run_ended")] * 4 + [("open", "stuck")])
+    assert dem_runs.margin_cells(records, "left_zone") == ((5, 1, 3, 2), 5)
+    assert dem_runs.margin_cells(records, "stuck") == ((2, 3, 1, 5), 5)
+
+
+def test_margin_check_passes_on_concordant_beds_and_fails_on_a_shifted_one():
+    # a random-bed run cut at the end of its trajectory is censored, not a different outcome
+    same = dem_runs.margin_check(_records([("left_zone", "left_zone")] * 2956 + [("stuck", "stuck")] * 27
+                                          + [("left_zone", "run_ended")] * 17), "left_zone", "the entries")
+    assert same.passed
+    assert "2956/2983 on the exported bed, 2956/2983 on the random bed" in same.value
+    assert "17 entries left out" in same.detail
+    # 40 more entries leave the zone on the exported bed than on the random one, none the other way
+    shifted = dem_runs.margin_check(_records([("left_zone", "left_zone")] * 200 + [("left_zone", "stuck")] * 40
+                                             + [("stuck", "stuck")] * 60), "left_zone", "the entries")
+    assert not shifted.passed
+    assert "difference +13.33 points" in shifted.value
+    # judged at 99 % when it is one of five checks
+    assert "99 % paired interval" in dem_runs.margin_check(_records([("stuck", "stuck")]), "stuck", "x", 5).tolerance
+    assert not dem_runs.margin_check([], "stuck", "x").passed
