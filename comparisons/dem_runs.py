@@ -476,8 +476,8 @@ def margin_check(records, outcome: str, what: str, family: int = 1):
         tolerance=f"the {100 * level:.3g} % paired interval (Newcombe) of exported - random contains 0",
         passed=bool(n and lo <= 0.0 <= hi),
         detail=f"discordant entries: {outcome} on the exported bed only {b}, on the random bed only {c}; "
-               f"{censored} entries left out, their random-bed run cut at the end of its trajectory inside the "
-               f"entry (censored)")
+               f"censored (left out): {censored}, entries whose random-bed run was cut at the end of its "
+               f"trajectory inside them")
 
 
 #: A path over the edge of the bed is extended ahead of where the grain left it, by what it travels in this time

@@ -122,7 +122,7 @@ def test_margin_check_passes_on_concordant_beds_and_fails_on_a_shifted_one():
                                           + [("left_zone", "run_ended")] * 17), "left_zone", "the entries")
     assert same.passed
     assert "2956/2983 on the exported bed, 2956/2983 on the random bed" in same.value
-    assert "17 entries left out" in same.detail
+    assert "censored (left out): 17," in same.detail
     # 40 more entries leave the zone on the exported bed than on the random one, none the other way
     shifted = dem_runs.margin_check(_records([("left_zone", "left_zone")] * 200 + [("left_zone", "stuck")] * 40
                                              + [("stuck", "stuck")] * 60), "left_zone", "the entries")
