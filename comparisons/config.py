@@ -76,6 +76,7 @@ KEYS = {
         "u_star": (*_number(0.0, 1.0), "m/s"),
         "tc": (*_number(0.0, 1e-3), "s"),
         "t_max": (*_number(0.0, 100.0), "s"),
+        "reference_tc": (*_number(0.0, 1e-3, zero=True), "s"),
     },
     "sticking": {
         "runs": (*_integer(2, 100_000), ""),

@@ -38,7 +38,7 @@ import numpy as np
 __all__ = ["U_STAR", "DT_FRACTION", "SWEEP_LEAD", "MARGIN_TRIES", "DemSetup", "EntryRecord", "DemPair", "DemRun",
            "SweepRun", "case_params", "case_u_star", "case_parameters", "fixed_bed_run", "polyline_distance",
            "identical_bed_pair", "widen_and_rerun", "CENSORED_OUTCOMES", "margin_cells", "margin_check", "dem_path",
-           "dem_params",
+           "dem_params", "reference_scene",
            "setup_for", "cache_dir", "entry_run", "timed_entry_run", "record_timings", "tc_sweep", "sweep_scene",
            "first_contact", "contact_sequence_records"]
 
@@ -79,6 +79,9 @@ class DemSetup:
     flow direction and ``fan_reach`` bed diameters of the entry point (:func:`downstream_fan`; 0: none), where
     grains that roll and hop on along the bed go. bed_on_demand : bed spheres enter the YADE scene only as the
     grain comes near them (SceneSpec), so that a large export costs YADE nothing where the grain does not go.
+    reference_tc : contact time [s] of a second YADE run of the same scenes (dt = reference_tc / dt_fraction; 0:
+    none): how often the DEM's sequences agree with themselves when the contact is made shorter, the reference
+    for salt_core's agreement with them (:mod:`comparisons.sequences`).
     """
 
     preset: str
@@ -100,6 +103,7 @@ class DemSetup:
     timeout: float = 300.0
     fan_reach: float = 0.0
     bed_on_demand: bool = True
+    reference_tc: float = 0.0
 
     def __post_init__(self):
         for name in ("u_star", "tc", "t_max", "dt_fraction", "sweep_dt_fraction", "sample_dt", "timeout"):
@@ -108,6 +112,10 @@ class DemSetup:
                 raise ValueError(f"`{name}` must be a positive number (got {value!r})")
         if not (isinstance(self.fan_reach, (int, float)) and math.isfinite(self.fan_reach) and self.fan_reach >= 0):
             raise ValueError(f"`fan_reach` must be a number >= 0 bed diameters (got {self.fan_reach!r})")
+        if not (isinstance(self.reference_tc, (int, float)) and math.isfinite(self.reference_tc)
+                and self.reference_tc >= 0):
+            raise ValueError(f"`reference_tc` must be a contact time >= 0 s (0: no reference run; got "
+                             f"{self.reference_tc!r})")
         for name in ("dt_fraction", "sweep_dt_fraction"):
             if getattr(self, name) < 20:
                 raise ValueError(f"`{name}` must be >= 20: dt must be <= tc/20 (got {getattr(self, name)})")
@@ -193,6 +201,7 @@ def setup_for(preset) -> DemSetup:
         sweep_tcs=preset.pick(tiny=(1e-4, 1e-5), quick=(1e-4, 3e-5, 1e-5, 3e-6),
                               full=(1e-4, 3e-5, 1e-5, 3e-6)),
         n_sweep=min(n_entries, preset.pick(tiny=2, quick=12, full=60)),
+        reference_tc=over.pop("reference_tc", preset.pick(tiny=0.0, quick=0.0, full=1e-5)),
         **over)
 
 
@@ -261,7 +270,9 @@ class DemPair:
 @dataclass
 class DemRun:
     """The entry run: setup, parameters (``params.to_dict()``), pairs, the entropy of the entries' SeedSequence,
-    timings [s] (of the run that made the cache, ``cached`` True when read from it) and the cache file."""
+    timings [s] (of the run that made the cache, ``cached`` True when read from it), the cache file, and
+    ``reference``: the SceneResults of the same scenes at ``setup.reference_tc``, in the pairs' order (empty
+    without that run)."""
     setup: DemSetup
     params: dict
     pairs: list
@@ -269,6 +280,7 @@ class DemRun:
     timings: dict = field(default_factory=dict)
     cached: bool = False
     path: Path | None = None
+    reference: list = field(default_factory=list)
 
 
 @dataclass
@@ -570,7 +582,8 @@ def entry_run(preset, workdir, setup: DemSetup | None = None, *, cached_only: bo
         doc = json.loads(path.read_text())
         pairs = [DemPair(EntryRecord(**p["entry"]), SceneResult.from_record(p["scene"])) for p in doc["pairs"]]
         return DemRun(setup=setup, params=doc["params"], pairs=pairs, seed_entropy=doc["seed_entropy"],
-                      timings=doc["timings"], cached=True, path=path)
+                      timings=doc["timings"], cached=True, path=path,
+                      reference=[SceneResult.from_record(r) for r in doc.get("reference", [])])
     if cached_only:
         return None
     timings = {}
@@ -591,13 +604,28 @@ def entry_run(preset, workdir, setup: DemSetup | None = None, *, cached_only: bo
     timings["YADE entry scenes"] = time.perf_counter() - t
     timings["YADE scene steps"] = float(sum(r.n_steps for r in results))
     timings["YADE scene seconds"] = float(sum(r.wall_time for r in results))
+    reference = []
+    if setup.reference_tc:
+        t = time.perf_counter()
+        reference = run_scenes([reference_scene(s, setup.reference_tc, setup.dt_fraction) for s in specs],
+                               path.with_suffix("") / "reference", processes=preset.processes, timeout=setup.timeout)
+        timings[f"YADE reference scenes, tc = {setup.reference_tc:g} s"] = time.perf_counter() - t
     pairs = [DemPair(rec, r) for rec, r in zip(records, results)]
     doc = {"format": CACHE_FORMAT, "key": key, "setup": setup.to_json(), "params": params.to_dict(),
            "seed_entropy": ss.entropy, "timings": timings,
-           "pairs": [{"entry": asdict(p.entry), "scene": asdict(p.scene)} for p in pairs]}
+           "pairs": [{"entry": asdict(p.entry), "scene": asdict(p.scene)} for p in pairs],
+           "reference": [asdict(r) for r in reference]}
     _write_json(path, doc)
     return DemRun(setup=setup, params=params.to_dict(), pairs=pairs, seed_entropy=ss.entropy, timings=timings,
-                  path=path)
+                  path=path, reference=reference)
+
+
+def reference_scene(spec, tc: float, dt_fraction: float = DT_FRACTION):
+    """``spec`` on the same bed from the same state with the contact time ``tc`` [s] and dt = tc/``dt_fraction``
+    (the calibrated en and et do not depend on tc)."""
+    from dataclasses import replace
+
+    return replace(spec, name=f"{spec.name}_ref", contact=replace(spec.contact, tc=tc), dt=tc / dt_fraction)
 
 
 def sweep_scene(entry: EntryRecord, params, tc: float, *, dt_fraction: float = DT_FRACTION,

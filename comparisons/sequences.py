@@ -356,6 +356,51 @@ def _bed_table(pairs) -> Table:
                 f"bigger than its {saltation.MAX_FIXED_BED}, farthest from the entry's path).")
 
 
+def _reference(comps, dem_run, setup) -> tuple[Table, Check]:
+    """salt_core against the DEM, and the DEM against itself at ``setup.reference_tc``, on the same entries.
+
+    salt_core's impact is the limit tc -> 0 of the DEM's, so the DEM's sequences at a shorter contact are the
+    measure of how far the DEM's own sequences are from converged: the check asks that salt_core agree with the
+    DEM (at the main tc) no less often than the DEM agrees with itself at the two contact times, by Newcombe's
+    paired interval of the difference on the entries that both DEM runs decided."""
+    from comparisons.sticking import CONFIDENCE, paired_newcombe_interval
+
+    rows, n_undecided = [], 0
+    for cmp, ref in zip(comps, dem_run.reference):
+        if ref.status in UNDECIDED_STATUSES or cmp.outcome_dem in UNDECIDED_STATUSES:
+            n_undecided += ref.status in UNDECIDED_STATUSES
+            continue
+        seq_ref = [s for s, _ in dem_sequence(ref, setup.tc)]
+        rows.append((cmp.seq_ana == cmp.seq_dem, seq_ref == cmp.seq_dem, seq_ref == cmp.seq_ana))
+    n = len(rows)
+    ana_dem, dem_dem, ana_ref = (sum(r[i] for r in rows) for i in range(3))
+    cells = [sum((r[0], r[1]) == key for r in rows) for key in ((True, True), (True, False), (False, True),
+                                                                 (False, False))]
+    d, lo, hi = paired_newcombe_interval(*cells)
+    ref_tc = setup.reference_tc
+    table = Table(
+        title=f"Sequences: salt_core against the DEM, and the DEM against itself at tc = {ref_tc:g} s",
+        columns=["same sequence", "entries", "fraction [95 % Wilson]"],
+        rows=[[label, f"{k}/{n}", _fraction_text(k, n)[1].split(" = ", 1)[-1]] for label, k in (
+            (f"salt_core and the DEM at tc = {setup.tc:g} s", ana_dem),
+            (f"the DEM at tc = {setup.tc:g} s and at {ref_tc:g} s", dem_dem),
+            (f"salt_core and the DEM at tc = {ref_tc:g} s", ana_ref),
+            ("all three", sum(all(r) for r in rows)))],
+        caption=f"The same scenes (beds, start states) run again with the contact time {ref_tc:g} s, dt = "
+                f"tc/{setup.dt_fraction:g}; {n_undecided} of those scenes ended undecided, and entries undecided "
+                f"in either DEM run are left out.")
+    check = Check(
+        name=f"salt_core agrees with the DEM's sequences as often as the DEM agrees with itself at tc = {ref_tc:g} s",
+        value=(f"salt_core-DEM {ana_dem}/{n}, DEM-DEM {dem_dem}/{n}; difference {100 * d:+.1f} points, 95 % "
+               f"paired interval [{100 * lo:+.1f}, {100 * hi:+.1f}]") if n else "no entry decided in both DEM runs",
+        tolerance=f"the {100 * CONFIDENCE:g} % paired interval (Newcombe) of the difference reaches 0 or above, "
+                  f"with at most {100 * UNDECIDED_MAX:g} % of the reference scenes undecided",
+        passed=bool(n and hi >= 0.0 and n_undecided <= UNDECIDED_MAX * len(dem_run.reference)),
+        detail=f"discordant entries: salt_core agrees with the DEM, the DEM not with itself {cells[1]}; the DEM "
+               f"with itself, salt_core not with it {cells[2]}; reference scenes undecided: {n_undecided}")
+    return table, check
+
+
 def _counts_figure(comparisons):
     import matplotlib
     matplotlib.use("Agg")
@@ -516,6 +561,10 @@ def analyse(section, setup, dem_run) -> Section:
                                   f"lower end >= {100 * AGREEMENT_LOWER:.0f} %",
         passed=n > 0 and p_seq >= AGREEMENT_TOLERANCE and seq_lo >= AGREEMENT_LOWER,
         detail=f"same first sphere: {prefix_texts[1]}; same outcome: {out_text}"))
+    if dem_run.reference:
+        table, check = _reference(comps, dem_run, setup)
+        section.tables.append(table)
+        section.checks.append(check)
     section.tables.append(_bed_table(dem_run.pairs))
     section.checks.append(dem_runs.margin_check([p.entry for p in dem_run.pairs], "left_zone", "the entries"))
     undecided = [p.scene.status for p in dem_run.pairs if p.scene.status in UNDECIDED_STATUSES]
@@ -552,6 +601,7 @@ def analyse(section, setup, dem_run) -> Section:
         "t_max [s]": setup.t_max, "impact duration [s]": impact_duration, "enduring factor": ENDURING_FACTOR,
         "simultaneity window [s]": setup.tc, "margin rings": setup.margin_rings,
         "contact inertia": setup.contact_inertia, "DEM path sampling [s]": setup.sample_dt,
+        "reference DEM run, tc [s]": setup.reference_tc or "none",
     }
     section.seeds = {"bed entries (SeedSequence entropy, key 'dem_runs')": dem_run.seed_entropy}
     return section

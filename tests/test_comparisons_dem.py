@@ -254,6 +254,55 @@ def test_open_dem_contact_without_velocity_is_unclassified():
     assert cmp.seq_dem == [3, 6] and cmp.category == "unclassified"
 
 
+def _reference_check(ana, dem, ref, ref_status="left_zone"):
+    """The reference check of entries whose salt_core, DEM and reference-DEM sequences are ``ana``, ``dem``,
+    ``ref`` (lists of sphere lists)."""
+    from types import SimpleNamespace
+
+    comps = [compare(*_pair(a, d)) for a, d in zip(ana, dem)]
+    refs = [_pair(r, r, status=ref_status)[1] for r in ref]
+    setup = SimpleNamespace(tc=TC, reference_tc=TC / 2, dt_fraction=50.0)
+    return sequences._reference(comps, SimpleNamespace(reference=refs), setup)
+
+
+def test_salt_core_agreeing_with_the_dem_as_often_as_the_dem_with_itself_passes():
+    # 60 entries: salt_core parts from the DEM in 6, the DEM at the shorter contact from itself in 6 others
+    ana = [[1, 2, 3]] * 54 + [[1, 4]] * 6
+    dem = [[1, 2, 3]] * 60
+    ref = [[1, 2, 3]] * 48 + [[1, 5]] * 6 + [[1, 2, 3]] * 6
+    table, check = _reference_check(ana, dem, ref)
+    assert check.passed, check.value
+    assert check.value.startswith("salt_core-DEM 54/60, DEM-DEM 54/60; difference +0.0 points")
+    assert [row[1] for row in table.rows] == ["54/60", "54/60", "48/60", "48/60"]
+
+
+def test_salt_core_parting_from_a_converged_dem_fails_the_reference_check():
+    ana = [[1, 2, 3]] * 40 + [[1, 4]] * 20
+    dem = [[1, 2, 3]] * 60
+    table, check = _reference_check(ana, dem, dem)
+    assert not check.passed
+    assert "difference -33.3 points" in check.value and "salt_core not with it 20" in check.detail
+    # undecided reference scenes are left out, and more than 2 % of them fail the check
+    _, check = _reference_check(dem, dem, dem, ref_status="time_limit")
+    assert not check.passed and check.value == "no entry decided in both DEM runs"
+
+
+def test_a_reference_scene_is_the_same_scene_with_a_shorter_contact():
+    from yade_scenes.spec import BedSphere, ContactLaw, SceneSpec
+
+    spec = SceneSpec(name="e0", d_s=D, rho_s=2650.0, state0=(0.0, 0.01, 0.0, 0.2, -0.1, 0.0, 0.0, 0.0, 0.0),
+                     bed=(BedSphere(index=0, centre=(0.0, 0.0, 0.0), d=D),), contact=ContactLaw(tc=2e-5),
+                     dt=4e-7, t_max=0.1)
+    ref = dem_runs.reference_scene(spec, 1e-5, 50.0)
+    assert (ref.name, ref.contact.tc, ref.dt) == ("e0_ref", 1e-5, pytest.approx(2e-7, rel=1e-12))
+    assert (ref.contact.en, ref.contact.et, ref.bed, ref.state0) == (spec.contact.en, spec.contact.et, spec.bed,
+                                                                     spec.state0)
+    with pytest.raises(ValueError, match=r"`reference_tc` must be a contact time >= 0 s \(0: no reference run; "
+                                         r"got -1e-05\)"):
+        dem_runs.DemSetup(preset="tiny", seed=1, u_star=0.07, n_entries=2, tc=1e-5, t_max=0.1, sweep_tcs=(1e-5,),
+                          n_sweep=1, reference_tc=-1e-5)
+
+
 def test_setup_validation_names_the_parameter():
     with pytest.raises(ValueError, match=r"`n_sweep` must be an integer in \[0, n_entries = 2\] \(got 3\)"):
         dem_runs.DemSetup(preset="tiny", seed=1, u_star=0.07, n_entries=2, tc=1e-5, t_max=0.1, sweep_tcs=(1e-5,),
@@ -312,3 +361,24 @@ def test_sequences_part_on_tiny_reuses_the_run_and_lists_every_disagreement(part
     assert len(table.rows) == n_bad
     assert all(row[4] != "unclassified" and row[5] for row in table.rows)
     assert len(list((parts[2] / "dem_runs").glob("entries-tiny-*.json"))) == 1
+
+
+@pytest.mark.yade
+@pytest.mark.slow
+def test_the_reference_run_at_a_shorter_contact_is_cached_and_compared(tmp_path):
+    from yade_scenes.runner import find_yade
+    from comparisons.config import config_from_dict
+
+    find_yade()
+    preset = Preset("tiny", processes=1, config=config_from_dict({"dem": {"reference_tc": 1.5e-5}}))
+    sec = sequences.run(preset, tmp_path / "sequences")
+    run = dem_runs.entry_run(preset, tmp_path / "sequences", cached_only=True)
+    assert run.cached and len(run.reference) == len(run.pairs) == 4
+    assert all(r.name.endswith("_ref") for r in run.reference)
+    check = next(c for c in sec.checks if c.name.startswith("salt_core agrees with the DEM's sequences as often"))
+    n = int(check.value.split("/")[1].split(",")[0])
+    undecided = sum(r.status in sequences.UNDECIDED_STATUSES for r in run.reference)
+    assert n + undecided <= 4 and "reference scenes undecided: " in check.detail
+    table = next(t for t in sec.tables if t.title.startswith("Sequences: salt_core against the DEM, and the DEM"))
+    assert table.rows[1][0] == "the DEM at tc = 3e-05 s and at 1.5e-05 s"
+    assert sec.parameters["reference DEM run, tc [s]"] == 1.5e-5
