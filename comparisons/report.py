@@ -468,8 +468,9 @@ def register(subparsers) -> None:
                         "reading back the YADE scenes an interrupted part had finished")
     p.add_argument("--config", default=None, metavar="FILE",
                    help="TOML file setting the DEM parts' sizes and numerics over the preset's ([dem]: n_entries, "
-                        "u_star, tc, t_max, reference_tc; [sticking]: runs, yade_entries, yade_u_stars, tc, tc_check, t_max) and "
-                        "their case ([params.particle], [params.bed], ...: salt_core's parameters; see "
+                        "u_star, tc, t_max, reference_tc; [sticking]: runs, yade_entries, yade_u_stars, tc, "
+                        "tc_check, t_max) and their case ([params.particle], [params.bed], ...: salt_core's "
+                        "parameters; see "
                         "comparisons/config.py)")
     from comparisons.executors import add_executor_arguments
     add_executor_arguments(p, None)
