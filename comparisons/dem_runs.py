@@ -79,9 +79,9 @@ class DemSetup:
     flow direction and ``fan_reach`` bed diameters of the entry point (:func:`downstream_fan`; 0: none), where
     grains that roll and hop on along the bed go. bed_on_demand : bed spheres enter the YADE scene only as the
     grain comes near them (SceneSpec), so that a large export costs YADE nothing where the grain does not go.
-    reference_tc : contact time [s] of a second YADE run of the same scenes (dt = reference_tc / dt_fraction; 0:
-    none): how often the DEM's sequences agree with themselves when the contact is made shorter, the reference
-    for salt_core's agreement with them (:mod:`comparisons.sequences`).
+    reference_tc : contact time [s], shorter than tc, of a second YADE run of the same scenes (dt = reference_tc /
+    dt_fraction; 0: none; tc/2 puts it as far from salt_core's instantaneous impact as from the main run): does
+    the DEM go towards salt_core's sequences as its contact shortens (:mod:`comparisons.sequences`).
     """
 
     preset: str
@@ -112,10 +112,9 @@ class DemSetup:
                 raise ValueError(f"`{name}` must be a positive number (got {value!r})")
         if not (isinstance(self.fan_reach, (int, float)) and math.isfinite(self.fan_reach) and self.fan_reach >= 0):
             raise ValueError(f"`fan_reach` must be a number >= 0 bed diameters (got {self.fan_reach!r})")
-        if not (isinstance(self.reference_tc, (int, float)) and math.isfinite(self.reference_tc)
-                and self.reference_tc >= 0):
-            raise ValueError(f"`reference_tc` must be a contact time >= 0 s (0: no reference run; got "
-                             f"{self.reference_tc!r})")
+        if not (isinstance(self.reference_tc, (int, float)) and 0 <= self.reference_tc < self.tc):
+            raise ValueError(f"`reference_tc` must be a contact time in [0, tc = {self.tc:g} s) (0: no reference "
+                             f"run; got {self.reference_tc!r})")
         for name in ("dt_fraction", "sweep_dt_fraction"):
             if getattr(self, name) < 20:
                 raise ValueError(f"`{name}` must be >= 20: dt must be <= tc/20 (got {getattr(self, name)})")

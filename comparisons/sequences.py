@@ -359,10 +359,12 @@ def _bed_table(pairs) -> Table:
 def _reference(comps, dem_run, setup) -> tuple[Table, Check]:
     """salt_core against the DEM, and the DEM against itself at ``setup.reference_tc``, on the same entries.
 
-    salt_core's impact is the limit tc -> 0 of the DEM's, so the DEM's sequences at a shorter contact are the
-    measure of how far the DEM's own sequences are from converged: the check asks that salt_core agree with the
-    DEM (at the main tc) no less often than the DEM agrees with itself at the two contact times, by Newcombe's
-    paired interval of the difference on the entries that both DEM runs decided."""
+    salt_core's impact is the limit tc -> 0 of the DEM's. The DEM at the reference contact time tc_ref lies
+    between the two: tc_ref from salt_core and tc - tc_ref from the DEM at the main tc (equally far at
+    tc_ref = tc/2). If salt_core is where the DEM goes as its contact shortens, the DEM at tc_ref has the same
+    sequence as salt_core as often as it has the same as the DEM at tc; the check asks that, by Newcombe's paired
+    interval of the difference on the entries that both DEM runs decided. (salt_core against the DEM at tc spans
+    the whole tc and is expected to part more often than the DEM from itself.)"""
     from comparisons.sticking import CONFIDENCE, paired_newcombe_interval
 
     rows, n_undecided = [], 0
@@ -374,7 +376,7 @@ def _reference(comps, dem_run, setup) -> tuple[Table, Check]:
         rows.append((cmp.seq_ana == cmp.seq_dem, seq_ref == cmp.seq_dem, seq_ref == cmp.seq_ana))
     n = len(rows)
     ana_dem, dem_dem, ana_ref = (sum(r[i] for r in rows) for i in range(3))
-    cells = [sum((r[0], r[1]) == key for r in rows) for key in ((True, True), (True, False), (False, True),
+    cells = [sum((r[2], r[1]) == key for r in rows) for key in ((True, True), (True, False), (False, True),
                                                                  (False, False))]
     d, lo, hi = paired_newcombe_interval(*cells)
     ref_tc = setup.reference_tc
@@ -390,14 +392,17 @@ def _reference(comps, dem_run, setup) -> tuple[Table, Check]:
                 f"tc/{setup.dt_fraction:g}; {n_undecided} of those scenes ended undecided, and entries undecided "
                 f"in either DEM run are left out.")
     check = Check(
-        name=f"salt_core agrees with the DEM's sequences as often as the DEM agrees with itself at tc = {ref_tc:g} s",
-        value=(f"salt_core-DEM {ana_dem}/{n}, DEM-DEM {dem_dem}/{n}; difference {100 * d:+.1f} points, 95 % "
-               f"paired interval [{100 * lo:+.1f}, {100 * hi:+.1f}]") if n else "no entry decided in both DEM runs",
-        tolerance=f"the {100 * CONFIDENCE:g} % paired interval (Newcombe) of the difference reaches 0 or above, "
+        name=f"the DEM at tc = {ref_tc:g} s has salt_core's sequence as often as the DEM's at tc = {setup.tc:g} s",
+        value=(f"with salt_core {ana_ref}/{n}, with the DEM at {setup.tc:g} s {dem_dem}/{n}; difference "
+               f"{100 * d:+.1f} points, {100 * CONFIDENCE:g} % paired interval [{100 * lo:+.1f}, {100 * hi:+.1f}]")
+        if n else "no entry decided in both DEM runs",
+        tolerance=f"the {100 * CONFIDENCE:g} % paired interval (Newcombe) of the difference contains 0 (contact times "
+                  f"{ref_tc:g} s from salt_core's instantaneous impact, {setup.tc - ref_tc:g} s from the DEM's), "
                   f"with at most {100 * UNDECIDED_MAX:g} % of the reference scenes undecided",
-        passed=bool(n and hi >= 0.0 and n_undecided <= UNDECIDED_MAX * len(dem_run.reference)),
-        detail=f"discordant entries: salt_core agrees with the DEM, the DEM not with itself {cells[1]}; the DEM "
-               f"with itself, salt_core not with it {cells[2]}; reference scenes undecided: {n_undecided}")
+        passed=bool(n and lo <= 0.0 <= hi and n_undecided <= UNDECIDED_MAX * len(dem_run.reference)),
+        detail=f"discordant entries: the reference DEM with salt_core only {cells[1]}, with the DEM at "
+               f"{setup.tc:g} s only {cells[2]}; salt_core and the DEM at {setup.tc:g} s: {ana_dem}/{n}; "
+               f"reference scenes undecided: {n_undecided}")
     return table, check
 
 

@@ -265,15 +265,17 @@ def _reference_check(ana, dem, ref, ref_status="left_zone"):
     return sequences._reference(comps, SimpleNamespace(reference=refs), setup)
 
 
-def test_salt_core_agreeing_with_the_dem_as_often_as_the_dem_with_itself_passes():
-    # 60 entries: salt_core parts from the DEM in 6, the DEM at the shorter contact from itself in 6 others
-    ana = [[1, 2, 3]] * 54 + [[1, 4]] * 6
-    dem = [[1, 2, 3]] * 60
-    ref = [[1, 2, 3]] * 48 + [[1, 5]] * 6 + [[1, 2, 3]] * 6
+def test_a_dem_that_goes_towards_salt_core_as_its_contact_shortens_passes_the_reference_check():
+    # 60 entries: at the shorter contact the DEM leaves its own sequence for salt_core's in 6 entries and salt_core's
+    # for its own in 6 others; salt_core and the DEM at the main tc part in 12
+    ana = [[1, 2, 3]] * 48 + [[1, 4]] * 6 + [[1, 2, 3]] * 6
+    dem = [[1, 2, 3]] * 48 + [[1, 5]] * 6 + [[1, 6]] * 6
+    ref = [[1, 2, 3]] * 48 + [[1, 4]] * 6 + [[1, 6]] * 6
     table, check = _reference_check(ana, dem, ref)
     assert check.passed, check.value
-    assert check.value.startswith("salt_core-DEM 54/60, DEM-DEM 54/60; difference +0.0 points")
-    assert [row[1] for row in table.rows] == ["54/60", "54/60", "48/60", "48/60"]
+    assert check.value.startswith("with salt_core 54/60, with the DEM at 1e-05 s 54/60; difference +0.0 points")
+    assert "salt_core and the DEM at 1e-05 s: 48/60" in check.detail
+    assert [row[1] for row in table.rows] == ["48/60", "54/60", "54/60", "48/60"]
 
 
 def test_salt_core_parting_from_a_converged_dem_fails_the_reference_check():
@@ -281,7 +283,7 @@ def test_salt_core_parting_from_a_converged_dem_fails_the_reference_check():
     dem = [[1, 2, 3]] * 60
     table, check = _reference_check(ana, dem, dem)
     assert not check.passed
-    assert "difference -33.3 points" in check.value and "salt_core not with it 20" in check.detail
+    assert "difference -33.3 points" in check.value and "with the DEM at 1e-05 s only 20" in check.detail
     # undecided reference scenes are left out, and more than 2 % of them fail the check
     _, check = _reference_check(dem, dem, dem, ref_status="time_limit")
     assert not check.passed and check.value == "no entry decided in both DEM runs"
@@ -297,10 +299,11 @@ def test_a_reference_scene_is_the_same_scene_with_a_shorter_contact():
     assert (ref.name, ref.contact.tc, ref.dt) == ("e0_ref", 1e-5, pytest.approx(2e-7, rel=1e-12))
     assert (ref.contact.en, ref.contact.et, ref.bed, ref.state0) == (spec.contact.en, spec.contact.et, spec.bed,
                                                                      spec.state0)
-    with pytest.raises(ValueError, match=r"`reference_tc` must be a contact time >= 0 s \(0: no reference run; "
-                                         r"got -1e-05\)"):
-        dem_runs.DemSetup(preset="tiny", seed=1, u_star=0.07, n_entries=2, tc=1e-5, t_max=0.1, sweep_tcs=(1e-5,),
-                          n_sweep=1, reference_tc=-1e-5)
+    for bad in (-1e-5, 1e-5, math.nan):
+        with pytest.raises(ValueError, match=r"`reference_tc` must be a contact time in \[0, tc = 1e-05 s\) \(0: no "
+                                             rf"reference run; got {bad!r}\)"):
+            dem_runs.DemSetup(preset="tiny", seed=1, u_star=0.07, n_entries=2, tc=1e-5, t_max=0.1,
+                              sweep_tcs=(1e-5,), n_sweep=1, reference_tc=bad)
 
 
 def test_setup_validation_names_the_parameter():
@@ -375,8 +378,8 @@ def test_the_reference_run_at_a_shorter_contact_is_cached_and_compared(tmp_path)
     run = dem_runs.entry_run(preset, tmp_path / "sequences", cached_only=True)
     assert run.cached and len(run.reference) == len(run.pairs) == 4
     assert all(r.name.endswith("_ref") for r in run.reference)
-    check = next(c for c in sec.checks if c.name.startswith("salt_core agrees with the DEM's sequences as often"))
-    n = int(check.value.split("/")[1].split(",")[0])
+    check = next(c for c in sec.checks if c.name.startswith("the DEM at tc = 1.5e-05 s has salt_core's sequence"))
+    n = int(check.value.split("/")[1].split(",")[0])   # "with salt_core k/n, ..."
     undecided = sum(r.status in sequences.UNDECIDED_STATUSES for r in run.reference)
     assert n + undecided <= 4 and "reference scenes undecided: " in check.detail
     table = next(t for t in sec.tables if t.title.startswith("Sequences: salt_core against the DEM, and the DEM"))
