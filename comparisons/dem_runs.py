@@ -459,11 +459,11 @@ def margin_cells(records, outcome: str) -> tuple[tuple[int, int, int, int], int]
     the random bed only, d on neither; ``censored`` entries are left out, those whose run on either bed stopped
     inside the entry (:data:`CENSORED_OUTCOMES`: a random-bed run cut at the end of its trajectory decides
     nothing, while the exported-bed run from the same zone-entry state is followed to the entry's end)."""
+    from comparisons.sticking import paired_cells
+
     decided = [(r.outcome == outcome, r.random_outcome == outcome) for r in records
                if r.outcome not in CENSORED_OUTCOMES and r.random_outcome not in CENSORED_OUTCOMES]
-    cells = tuple(sum(pair == key for pair in decided)
-                  for key in ((True, True), (True, False), (False, True), (False, False)))
-    return cells, len(records) - len(decided)
+    return paired_cells(decided), len(records) - len(decided)
 
 
 def margin_check(records, outcome: str, what: str, family: int = 1):
@@ -473,9 +473,9 @@ def margin_check(records, outcome: str, what: str, family: int = 1):
     ``what``: the entries, for the check's name; ``family``: how many such checks the part makes (each is judged at
     1 - 0.05/family, Bonferroni, as the parts' other paired checks)."""
     from comparisons.sections import Check
-    from comparisons.sticking import CONFIDENCE, paired_newcombe_interval
+    from comparisons.sticking import family_level, paired_newcombe_interval
 
-    level = 1.0 - (1.0 - CONFIDENCE) / max(1, family)
+    level = family_level(family)
     (a, b, c, d), censored = margin_cells(records, outcome)
     n = a + b + c + d
     diff, lo, hi = paired_newcombe_interval(a, b, c, d, level)

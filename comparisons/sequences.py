@@ -365,25 +365,29 @@ def _reference(comps, dem_run, setup) -> tuple[Table, Check]:
     sequence as salt_core as often as it has the same as the DEM at tc; the check asks that, by Newcombe's paired
     interval of the difference on the entries that both DEM runs decided. (salt_core against the DEM at tc spans
     the whole tc and is expected to part more often than the DEM from itself.)"""
-    from comparisons.sticking import CONFIDENCE, paired_newcombe_interval
+    from comparisons.sticking import CONFIDENCE, paired_cells, paired_newcombe_interval
+    from salt_core.analysis import wilson_interval
 
-    rows, n_undecided = [], 0
+    n_undecided = sum(ref.status in UNDECIDED_STATUSES for ref in dem_run.reference)
+    rows = []
     for cmp, ref in zip(comps, dem_run.reference):
-        if ref.status in UNDECIDED_STATUSES or cmp.outcome_dem in UNDECIDED_STATUSES:
-            n_undecided += ref.status in UNDECIDED_STATUSES
-            continue
-        seq_ref = [s for s, _ in dem_sequence(ref, setup.tc)]
-        rows.append((cmp.seq_ana == cmp.seq_dem, seq_ref == cmp.seq_dem, seq_ref == cmp.seq_ana))
+        if ref.status not in UNDECIDED_STATUSES and cmp.outcome_dem not in UNDECIDED_STATUSES:
+            seq_ref = [s for s, _ in dem_sequence(ref, setup.tc)]
+            rows.append((cmp.seq_ana == cmp.seq_dem, seq_ref == cmp.seq_dem, seq_ref == cmp.seq_ana))
     n = len(rows)
     ana_dem, dem_dem, ana_ref = (sum(r[i] for r in rows) for i in range(3))
-    cells = [sum((r[2], r[1]) == key for r in rows) for key in ((True, True), (True, False), (False, True),
-                                                                 (False, False))]
+    cells = paired_cells((ana_with_ref, dem_with_ref) for _, dem_with_ref, ana_with_ref in rows)
     d, lo, hi = paired_newcombe_interval(*cells)
+
+    def fraction(k):
+        p, p_lo, p_hi = wilson_interval(k, n)
+        return f"{100 * p:.0f} % (95 % Wilson [{100 * p_lo:.0f}, {100 * p_hi:.0f}] %)" if n else "0/0"
+
     ref_tc = setup.reference_tc
     table = Table(
         title=f"Sequences: salt_core against the DEM, and the DEM against itself at tc = {ref_tc:g} s",
         columns=["same sequence", "entries", "fraction [95 % Wilson]"],
-        rows=[[label, f"{k}/{n}", _fraction_text(k, n)[1].split(" = ", 1)[-1]] for label, k in (
+        rows=[[label, f"{k}/{n}", fraction(k)] for label, k in (
             (f"salt_core and the DEM at tc = {setup.tc:g} s", ana_dem),
             (f"the DEM at tc = {setup.tc:g} s and at {ref_tc:g} s", dem_dem),
             (f"salt_core and the DEM at tc = {ref_tc:g} s", ana_ref),

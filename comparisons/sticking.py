@@ -500,6 +500,17 @@ def paired_newcombe_interval(a: int, b: int, c: int, d: int, confidence: float =
     return diff, lo, hi
 
 
+def paired_cells(pairs) -> tuple[int, int, int, int]:
+    """(a, b, c, d) of :func:`paired_newcombe_interval` from (first, second) booleans, one pair per item."""
+    pairs = [(bool(x), bool(y)) for x, y in pairs]
+    return tuple(pairs.count(key) for key in ((True, True), (True, False), (False, True), (False, False)))
+
+
+def family_level(family: int) -> float:
+    """The confidence of each of ``family`` checks that hold together at CONFIDENCE (Bonferroni)."""
+    return 1.0 - (1.0 - CONFIDENCE) / max(1, family)
+
+
 def monotone_decrease(p, lo, hi) -> tuple[bool, str]:
     """Whether proportions ordered by increasing u* decrease within their intervals.
 
@@ -605,7 +616,7 @@ def agreement_check(yp: YadePoint, family: int = 1) -> Check:
     ``family``: how many such checks the part makes. Each is judged at 1 - (1 - CONFIDENCE)/family (Bonferroni),
     so that all of them hold together at CONFIDENCE when the models agree: at 95 % each, 5 checks of two models that
     agree would fail one of them in about one report in four."""
-    level = 1.0 - (1.0 - CONFIDENCE) / max(1, family)
+    level = family_level(family)
     pa, py, (d, d_lo, d_hi), n_both = agreement(yp, level)
     enough = n_both >= max(1, math.ceil(DECIDED_MIN * len(yp.yade_verdicts)))
     t = yp.table()
@@ -641,9 +652,7 @@ def tc_difference(main: YadePoint, check: YadePoint):
     """YADE's sticking probability at the main tc minus that at the check tc, on the entries YADE decided at both
     (the same entries, in the same order): Newcombe's paired (d, lo, hi) and that number of entries."""
     both = [(a, b) for a, b in zip(main.yade_verdicts, check.yade_verdicts) if a is not None and b is not None]
-    cells = [sum(1 for pair in both if pair == key) for key in ((True, True), (True, False), (False, True),
-                                                                (False, False))]
-    return paired_newcombe_interval(*cells), len(both)
+    return paired_newcombe_interval(*paired_cells(both)), len(both)
 
 
 def _scene_name(grid_index: int, entry) -> str:

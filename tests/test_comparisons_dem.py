@@ -256,11 +256,12 @@ def test_open_dem_contact_without_velocity_is_unclassified():
 
 def _reference_check(ana, dem, ref, ref_status="left_zone"):
     """The reference check of entries whose salt_core, DEM and reference-DEM sequences are ``ana``, ``dem``,
-    ``ref`` (lists of sphere lists)."""
+    ``ref`` (lists of sphere lists); ``ref_status``: the reference scenes' status, one for all or a list."""
     from types import SimpleNamespace
 
     comps = [compare(*_pair(a, d)) for a, d in zip(ana, dem)]
-    refs = [_pair(r, r, status=ref_status)[1] for r in ref]
+    statuses = [ref_status] * len(ref) if isinstance(ref_status, str) else ref_status
+    refs = [_pair(r, r, status=s)[1] for r, s in zip(ref, statuses)]
     setup = SimpleNamespace(tc=TC, reference_tc=TC / 2, dt_fraction=50.0)
     return sequences._reference(comps, SimpleNamespace(reference=refs), setup)
 
@@ -287,6 +288,11 @@ def test_salt_core_parting_from_a_converged_dem_fails_the_reference_check():
     # undecided reference scenes are left out, and more than 2 % of them fail the check
     _, check = _reference_check(dem, dem, dem, ref_status="time_limit")
     assert not check.passed and check.value == "no entry decided in both DEM runs"
+    _, check = _reference_check(dem, dem, dem, ref_status=["left_bed"] * 2 + ["left_zone"] * 58)   # 3.3 %
+    assert not check.passed and check.value.startswith("with salt_core 58/58, with the DEM at 1e-05 s 58/58")
+    assert check.detail.endswith("reference scenes undecided: 2")
+    _, check = _reference_check(dem, dem, dem, ref_status=["left_bed"] + ["left_zone"] * 59)       # 1.7 %
+    assert check.passed
 
 
 def test_a_reference_scene_is_the_same_scene_with_a_shorter_contact():
