@@ -146,6 +146,10 @@ def config_from_dict(doc: dict, where: str = "the report config") -> ReportConfi
                                   f"(got {_with_unit(value, unit)})")
             checked[key] = tuple(float(x) for x in value) if isinstance(value, list) else value
         tables[name] = checked
+    dem = tables.get("dem", {})
+    if dem.get("reference_tc") and "tc" in dem and dem["reference_tc"] >= dem["tc"]:
+        raise ConfigError(f"{where}: [dem] `reference_tc` must be shorter than `tc` (got {dem['reference_tc']!r} s "
+                          f"and {dem['tc']!r} s)")
     sticking = tables.get("sticking", {})
     if "yade_u_stars" in sticking and "yade_points" in sticking:
         raise ConfigError(f"{where}: [sticking] sets both `yade_u_stars` and `yade_points`; set one")
