@@ -37,7 +37,7 @@ import numpy as np
 
 __all__ = ["U_STAR", "DT_FRACTION", "SWEEP_LEAD", "MARGIN_TRIES", "DemSetup", "EntryRecord", "DemPair", "DemRun",
            "SweepRun", "case_params", "case_u_star", "case_parameters", "fixed_bed_run", "polyline_distance",
-           "identical_bed_pair", "widen_and_rerun", "CENSORED_OUTCOMES", "margin_cells", "margin_check", "dem_path",
+           "identical_bed_pair", "widening", "CENSORED_OUTCOMES", "margin_cells", "margin_check", "dem_path",
            "dem_params", "reference_scene",
            "setup_for", "cache_dir", "entry_run", "timed_entry_run", "record_timings", "tc_sweep", "sweep_scene",
            "first_contact", "contact_sequence_records"]
@@ -424,28 +424,25 @@ def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=(), wide
     return spec, record
 
 
-def widen_and_rerun(specs, records, results, rebuild, workdir, processes, timeout) -> None:
-    """Export again, wider along the DEM path, each entry whose YADE grain went over the edge of its bed, and run
-    it again in both models (up to ``MARGIN_TRIES`` times); ``specs``, ``records`` and ``results`` are updated in
-    place. ``rebuild(k, name, path, widenings)`` returns entry k's (spec, EntryRecord) with the margin widened along
-    path."""
-    from yade_scenes.runner import run_scenes
+def widening(specs, records, rebuild):
+    """The ``follow`` of ``run_scenes`` that exports again, wider along the DEM path, each entry whose YADE grain
+    went over the edge of its bed, to run again in both models (up to ``MARGIN_TRIES`` times); ``specs`` and
+    ``records`` are updated in place. ``rebuild(k, name, path, widenings)`` returns entry k's (spec, EntryRecord)
+    with the margin widened along path."""
+    attempts = [0] * len(specs)
 
-    for attempt in range(1, MARGIN_TRIES + 1):
-        again = [k for k in range(len(specs)) if results[k].status == "left_bed"]
-        if not again:
-            return
-        for k in again:
-            # the extension ahead doubles with each attempt: a grain that hops on along the bed is caught up
-            # with in a few exports, not one stretch of MARGIN_AHEAD_TIME at a time
-            specs[k], records[k] = rebuild(k, f"{specs[k].name.split('_m')[0]}_m{attempt}",
-                                           records[k].margin_path + dem_path(results[k], records[k].d_b,
-                                                                             2.0 ** (attempt - 1)),
-                                           records[k].widenings + 1)
-        redo = run_scenes([specs[k] for k in again], Path(workdir) / f"margin{attempt}", processes=processes,
-                          timeout=timeout)
-        for k, r in zip(again, redo):
-            results[k] = r
+    def follow(k, result):
+        if result.status != "left_bed" or attempts[k] == MARGIN_TRIES:
+            return None
+        attempts[k] += 1
+        # the extension ahead doubles with each attempt: a grain that hops on along the bed is caught up with in a
+        # few exports, not one stretch of MARGIN_AHEAD_TIME at a time
+        path = records[k].margin_path + dem_path(result, records[k].d_b, 2.0 ** (attempts[k] - 1))
+        specs[k], records[k] = rebuild(k, f"{specs[k].name.split('_m')[0]}_m{attempts[k]}", path,
+                                       records[k].widenings + 1)
+        return specs[k]
+
+    return follow
 
 
 #: Outcomes of salt_core's run that decide nothing: the whole run stopped inside the entry (its record is cut).
@@ -595,11 +592,10 @@ def entry_run(preset, workdir, setup: DemSetup | None = None, *, cached_only: bo
     timings["salt_core on the exported beds"] = time.perf_counter() - t
     specs, records = [m[0] for m in made], [m[1] for m in made]
     t = time.perf_counter()
-    results = run_scenes(specs, path.with_suffix(""), processes=preset.processes, timeout=setup.timeout)
-    widen_and_rerun(specs, records, results,
-                    lambda k, name, margin, n: identical_bed_pair(setup, params, entries[k], children[k + 1], name,
-                                                                  margin, n),
-                    path.with_suffix(""), preset.processes, setup.timeout)
+    rebuild = (lambda k, name, margin, n: identical_bed_pair(setup, params, entries[k], children[k + 1], name,
+                                                             margin, n))
+    results = run_scenes(specs, path.with_suffix(""), processes=preset.processes, timeout=setup.timeout,
+                         follow=widening(specs, records, rebuild))
     timings["YADE entry scenes"] = time.perf_counter() - t
     timings["YADE scene steps"] = float(sum(r.n_steps for r in results))
     timings["YADE scene seconds"] = float(sum(r.wall_time for r in results))

@@ -668,8 +668,7 @@ def _yade_specs(params, u_stars, grid_index, setup: StickingSetup, seed_sequence
     """Bed entries of salt_core runs at each chosen u* and their scenes, exported in ``processes`` processes.
 
     Returns (specs, entries per u*); the specs are interleaved across u* (first entry of every u*, then the second,
-    ...) because ``run_scenes`` gives each process a contiguous chunk, and the stuck scenes of the low u* cost
-    several times more steps than the others.
+    ...), so that a run cut short holds every u* alike.
     """
     from salt_core.saltation import bed_entries
 
@@ -724,10 +723,8 @@ def _run_yade(specs, records, builders, workdir, processes, timing: dict):
     from yade_scenes.runner import run_scenes
 
     with Timer(timing, "wall"):
-        results = run_scenes(specs, workdir, processes=processes, timeout=SCENE_TIMEOUT)
-        dem_runs.widen_and_rerun(specs, records, results, lambda k, name, path, n: builders[k](name, path, n),
-                                 workdir, processes, SCENE_TIMEOUT)
-        return results
+        return run_scenes(specs, workdir, processes=processes, timeout=SCENE_TIMEOUT,
+                          follow=dem_runs.widening(specs, records, lambda k, name, path, n: builders[k](name, path, n)))
 
 
 def _tc_check_run(setup: StickingSetup, u_star, specs, records, builders, prefix, workdir, processes, timing):

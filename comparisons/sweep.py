@@ -370,11 +370,10 @@ def run_dem_task(payload: dict) -> list:
     made = [dem_runs.identical_bed_pair(setup, params, e, m, f"entry{k:07d}") for k, e, m in zip(ks, entries, margin)]
     specs, records = [m[0] for m in made], [m[1] for m in made]
     with tempfile.TemporaryDirectory(prefix="saltation-dem-") as tmp:
-        results = run_scenes(specs, tmp, processes=1, timeout=setup.timeout)
-        dem_runs.widen_and_rerun(specs, records, results,
-                                 lambda j, name, path, n: dem_runs.identical_bed_pair(setup, params, entries[j],
-                                                                                      margin[j], name, path, n),
-                                 tmp, 1, setup.timeout)
+        rebuild = (lambda j, name, path, n: dem_runs.identical_bed_pair(setup, params, entries[j], margin[j], name,
+                                                                       path, n))
+        results = run_scenes(specs, tmp, processes=1, timeout=setup.timeout,
+                             follow=dem_runs.widening(specs, records, rebuild))
     c = params.contact
     out = []
     for k, record, result in zip(ks, records, results):

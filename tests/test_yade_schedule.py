@@ -180,7 +180,7 @@ def _sockets_while_a_scene_runs(workdir, legacy):
     thread = threading.Thread(target=lambda: box.update(res=run_scenes([spec], workdir, processes=1, timeout=6,
                                                                         legacy_launch=legacy)))
     thread.start()
-    marker = str(Path(workdir).resolve() / "batch-0.json")
+    marker = str(Path(workdir).resolve() / "progress-0.jsonl")
     sockets, deadline = None, time.monotonic() + 60
     while time.monotonic() < deadline and thread.is_alive():
         progress = Path(workdir) / "progress-0.jsonl"

@@ -2,11 +2,12 @@
 
 YADE runs as a subprocess of Debian's python3 (the project's Python cannot ``import yade``), without YADE's TCP and
 XML-RPC servers (:func:`launch_command`), in a clean environment
-(no PYTHONPATH, PYTHONHOME, VIRTUAL_ENV; PYTHONNOUSERSITE=1; OMP_NUM_THREADS=1). Each process runs a contiguous
-chunk of the scenes (start-up costs 1–2 s, a scene under a millisecond to build). The scene script appends a
-``start`` line before and a ``result`` line after each scene, so when a process dies (abort, segfault) or a scene
-exceeds ``timeout`` wall seconds, that scene is recorded as ``failed`` with the process's stderr and a new process
-continues with the next scene.
+(no PYTHONPATH, PYTHONHOME, VIRTUAL_ENV; PYTHONNOUSERSITE=1; OMP_NUM_THREADS=1). Each process is fed the
+scenes one at a time from one queue (start-up costs 1–2 s, a scene under a millisecond to build), so no process idles
+while scenes wait, and a follow-up scene (an entry exported again, wider) runs as soon as it is known. The scene
+script appends a ``start`` line before and a ``result`` line after each scene, so when a process dies (abort,
+segfault) or a scene exceeds ``timeout`` wall seconds, that scene is recorded as ``failed`` with the process's
+stderr and a new process takes the next scene.
 
 Every scene that ends (any status but ``failed``) is written at once to ``WORKDIR/scenes/<key>.json``, ``key`` a
 digest of the scene's spec, the yade_scenes code, the scene script and the YADE executable; a later call with
@@ -16,6 +17,7 @@ loses only the scenes that were running. A failed scene is never stored: it runs
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import functools
 import hashlib
@@ -116,35 +118,28 @@ def clean_environment() -> dict:
 
 
 class _Progress:
-    """Incremental reader of a progress file: start indices in order and result records by index."""
+    """Incremental reader of a progress file: the complete lines appended since the last call, in order."""
 
     def __init__(self, path: Path):
         self.path, self.offset, self.tail = path, 0, b""
-        self.started, self.results = [], {}
 
-    def update(self) -> bool:
-        """Read what was appended since the last call; True if any complete line was new."""
+    def read(self) -> list:
         try:
             with open(self.path, "rb") as f:
                 f.seek(self.offset)
                 chunk = f.read()
         except FileNotFoundError:
-            return False
-        if not chunk:
-            return False
+            return []
         self.offset += len(chunk)
         lines = (self.tail + chunk).split(b"\n")
         self.tail = lines.pop()  # a torn last line waits for its end
+        records = []
         for line in lines:
             try:
-                rec = json.loads(line)
+                records.append(json.loads(line))
             except json.JSONDecodeError:
                 continue
-            if rec.get("event") == "start":
-                self.started.append(rec["index"])
-            elif rec.get("event") == "result":
-                self.results[rec["index"]] = rec
-        return bool(lines)
+        return records
 
 
 @functools.lru_cache(maxsize=None)
@@ -207,85 +202,150 @@ def _kill(proc):
     proc.wait()
 
 
-def _run_chunk(yade, batch_path: Path, n: int, workdir: Path, tag: str, timeout: float, poll: float = 0.05,
-               script=SCRIPT, legacy: bool = False, finished=None):
-    """Run all ``n`` scenes of one batch file, re-launching after crashes and time-outs; {index: record}.
-    ``finished(index, record)`` is called once for every scene the script reports, as soon as it is read."""
-    progress_path = workdir / f"progress-{tag}.jsonl"
-    progress_path.unlink(missing_ok=True)
-    progress = _Progress(progress_path)
-    reported = set()
+class _Queue:
+    """The scenes of one :func:`run_scenes` call as (slot, spec index, spec): the given ones in order, and each
+    follow-up ahead of them as soon as it is known, so that a chain of follow-ups ends early. :meth:`take` waits
+    while the queue is empty but a scene still runs (it may add a follow-up), and returns None when all is done."""
 
-    def report():
-        for i in [i for i in progress.results if i not in reported]:
-            reported.add(i)
-            if finished is not None:
-                finished(i, progress.results[i])
+    def __init__(self, specs):
+        self.items = collections.deque((i, i, spec) for i, spec in enumerate(specs))
+        self.slots = len(specs)
+        self.running = 0
+        self.broken = None      # the failed record of a scene YADE could not even start: every other scene gets it
+        self.cond = threading.Condition()
 
-    done = {}
-    first = 0
-    launch = 0
-    while first < n:
-        err_path = workdir / f"stderr-{tag}-{launch}.txt"
-        launch += 1
-        n_started = len(progress.started)
-        with open(err_path, "wb") as err:
-            args = (batch_path, progress_path, first)
-            command = ([yade, "-n", "-x", str(script), *map(str, args)] if legacy
-                       else launch_command(yade, script, *args))
-            proc = subprocess.Popen(command,
-                                    stdout=subprocess.DEVNULL, stderr=err, stdin=subprocess.DEVNULL,
-                                    env=clean_environment(), cwd=str(workdir), start_new_session=True,
-                                    preexec_fn=_die_with_parent)
-            last_change, limit = time.monotonic(), timeout + STARTUP_ALLOWANCE
-            timed_out = False
-            while proc.poll() is None:
-                time.sleep(poll)
-                if progress.update():
-                    last_change, limit = time.monotonic(), timeout
-                    report()
-                if time.monotonic() - last_change > limit:
-                    timed_out = True
-                    _kill(proc)
-                    break
-            code = proc.returncode
-        progress.update()
-        report()
-        for i, rec in progress.results.items():
-            if i >= first:
-                done[i] = rec
-        stderr = err_path.read_text(errors="replace")[-STDERR_TAIL:]
-        pending = [i for i in progress.started if i >= first and i not in progress.results]
-        missing = [i for i in range(first, n) if i not in done]
-        if not missing:
-            break
-        if len(progress.started) == n_started:
-            # the process never started a scene: YADE itself is broken here, re-launching will not help
-            why = (f"timed out after {timeout + STARTUP_ALLOWANCE:g} s before the first scene started" if timed_out
-                   else f"YADE process ended (exit code {code}) before the scene started")
-            for i in missing:
-                done[i] = {"status": "failed", "message": why, "stderr": stderr, "index": i}
-            break
-        # the scene that was running when the process died or was killed
-        bad = pending[-1] if pending else missing[0]
-        if timed_out:
-            why = f"timed out after {timeout:g} s wall time"
+    def take(self):
+        with self.cond:
+            while not self.items and self.running:
+                self.cond.wait()
+            if not self.items:
+                return None
+            self.running += 1
+            return self.items.popleft()
+
+    def done(self, k: int, follow_up=None) -> None:
+        with self.cond:
+            if follow_up is not None:
+                self.items.appendleft((self.slots, k, follow_up))
+                self.slots += 1
+            self.running -= 1
+            self.cond.notify_all()
+
+    def abort(self) -> None:
+        with self.cond:
+            self.items.clear()
+            self.cond.notify_all()
+
+
+class _Yade:
+    """One worker's YADE process, launched when a scene needs it and fed one scene at a time on its stdin; after a
+    crash or a time-out the next scene launches another. A ``script`` other than :data:`SCRIPT` takes a batch file
+    instead (``BATCH PROGRESS FIRST``, benchmarks of older scene scripts): one process per scene."""
+
+    def __init__(self, exe, script, legacy: bool, workdir: Path, tag: str, timeout: float, poll: float = 0.005):
+        self.exe, self.script, self.legacy, self.workdir, self.tag = exe, script, legacy, workdir, tag
+        self.timeout, self.poll = timeout, poll
+        self.queue_fed = Path(script) == SCRIPT
+        self.progress_path = workdir / f"progress-{tag}.jsonl"
+        self.progress = _Progress(self.progress_path)
+        self.proc = self.err = self.err_path = None
+        self.launches = 0
+
+    def _launch(self, spec) -> None:
+        self.err_path = self.workdir / f"stderr-{self.tag}-{self.launches}.txt"
+        self.launches += 1
+        if self.queue_fed:
+            args = (self.progress_path,)
         else:
-            why = f"YADE process died (exit code {code}) during this scene"
-        done[bad] = {"status": "failed", "message": why, "stderr": stderr, "index": bad}
-        first = bad + 1
-        while first < n and first in done:
-            first += 1
-    return done
+            batch = self.workdir / f"batch-{self.tag}.json"
+            batch.write_text(json.dumps({"format": FORMAT, "units": UNITS, "repo_root": str(REPO_ROOT),
+                                         "scenes": [spec.to_json()]}))
+            args = (batch, self.progress_path, 0)
+        command = ([self.exe, "-n", "-x", str(self.script), *map(str, args)] if self.legacy
+                   else launch_command(self.exe, self.script, *args))
+        self.err = open(self.err_path, "wb")
+        self.proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=self.err,
+                                     stdin=subprocess.PIPE if self.queue_fed else subprocess.DEVNULL,
+                                     env=clean_environment(), cwd=str(self.workdir), start_new_session=True,
+                                     preexec_fn=_die_with_parent)
+        if self.queue_fed:
+            self._send({"format": FORMAT, "units": UNITS, "repo_root": str(REPO_ROOT)})
+
+    def _send(self, doc) -> None:
+        try:
+            self.proc.stdin.write((json.dumps(doc) + "\n").encode())
+            self.proc.stdin.flush()
+        except OSError:      # the process has died: seen, and recorded, by the wait that follows
+            pass
+
+    def _end(self, kill: bool) -> str:
+        """Let the process end (``kill``: end it now); the tail of its stderr."""
+        if kill:
+            _kill(self.proc)
+        else:
+            if self.proc.stdin:
+                try:
+                    self.proc.stdin.close()
+                except OSError:
+                    pass
+            try:
+                self.proc.wait(timeout=STARTUP_ALLOWANCE)
+            except subprocess.TimeoutExpired:
+                _kill(self.proc)
+        self.err.close()
+        self.proc = None
+        return self.err_path.read_text(errors="replace")[-STDERR_TAIL:]
+
+    def close(self) -> None:
+        if self.proc is not None:
+            self._end(kill=False)
+
+    def run(self, slot: int, spec) -> tuple[dict, bool]:
+        """(record, broken) of one scene: its result line, or a failed record saying why; ``broken`` when a process
+        launched for it ended or hung before it started (YADE itself does not work here)."""
+        fresh = self.proc is None or not self.queue_fed
+        if fresh:
+            self._launch(spec)
+        if self.queue_fed:
+            self._send({"index": slot, "scene": spec.to_json()})
+        since, limit = time.monotonic(), self.timeout + (STARTUP_ALLOWANCE if fresh else 0.0)
+        started = False
+        while True:
+            ended = self.proc.poll() is not None
+            for rec in self.progress.read():
+                if rec.get("event") == "start":
+                    started, since, limit = True, time.monotonic(), self.timeout
+                elif rec.get("event") == "result":
+                    if not self.queue_fed:
+                        self._end(kill=False)
+                    return rec, False
+            if ended or time.monotonic() - since > limit:
+                break
+            time.sleep(self.poll)
+        timed_out = not ended
+        code = self.proc.returncode
+        stderr = self._end(kill=timed_out)
+        if not started and fresh:
+            why = (f"timed out after {self.timeout + STARTUP_ALLOWANCE:g} s before the first scene started" if timed_out
+                   else f"YADE process ended (exit code {code}) before the scene started")
+            return {"status": "failed", "message": why, "stderr": stderr}, True
+        why = (f"timed out after {self.timeout:g} s wall time" if timed_out
+               else f"YADE process died (exit code {code}) during this scene")
+        return {"status": "failed", "message": why, "stderr": stderr}, False
 
 
 def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, yade: str | None = None,
-               script=SCRIPT, legacy_launch: bool = False, reuse: bool = True):
+               script=SCRIPT, legacy_launch: bool = False, reuse: bool = True, follow=None):
     """Run ``specs`` (SceneSpec) in up to ``processes`` YADE processes; returns a SceneResult per spec, in order.
 
-    ``timeout`` is the wall-time limit of one scene [s]. ``workdir`` receives the batch files, progress logs and
-    stderr of every process, and ``scenes/<key>.json`` for every scene that ended (module docstring): with
-    ``reuse`` (the default) a scene found there is read, not run. ``reuse=False`` runs every scene (timings).
+    Each process takes the next scene of one queue when it has ended the last, so a process is never idle while
+    scenes wait. ``follow(k, result)``, when given, is called with each result of spec ``k`` that did not fail and
+    returns a SceneSpec to run in its place (its result becomes spec ``k``'s), or None: follow-ups run ahead of the
+    queue, beside the other scenes (an entry exported again, wider, when its grain went over the edge of its bed).
+
+    ``timeout`` is the wall-time limit of one scene [s]. ``workdir`` receives the progress logs and stderr of every
+    process, and ``scenes/<key>.json`` for every scene that ended (module docstring): with ``reuse`` (the default)
+    a scene found there is read, not run. ``reuse=False`` runs every scene (timings).
     Raises YadeNotFoundError when YADE is missing; a scene that fails does not raise.
     ``script`` and ``legacy_launch`` (``yade -n -x script``, with YADE's servers) are for benchmarks of other
     scene scripts.
@@ -301,48 +361,52 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
     workdir = Path(workdir).resolve()
     cache = workdir / SCENE_CACHE
     cache.mkdir(parents=True, exist_ok=True)
-    keys = [scene_key(spec, exe, script, legacy_launch) for spec in specs]
-    records = {}
-    if reuse:
-        for i, key in enumerate(keys):
-            rec = _cached(cache / f"{key}.json", key)
-            if rec is not None:
-                records[i] = rec
-    todo = [i for i in range(len(specs)) if i not in records]
-    k = min(processes, len(todo))
-    bounds = [round(c * len(todo) / k) for c in range(k + 1)] if k else [0]
-    errors = []
+    for old in workdir.glob("progress-*.jsonl"):   # the logs of this call only
+        old.unlink()
+    queue = _Queue(specs)
+    records, errors = {}, []
+    follow_lock = threading.Lock()
 
-    def work(c):
-        chunk = todo[bounds[c]:bounds[c + 1]]
-        batch = workdir / f"batch-{c}.json"
-        batch.write_text(json.dumps({"format": FORMAT, "units": UNITS, "repo_root": str(REPO_ROOT),
-                                     "scenes": [specs[i].to_json() for i in chunk]}))
-
-        def finished(j, rec):
-            if rec.get("status") != "failed":
-                _store(cache / f"{keys[chunk[j]]}.json", keys[chunk[j]], rec)
-
+    def work(tag):
+        yade_process = _Yade(exe, script, legacy_launch, workdir, tag, timeout)
         try:
-            for j, rec in _run_chunk(exe, batch, len(chunk), workdir, str(c), timeout, script=script,
-                                     legacy=legacy_launch, finished=finished).items():
-                records[chunk[j]] = rec
+            while (item := queue.take()) is not None:
+                slot, k, spec = item
+                follow_up = None
+                try:
+                    key = scene_key(spec, exe, script, legacy_launch)
+                    rec = _cached(cache / f"{key}.json", key) if reuse else None
+                    if rec is None and queue.broken is not None:
+                        rec = dict(queue.broken)
+                    elif rec is None:
+                        rec, broken = yade_process.run(slot, spec)
+                        if broken:
+                            queue.broken = rec
+                        elif rec.get("status") != "failed":
+                            _store(cache / f"{key}.json", key, rec)
+                    rec = {**rec, "name": spec.name, "index": k}
+                    records[k] = rec
+                    if follow is not None and rec.get("status") != "failed":
+                        with follow_lock:
+                            follow_up = follow(k, SceneResult.from_record(rec))
+                finally:
+                    queue.done(k, follow_up)
         except BaseException as exc:  # pragma: no cover - reported below
             errors.append(exc)
+            queue.abort()
+        finally:
+            yade_process.close()
 
-    threads = [threading.Thread(target=work, args=(c,)) for c in range(k)]
+    threads = [threading.Thread(target=work, args=(str(c),)) for c in range(min(processes, len(specs)))]
     for th in threads:
         th.start()
     for th in threads:
         th.join()
     if errors:
         raise errors[0]
-    out = []
-    for i, spec in enumerate(specs):
-        rec = dict(records.get(i, {"status": "failed", "message": "no result recorded"}))
-        rec.update(name=spec.name, index=i)
-        out.append(SceneResult.from_record(rec))
-    return out
+    return [SceneResult.from_record(records.get(i, {"status": "failed", "message": "no result recorded",
+                                                     "name": spec.name, "index": i}))
+            for i, spec in enumerate(specs)]
 
 
 def write_results(results, path) -> None:

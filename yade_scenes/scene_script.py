@@ -1,17 +1,19 @@
-"""The script YADE executes: ``PYTHON scene_script.py --launcher YADE BATCH.json PROGRESS.jsonl [FIRST]``.
+"""The script YADE executes: ``PYTHON scene_script.py --launcher YADE PROGRESS.jsonl``, fed on its stdin.
 
 PYTHON is the interpreter named on the first line of the ``yade`` launcher script YADE (Debian's python3), which
 this script loads as a module, not as ``__main__``: YADE's TCP Python prompt and XML-RPC server start only when the
 launcher runs as ``__main__`` (``yade -n -x scene_script.py ...``, which also works, opens both on all interfaces).
 
-It runs scenes FIRST, FIRST+1, ... of the batch written by :mod:`yade_scenes.runner` (``O.reset()`` between them) and
-appends JSON lines to PROGRESS.jsonl, flushed at once so that a crash loses nothing already computed:
-``{"event": "start", "index": i}`` before scene i and ``{"event": "result", "index": i, ...}`` after it. A Python
-exception in a scene is recorded as a failed scene and the batch goes on; a segfault or abort kills the process, and
-the launcher re-launches it from the next scene.
+Its stdin is the runner's queue (:mod:`yade_scenes.runner`): a header line ``{"repo_root": ...}``, then one line
+``{"index": i, "scene": {...}}`` per scene, each read when the scene before it has ended, until end of file. Every
+scene runs in the same YADE (``O.reset()`` between them), and the script appends JSON lines to PROGRESS.jsonl,
+flushed at once so that a crash loses nothing already computed: ``{"event": "start", "index": i}`` before scene i
+and ``{"event": "result", "index": i, ...}`` after it. A Python exception in a scene is recorded as a failed scene
+and the script reads the next one; a segfault or abort kills the process, and the runner launches another for the
+scenes still queued.
 
 Runs under Debian's python3 with YADE (numpy 1.24, no numba); imports salt_core.dynamics from the repository root
-named in the batch (its kernels then run as plain Python).
+named in the header (its kernels then run as plain Python).
 
 Time stepping. NewtonIntegrator is leap-frog: during step k the forces are evaluated at x(t_k) and the stored
 velocity becomes v(t_k + dt/2). The hydrodynamic force needs v(t_k); it is taken as
@@ -58,17 +60,15 @@ def main():
     if args[:1] == ["--launcher"]:
         load_yade(args[1])
         args = args[2:]
-    batch_path, out_path = args[0], args[1]
-    first = int(args[2]) if len(args) > 2 else 0
-    with open(batch_path) as f:
-        batch = json.load(f)
-    root = batch.get("repo_root")
+    out_path = args[0]
+    lines = iter(sys.stdin.readline, "")   # one line at a time: the next scene is written when this one has ended
+    root = json.loads(next(lines)).get("repo_root")
     if root and root not in sys.path:
         sys.path.insert(0, root)
-    scenes = batch["scenes"]
     with open(out_path, "a") as out:
-        for index in range(first, len(scenes)):
-            scene = scenes[index]
+        for line in lines:
+            item = json.loads(line)
+            index, scene = item["index"], item["scene"]
             emit(out, {"event": "start", "index": index, "name": scene["name"]})
             wall = time.time()
             try:
