@@ -16,9 +16,9 @@ Three work–precision measurements, each against its own exact reference:
   contact time tc and the time step tc/k of ViscElMat (en and et calibrated to salt_core's e, μ, β0,
   :class:`yade_scenes.spec.ContactLaw`). Error of the rebound angle (to the tangent plane) and of the speed ratio
   |v'|/|v| against Walton's impulse :func:`salt_core.collision.walton_single` on the DEM's own incoming state,
-  against the wall time of the scene inside YADE (``SceneResult.wall_time``; one process, whose start-up is
-  reported apart). One impact slides (45° from the normal), one sticks (15°); the transition is at 30° for the
-  default e and μ.
+  against the wall time of the scene inside YADE (``SceneResult.wall_time``; one YADE process, whose start-up is
+  reported apart, running beside this process's salt_core and solve_ivp timing, each on a core of its own). One
+  impact slides (45° from the normal), one sticks (15°); the transition is at 30° for the default e and μ.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -311,6 +312,18 @@ def _dem_costs(preset, workdir):
             "salt_entry": salt / n, "ratio": yade / salt, "file": run.path.name}
 
 
+def yade_timing(impacts, wp_specs, workdir):
+    """(SceneResults of ``impacts`` and then ``wp_specs``, YADE's start-up [s], wall time [s]) from one YADE
+    process, run from a process of its own beside the report's salt_core and solve_ivp timing (each on its own
+    core). Its first scene, a copy of the first impact, pays the first-call costs inside YADE and is left out."""
+    warm = dataclasses.replace(impacts[0], name="warm-up")
+    t0 = time.perf_counter()
+    results = run_scenes([warm] + list(impacts) + list(wp_specs), workdir, processes=1, timeout=120.0,
+                         reuse=False)   # timed: never read from the scene cache
+    wall = time.perf_counter() - t0
+    return results[1:], max(0.0, wall - sum(r.wall_time for r in results)), wall
+
+
 def _fmt(x, spec=".2e"):
     return "n/a" if x is None or not np.isfinite(x) else format(x, spec)
 
@@ -323,56 +336,59 @@ def run(preset, workdir) -> Section:
     ss = preset.seed_sequence(KEY)
     seeds = ss.spawn(size["seeds"])
 
-    # ---- salt_core over its tolerance ---------------------------------------------------------------------------
+    # ---- salt_core over its tolerance, with YADE's scenes beside it -------------------------------------------
     salt, default_runs, default_truths = [], None, None
-    with Timer(section.timings, "salt_core over rtol (runs, timing and their DOP853 replays)"):
-        # compile (or load) the kernels outside the timing
-        simulate(base.replace(numerics={"max_jumps": 1}), 0, record_path=False)
-        for rtol in sorted(set(size["salt_rtols"]) | {default_rtol}, reverse=True):
-            p = base.replace(numerics={"rtol": rtol})
-            runs, truths, t_jump, diff, statuses = salt_core_point(p, seeds, *REFERENCE)
-            salt.append({"rtol": rtol, "time": t_jump, "diff": diff, "statuses": statuses,
-                         "jumps": sum(len(r.jumps) for r in runs)})
-            if rtol == default_rtol:
-                default_runs, default_truths = runs, truths
-
-    # ---- the solve_ivp path on the default runs --------------------------------------------------------------
-    ivp = []
-    with Timer(section.timings, "solve_ivp replays (DOP853, RK45)"):
-        for method in ("DOP853", "RK45"):
-            for rtol in sorted(set(size["ivp_rtols"]) | {default_rtol}, reverse=True):
-                t_jump, diff, statuses = ivp_point(default_runs, default_truths, method, rtol)
-                ivp.append({"method": method, "rtol": rtol, "time": t_jump, "diff": diff, "statuses": statuses})
-
-    # ---- YADE: one impact over tc and dt ----------------------------------------------------------------------
-    yade_rows, yade_error, startup = [], "", math.nan
-    coll = np.concatenate([r.collisions for r in default_runs])
-    landing_speed = float(np.median(np.linalg.norm(coll[:, lay.COLL_VX:lay.COLL_VZ + 1], axis=1)))
+    yade_rows, yade_error, startup, wp_rows, yade_job = [], "", math.nan, [], None
     dem_params = dem_runs.dem_params()
     wp_seeds = ss.spawn(size["dem_entries"] + 1)
     wp_entries = bed_entries(dem_params, np.random.default_rng(wp_seeds[0]), size["dem_entries"])
-    wp_rows = []
-    with Timer(section.timings, "YADE impacts and work-precision entries (one process, start-up included)"):
-        try:
-            specs, keys = impact_scenes(base, landing_speed, size["tcs"], size["dt_fractions"])
-            wp_specs, wp_owner = dem_entry_scenes(dem_params, wp_entries, wp_seeds[1:])
-            # one process, so that the scenes' wall times do not compete for the cores; its first scene, a copy
-            # of the first impact, pays the first-call costs inside YADE and is left out
-            warm = dataclasses.replace(specs[0], name="warm-up")
-            t0 = time.perf_counter()
-            results = run_scenes([warm] + specs + wp_specs, workdir / "yade", processes=1, timeout=120.0,
-                                 reuse=False)   # timed: never read from the scene cache
-            startup = max(0.0, time.perf_counter() - t0 - sum(r.wall_time for r in results))
-            wp_rows = dem_work_precision(results[1 + len(specs):], wp_owner, dem_params)
-            for (regime, tc, k), res in zip(keys, results[1:1 + len(specs)]):
-                err = impact_errors(res, base)
-                yade_rows.append({"regime": regime, "tc": tc, "k": k, "wall": res.wall_time, "steps": res.n_steps,
-                                  "status": res.status, "angle": None if err is None else err[0],
-                                  "ratio": None if err is None else err[1]})
-        except Exception as exc:   # YADE missing or broken: the salt_core and solve_ivp results still stand
-            yade_error = f"{type(exc).__name__}: {exc}"
+    pool = ProcessPoolExecutor(max_workers=1)
+    try:
+        with Timer(section.timings, "salt_core over rtol (runs, timing and their DOP853 replays)"):
+            # compile (or load) the kernels outside the timing
+            simulate(base.replace(numerics={"max_jumps": 1}), 0, record_path=False)
+            # the default rtol first: its landings set the impact speed of YADE's scenes, which then run beside
+            # the rest of this process's timing
+            for rtol in [default_rtol] + sorted(set(size["salt_rtols"]) - {default_rtol}, reverse=True):
+                p = base.replace(numerics={"rtol": rtol})
+                runs, truths, t_jump, diff, statuses = salt_core_point(p, seeds, *REFERENCE)
+                salt.append({"rtol": rtol, "time": t_jump, "diff": diff, "statuses": statuses,
+                             "jumps": sum(len(r.jumps) for r in runs)})
+                if rtol == default_rtol:
+                    default_runs, default_truths = runs, truths
+                    coll = np.concatenate([r.collisions for r in default_runs])
+                    landing_speed = float(np.median(np.linalg.norm(coll[:, lay.COLL_VX:lay.COLL_VZ + 1], axis=1)))
+                    specs, keys = impact_scenes(base, landing_speed, size["tcs"], size["dt_fractions"])
+                    wp_specs, wp_owner = dem_entry_scenes(dem_params, wp_entries, wp_seeds[1:])
+                    yade_job = pool.submit(yade_timing, specs, wp_specs, workdir / "yade")
+            salt.sort(key=lambda point: point["rtol"], reverse=True)
 
-    # (after the runs above: the processes of the parts before this one have long finished)
+        # ---- the solve_ivp path on the default runs ------------------------------------------------------------
+        ivp = []
+        with Timer(section.timings, "solve_ivp replays (DOP853, RK45)"):
+            for method in ("DOP853", "RK45"):
+                for rtol in sorted(set(size["ivp_rtols"]) | {default_rtol}, reverse=True):
+                    t_jump, diff, statuses = ivp_point(default_runs, default_truths, method, rtol)
+                    ivp.append({"method": method, "rtol": rtol, "time": t_jump, "diff": diff, "statuses": statuses})
+
+        # ---- YADE: one impact over tc and dt, and the work-precision entries ------------------------------------
+        with Timer(section.timings, "waiting for YADE after the solve_ivp replays"):
+            try:
+                results, startup, wall = yade_job.result()
+                section.timings["YADE impacts and work-precision entries (one process, beside the above)"] = wall
+                wp_rows = dem_work_precision(results[len(specs):], wp_owner, dem_params)
+                for (regime, tc, k), res in zip(keys, results[:len(specs)]):
+                    err = impact_errors(res, base)
+                    yade_rows.append({"regime": regime, "tc": tc, "k": k, "wall": res.wall_time,
+                                      "steps": res.n_steps, "status": res.status,
+                                      "angle": None if err is None else err[0],
+                                      "ratio": None if err is None else err[1]})
+            except Exception as exc:   # YADE missing or broken: the salt_core and solve_ivp results still stand
+                yade_error = f"{type(exc).__name__}: {exc}"
+    finally:
+        pool.shutdown(cancel_futures=True)
+
+    # (after the runs above: YADE's process and those of the parts before this one have finished)
     with Timer(section.timings, "salt_core steady rate"):
         rate, rate_jumps = steady_rate(base, seeds, size["rate_jumps"])
 

@@ -312,14 +312,38 @@ def _simulate_apart(simulate, params, seq):
     return value
 
 
+def _compile_entry_points():
+    """Compile (or load) the kernels that Python calls directly, each on a tiny input: the right-hand side of the
+    replays, the impulse laws of the comparisons, the lattice and level draws of the export, the drag law."""
+    from . import bed, collision, dynamics, forces, lattice
+    from .params import SaltationParams
+    from .saltation import model_vector
+
+    dynamics.derivatives_py(0.0, np.full(9, 0.01), model_vector(SaltationParams()))
+    collision.walton_single(0.1, -0.1, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1e-3, 0.65, 0.1, 0.0)
+    collision.resolve_contacts(np.array([0.1, -0.1, 0.0]), np.zeros(3), np.array([[0.0, 1.0, 0.0]]), 1, 1e-3, 0.65,
+                               0.1, 0.0, 1e-12, 50, np.empty(3), np.empty(3))
+    lattice.sites_near(0, 5e-3, 0.0, 0.0, 0.0, 0.0, 0.0, 1e-2)
+    bed.draw_levels(np.random.default_rng(0), 0.0, 1e-3, np.empty(3))
+    forces.drag_coefficient_re(10.0, 0)
+
+
 def cmd_compile(args):
-    """Compile the kernels into numba's on-disk cache, or load them from it: one short run of the loop."""
+    """Compile the kernels into numba's on-disk cache, or load them from it: one short run of the loop, and beside
+    it, in a second process (the compiler is single-threaded), the kernels that Python calls directly."""
+    import multiprocessing
+
     from . import _jit
     from .params import SaltationParams
     from .saltation import simulate
 
     t = time.perf_counter()
+    beside = multiprocessing.get_context("fork").Process(target=_compile_entry_points, daemon=True)
+    beside.start()
     simulate(SaltationParams().replace(flow={"u_star": 0.07}, numerics={"max_jumps": 2}), np.random.default_rng(0))
+    beside.join()
+    if beside.exitcode != 0:   # the kernels it missed compile at their first call
+        print(f"compiling the directly called kernels ended with exit code {beside.exitcode}", file=sys.stderr)
     if _jit.COMPILED:
         print(f"kernels ready in {time.perf_counter() - t:.1f} s; cache {os.environ.get('NUMBA_CACHE_DIR')}")
     else:
