@@ -5,9 +5,9 @@ XML-RPC servers (:func:`launch_command`), in a clean environment
 (no PYTHONPATH, PYTHONHOME, VIRTUAL_ENV; PYTHONNOUSERSITE=1; OMP_NUM_THREADS=1). Each process is fed the
 scenes one at a time from one queue (start-up costs 1–2 s, a scene under a millisecond to build), so no process idles
 while scenes wait, and a follow-up scene (an entry exported again, wider) runs as soon as it is known. The scene
-script appends a ``start`` line before and a ``result`` line after each scene, so when a process dies (abort,
-segfault) or a scene exceeds ``timeout`` wall seconds, that scene is recorded as ``failed`` with the process's
-stderr and a new process takes the next scene.
+script appends a ``start`` line before and a ``result`` line after each scene (and writes a byte to its stdout,
+on which the runner sleeps), so when a process dies (abort, segfault) or a scene exceeds ``timeout`` wall
+seconds, that scene is recorded as ``failed`` with the process's stderr and a new process takes the next scene.
 
 Every scene that ends (any status but ``failed``) is written at once to ``WORKDIR/scenes/<key>.json``, ``key`` a
 digest of the scene's spec, the yade_scenes code, the scene script and the YADE executable; a later call with
@@ -23,6 +23,7 @@ import functools
 import hashlib
 import json
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -242,13 +243,14 @@ class _Yade:
     crash or a time-out the next scene launches another. A ``script`` other than :data:`SCRIPT` takes a batch file
     instead (``BATCH PROGRESS FIRST``, benchmarks of older scene scripts): one process per scene."""
 
-    def __init__(self, exe, script, legacy: bool, workdir: Path, tag: str, timeout: float, poll: float = 0.005):
+    def __init__(self, exe, script, legacy: bool, workdir: Path, tag: str, timeout: float, poll: float = 0.05):
         self.exe, self.script, self.legacy, self.workdir, self.tag = exe, script, legacy, workdir, tag
         self.timeout, self.poll = timeout, poll
         self.queue_fed = Path(script) == SCRIPT
         self.progress_path = workdir / f"progress-{tag}.jsonl"
         self.progress = _Progress(self.progress_path)
         self.proc = self.err = self.err_path = None
+        self.stdout_open = False
         self.launches = 0
 
     def _launch(self, spec) -> None:
@@ -264,10 +266,11 @@ class _Yade:
         command = ([self.exe, "-n", "-x", str(self.script), *map(str, args)] if self.legacy
                    else launch_command(self.exe, self.script, *args))
         self.err = open(self.err_path, "wb")
-        self.proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=self.err,
+        self.proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=self.err,
                                      stdin=subprocess.PIPE if self.queue_fed else subprocess.DEVNULL,
                                      env=clean_environment(), cwd=str(self.workdir), start_new_session=True,
                                      preexec_fn=_die_with_parent)
+        self.stdout_open = True
         if self.queue_fed:
             self._send({"format": FORMAT, "units": UNITS, "repo_root": str(REPO_ROOT)})
 
@@ -292,6 +295,7 @@ class _Yade:
                 self.proc.wait(timeout=STARTUP_ALLOWANCE)
             except subprocess.TimeoutExpired:
                 _kill(self.proc)
+        self.proc.stdout.close()
         self.err.close()
         self.proc = None
         return self.err_path.read_text(errors="replace")[-STDERR_TAIL:]
@@ -299,6 +303,16 @@ class _Yade:
     def close(self) -> None:
         if self.proc is not None:
             self._end(kill=False)
+
+    def _wait_for_a_line(self, seconds: float) -> None:
+        """Sleep until the process writes to its stdout (the scene script writes a byte after each progress line,
+        so this side wakes at once and spends nothing while a scene runs) or ``seconds`` pass."""
+        if self.stdout_open:
+            ready, _, _ = select.select([self.proc.stdout], [], [], seconds)
+            if ready and not os.read(self.proc.stdout.fileno(), 65536):
+                self.stdout_open = False    # closed: the process is ending; poll until it has
+        else:
+            time.sleep(min(seconds, self.poll))
 
     def run(self, slot: int, spec) -> tuple[dict, bool]:
         """(record, broken) of one scene: its result line, or a failed record saying why; ``broken`` when a process
@@ -319,9 +333,10 @@ class _Yade:
                     if not self.queue_fed:
                         self._end(kill=False)
                     return rec, False
-            if ended or time.monotonic() - since > limit:
+            left = limit - (time.monotonic() - since)
+            if ended or left <= 0.0:
                 break
-            time.sleep(self.poll)
+            self._wait_for_a_line(min(left, 1.0))
         timed_out = not ended
         code = self.proc.returncode
         stderr = self._end(kill=timed_out)

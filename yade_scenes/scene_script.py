@@ -8,9 +8,9 @@ Its stdin is the runner's queue (:mod:`yade_scenes.runner`): a header line ``{"r
 ``{"index": i, "scene": {...}}`` per scene, each read when the scene before it has ended, until end of file. Every
 scene runs in the same YADE (``O.reset()`` between them), and the script appends JSON lines to PROGRESS.jsonl,
 flushed at once so that a crash loses nothing already computed: ``{"event": "start", "index": i}`` before scene i
-and ``{"event": "result", "index": i, ...}`` after it. A Python exception in a scene is recorded as a failed scene
-and the script reads the next one; a segfault or abort kills the process, and the runner launches another for the
-scenes still queued.
+and ``{"event": "result", "index": i, ...}`` after it, each followed by a byte on stdout that wakes the runner. A
+Python exception in a scene is recorded as a failed scene and the script reads the next one; a segfault or abort
+kills the process, and the runner launches another for the scenes still queued.
 
 Runs under Debian's python3 with YADE (numpy 1.24, no numba); imports salt_core.dynamics from the repository root
 named in the header (its kernels then run as plain Python).
@@ -82,6 +82,10 @@ def main():
 def emit(out, record):
     out.write(json.dumps(record) + "\n")
     out.flush()
+    try:
+        os.write(1, b"\n")   # wakes the runner, which waits on this process's stdout
+    except OSError:           # the runner has gone (and this process goes with it)
+        pass
 
 
 def to_yade(v, native):

@@ -1,0 +1,39 @@
+"""The speed part at the tiny preset: YADE's scenes run from a process of their own beside the salt_core and
+solve_ivp timing and come back into the tables and checks; without YADE, the salt_core results still stand."""
+
+import pytest
+
+from comparisons import speed
+from comparisons.sections import Preset
+from yade_scenes.runner import find_yade
+
+YADE_TIMING = "YADE impacts and work-precision entries (one process, beside the above)"
+YADE_CHECK = "YADE rebound-angle error falls with the contact time"
+
+
+@pytest.mark.yade
+@pytest.mark.slow
+def test_yade_runs_beside_the_timing_and_its_results_come_back(tmp_path):
+    find_yade()
+    section = speed.run(Preset("tiny", seed=3, processes=1), tmp_path)
+    assert section.timings[YADE_TIMING] > 0.0
+    assert "waiting for YADE after the solve_ivp replays" in section.timings
+    impacts = next(t for t in section.tables if t.title.startswith("YADE: one impact"))
+    assert len(impacts.rows) == 2 * 2 * 2   # sliding and sticking, 2 contact times, 2 steps per tc
+    assert all(row[-1] != "failed" for row in impacts.rows), impacts.rows
+    assert any(t.title.startswith("YADE work and precision") for t in section.tables)
+    check = next(c for c in section.checks if c.name.startswith(YADE_CHECK))
+    assert check.passed, check
+    # the rtols come out in their order, although the default one ran first
+    flight = next(t for t in section.tables if t.title == "Work and precision of the flight integration")
+    rtols = [float(row[1].split()[1]) for row in flight.rows if row[0] == "salt_core"]
+    assert len(rtols) == 4 and rtols == sorted(rtols, reverse=True)
+
+
+def test_without_yade_the_salt_core_and_solve_ivp_results_stand(tmp_path, monkeypatch):
+    monkeypatch.setenv("PATH", str(tmp_path / "no-yade-here"))
+    section = speed.run(Preset("tiny", seed=3, processes=1), tmp_path)
+    yade = next(c for c in section.checks if c.name.startswith("YADE"))
+    assert not yade.passed and "YadeNotFoundError" in yade.detail
+    others = [c for c in section.checks if not c.name.startswith("YADE")]
+    assert others and all(c.passed for c in others), others
