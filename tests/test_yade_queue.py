@@ -31,7 +31,7 @@ def test_a_process_takes_the_next_scene_while_another_is_busy(tmp_path):
     assert sorted(logs.values()) == [["hang"], [f"ok{k}" for k in range(5)]], logs
 
 
-def test_a_follow_up_runs_ahead_of_the_queue_and_its_result_becomes_the_scenes(tmp_path):
+def test_a_follow_up_runs_ahead_of_the_queued_scenes_and_its_result_becomes_the_scenes(tmp_path):
     find_yade()
     specs = [impact(f"s{k}", 0.65, 10.0 * k) for k in range(3)]
     again = impact("s0_again", 0.65, 30.0)
@@ -42,8 +42,9 @@ def test_a_follow_up_runs_ahead_of_the_queue_and_its_result_becomes_the_scenes(t
         return again if result.name == "s0" else None
 
     results = run_scenes(specs, tmp_path, processes=1, timeout=30.0, follow=follow)
-    assert started(tmp_path) == {"progress-0.jsonl": ["s0", "s0_again", "s1", "s2"]}
-    assert calls == [(0, "s0", 0), (0, "s0_again", 0), (1, "s1", 1), (2, "s2", 2)]
+    # s1 went out the moment s0 ended, before s0's result was followed; the follow-up then goes before s2
+    assert started(tmp_path) == {"progress-0.jsonl": ["s0", "s1", "s0_again", "s2"]}
+    assert calls == [(0, "s0", 0), (1, "s1", 1), (0, "s0_again", 0), (2, "s2", 2)]
     assert [(r.name, r.index) for r in results] == [("s0_again", 0), ("s1", 1), ("s2", 2)]
     alone = run_scenes([again], tmp_path / "alone", processes=1, timeout=30.0)[0]
     assert results[0].collisions == alone.collisions and results[0].final_state == alone.final_state

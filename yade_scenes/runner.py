@@ -205,23 +205,25 @@ def _kill(proc):
 
 class _Queue:
     """The scenes of one :func:`run_scenes` call as (slot, spec index, spec): the given ones in order, and each
-    follow-up ahead of them as soon as it is known, so that a chain of follow-ups ends early. :meth:`take` waits
-    while the queue is empty but a scene still runs (it may add a follow-up), and returns None when all is done."""
+    follow-up ahead of them as soon as it is known, so that a chain of follow-ups ends early. ``take()`` waits
+    while the queue is empty but a scene is still out (it may add a follow-up), and returns None when all is done;
+    ``take(wait=False)`` does not wait."""
 
     def __init__(self, specs):
         self.items = collections.deque((i, i, spec) for i, spec in enumerate(specs))
         self.slots = len(specs)
-        self.running = 0
+        self.out = 0            # taken and not done
+        self.aborted = False
         self.broken = None      # the failed record of a scene YADE could not even start: every other scene gets it
         self.cond = threading.Condition()
 
-    def take(self):
+    def take(self, wait: bool = True):
         with self.cond:
-            while not self.items and self.running:
+            while wait and not self.items and self.out and not self.aborted:
                 self.cond.wait()
-            if not self.items:
+            if not self.items or self.aborted:
                 return None
-            self.running += 1
+            self.out += 1
             return self.items.popleft()
 
     def done(self, k: int, follow_up=None) -> None:
@@ -229,12 +231,12 @@ class _Queue:
             if follow_up is not None:
                 self.items.appendleft((self.slots, k, follow_up))
                 self.slots += 1
-            self.running -= 1
+            self.out -= 1
             self.cond.notify_all()
 
     def abort(self) -> None:
         with self.cond:
-            self.items.clear()
+            self.aborted = True
             self.cond.notify_all()
 
 
@@ -251,6 +253,7 @@ class _Yade:
         self.progress = _Progress(self.progress_path)
         self.proc = self.err = self.err_path = None
         self.stdout_open = False
+        self.fresh = True               # the scene sent is the first of its process
         self.launches = 0
 
     def _launch(self, spec) -> None:
@@ -314,14 +317,18 @@ class _Yade:
         else:
             time.sleep(min(seconds, self.poll))
 
-    def run(self, slot: int, spec) -> tuple[dict, bool]:
-        """(record, broken) of one scene: its result line, or a failed record saying why; ``broken`` when a process
-        launched for it ended or hung before it started (YADE itself does not work here)."""
-        fresh = self.proc is None or not self.queue_fed
-        if fresh:
+    def send(self, slot: int, spec) -> None:
+        """Give the process (launched if there is none) its next scene; :meth:`wait` for its result."""
+        self.fresh = self.proc is None or not self.queue_fed
+        if self.fresh:
             self._launch(spec)
         if self.queue_fed:
             self._send({"index": slot, "scene": spec.to_json()})
+
+    def wait(self) -> tuple[dict, bool]:
+        """(record, broken) of the scene sent: its result line, or a failed record saying why; ``broken`` when a
+        process launched for it ended or hung before it started (YADE itself does not work here)."""
+        fresh = self.fresh
         since, limit = time.monotonic(), self.timeout + (STARTUP_ALLOWANCE if fresh else 0.0)
         started = False
         while True:
@@ -355,8 +362,10 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
 
     Each process takes the next scene of one queue when it has ended the last, so a process is never idle while
     scenes wait. ``follow(k, result)``, when given, is called with each result of spec ``k`` that did not fail and
-    returns a SceneSpec to run in its place (its result becomes spec ``k``'s), or None: follow-ups run ahead of the
-    queue, beside the other scenes (an entry exported again, wider, when its grain went over the edge of its bed).
+    returns a SceneSpec to run in its place (its result becomes spec ``k``'s), or None: a follow-up runs ahead of the
+    scenes still queued, beside the others (an entry exported again, wider, when its grain went over the edge of
+    its bed). A process gets its next scene the moment it has ended one, before that result is stored and
+    followed.
 
     ``timeout`` is the wall-time limit of one scene [s]. ``workdir`` receives the progress logs and stderr of every
     process, and ``scenes/<key>.json`` for every scene that ended (module docstring): with ``reuse`` (the default)
@@ -382,30 +391,47 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
     records, errors = {}, []
     follow_lock = threading.Lock()
 
+    def start(item, yade_process):
+        """(item, key, record) of a scene taken from the queue: its record when it is in the cache (or YADE is
+        broken here), else None and the scene is sent to ``yade_process``."""
+        if item is None:
+            return None
+        slot, k, spec = item
+        key = scene_key(spec, exe, script, legacy_launch)
+        rec = _cached(cache / f"{key}.json", key) if reuse else None
+        if rec is None and queue.broken is not None:
+            rec = dict(queue.broken)
+        if rec is None:
+            yade_process.send(slot, spec)
+        return item, key, rec
+
+    def finish(k, spec, rec):
+        follow_up = None
+        try:
+            rec = records[k] = {**rec, "name": spec.name, "index": k}
+            if follow is not None and rec.get("status") != "failed":
+                with follow_lock:
+                    follow_up = follow(k, SceneResult.from_record(rec))
+        finally:
+            queue.done(k, follow_up)
+
     def work(tag):
         yade_process = _Yade(exe, script, legacy_launch, workdir, tag, timeout)
         try:
-            while (item := queue.take()) is not None:
-                slot, k, spec = item
-                follow_up = None
-                try:
-                    key = scene_key(spec, exe, script, legacy_launch)
-                    rec = _cached(cache / f"{key}.json", key) if reuse else None
-                    if rec is None and queue.broken is not None:
-                        rec = dict(queue.broken)
-                    elif rec is None:
-                        rec, broken = yade_process.run(slot, spec)
-                        if broken:
-                            queue.broken = rec
-                        elif rec.get("status") != "failed":
-                            _store(cache / f"{key}.json", key, rec)
-                    rec = {**rec, "name": spec.name, "index": k}
-                    records[k] = rec
-                    if follow is not None and rec.get("status") != "failed":
-                        with follow_lock:
-                            follow_up = follow(k, SceneResult.from_record(rec))
-                finally:
-                    queue.done(k, follow_up)
+            current = start(queue.take(), yade_process)
+            while current is not None:
+                (slot, k, spec), key, rec = current
+                following = None
+                if rec is None:
+                    rec, broken = yade_process.wait()
+                    if broken:
+                        queue.broken = rec
+                    # the process is idle: its next scene goes out before this side's bookkeeping of the last
+                    following = start(queue.take(wait=False), yade_process)
+                    if not broken and rec.get("status") != "failed":
+                        _store(cache / f"{key}.json", key, rec)
+                finish(k, spec, rec)
+                current = following or start(queue.take(), yade_process)
         except BaseException as exc:  # pragma: no cover - reported below
             errors.append(exc)
             queue.abort()
