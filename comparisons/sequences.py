@@ -328,11 +328,17 @@ def _fmt(x, digits=3):
     return "n/a" if x is None or not np.isfinite(x) else f"{x:.{digits}g}"
 
 
-def _fraction_text(k, n):
+def _wilson_text(k, n):
+    """(k/n, "p % (95 % Wilson [lo, hi] %)"), the text "0/0" when n = 0."""
     from salt_core.analysis import wilson_interval
 
     p, lo, hi = wilson_interval(k, n)
-    return p, f"{k}/{n} = {100 * p:.0f} % (95 % Wilson [{100 * lo:.0f}, {100 * hi:.0f}] %)" if n else "0/0"
+    return p, f"{100 * p:.0f} % (95 % Wilson [{100 * lo:.0f}, {100 * hi:.0f}] %)" if n else "0/0"
+
+
+def _fraction_text(k, n):
+    p, text = _wilson_text(k, n)
+    return p, f"{k}/{n} = {text}" if n else text
 
 
 def _bed_table(pairs) -> Table:
@@ -366,7 +372,6 @@ def _reference(comps, dem_run, setup) -> tuple[Table, Check]:
     interval of the difference on the entries that both DEM runs decided. (salt_core against the DEM at tc spans
     the whole tc and is expected to part more often than the DEM from itself.)"""
     from comparisons.sticking import CONFIDENCE, paired_cells, paired_newcombe_interval
-    from salt_core.analysis import wilson_interval
 
     n_undecided = sum(ref.status in UNDECIDED_STATUSES for ref in dem_run.reference)
     rows = []
@@ -379,15 +384,11 @@ def _reference(comps, dem_run, setup) -> tuple[Table, Check]:
     cells = paired_cells((ana_with_ref, dem_with_ref) for _, dem_with_ref, ana_with_ref in rows)
     d, lo, hi = paired_newcombe_interval(*cells)
 
-    def fraction(k):
-        p, p_lo, p_hi = wilson_interval(k, n)
-        return f"{100 * p:.0f} % (95 % Wilson [{100 * p_lo:.0f}, {100 * p_hi:.0f}] %)" if n else "0/0"
-
     ref_tc = setup.reference_tc
     table = Table(
         title=f"Sequences: salt_core against the DEM, and the DEM against itself at tc = {ref_tc:g} s",
         columns=["same sequence", "entries", "fraction [95 % Wilson]"],
-        rows=[[label, f"{k}/{n}", fraction(k)] for label, k in (
+        rows=[[label, f"{k}/{n}", _wilson_text(k, n)[1]] for label, k in (
             (f"salt_core and the DEM at tc = {setup.tc:g} s", ana_dem),
             (f"the DEM at tc = {setup.tc:g} s and at {ref_tc:g} s", dem_dem),
             (f"salt_core and the DEM at tc = {ref_tc:g} s", ana_ref),
