@@ -626,9 +626,10 @@ def test_ctrl_c_in_simulate_leaves_the_earlier_run_unchanged(tmp_path):
     first.communicate(timeout=600)
     assert first.returncode == 0
     before = _snapshot(tmp_path / "r")
-    # a long run: tight tolerance, many jumps, no time limit to speak of
-    (tmp_path / "long.toml").write_text("[flow]\nu_star = 0.3\n[numerics]\nrtol = 1e-12\nmax_jumps = 100000\n"
-                                        "t_max = 100000.0\nmax_steps = 10000000000\n")
+    # a long run: tight tolerance, many jumps, no time limit to speak of, and the Basset force's history (without
+    # it this seed sticks after 7 601 jumps, 20 s in on this 2-core machine: too near the 8 s wait on a faster one)
+    (tmp_path / "long.toml").write_text("[flow]\nu_star = 0.3\n[forces]\nbasset = true\n[numerics]\nrtol = 1e-12\n"
+                                        "max_jumps = 100000\nt_max = 100000.0\nmax_steps = 10000000000\n")
     proc = _process("simulate", "--seed", 2, "--config", "long.toml", "--out", "r", cwd=tmp_path)
     time.sleep(8.0)
     assert proc.poll() is None   # still running
