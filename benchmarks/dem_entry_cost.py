@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from comparisons import dem_runs, rebound
+from salt_core import portable
 from salt_core.saltation import bed_entries
 from yade_scenes.export import scene_from_bed_entry
 from yade_scenes.runner import REPO_ROOT, SCRIPT, run_scenes
@@ -117,7 +118,7 @@ def main():
                 d_angle.append(abs(rebound._wrap_deg(ib.dem["angle_xy"] - ia.dem["angle_xy"])))
             ea, eb = exit_velocity(a), exit_velocity(b)
             if ea is not None and eb is not None:
-                d_exit.append(float(np.linalg.norm(eb - ea) / np.linalg.norm(ea)))
+                d_exit.append(portable.norm(eb - ea) / portable.norm(ea))
 
         def mp(x, fmt):
             return "n/a" if not x else f"{np.median(x):{fmt}}/{np.percentile(x, 95):{fmt}}"

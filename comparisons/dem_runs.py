@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from salt_core import portable
+
 __all__ = ["U_STAR", "DT_FRACTION", "SWEEP_LEAD", "MARGIN_TRIES", "DemSetup", "EntryRecord", "DemPair", "DemRun",
            "SweepRun", "case_params", "case_u_star", "case_parameters", "fixed_bed_run", "polyline_distance",
            "identical_bed_pair", "widening", "CENSORED_OUTCOMES", "margin_cells", "margin_check", "dem_path",
@@ -359,7 +361,7 @@ def fixed_bed_run(entry, spec, params, path=()):
         hops = np.vstack([np.asarray(entry.state0)[[0, 2]], np.asarray(entry.collisions)[:, [col("x"), col("z")]]])
         points = np.asarray(path, dtype=float).reshape(-1, 2)
         far = [min(polyline_distance(hops, b.centre[0], b.centre[2]),
-                   float(np.hypot(points[:, 0] - b.centre[0], points[:, 1] - b.centre[2]).min(initial=math.inf)))
+                   float(portable.hypot(points[:, 0] - b.centre[0], points[:, 1] - b.centre[2]).min(initial=math.inf)))
                for b in kept]
         keep = set(np.argsort(far, kind="stable")[:MAX_FIXED_BED].tolist())
         kept = [b for k, b in enumerate(kept) if k in keep]
@@ -389,10 +391,10 @@ def polyline_distance(points, x: float, z: float) -> float:
         return float(math.hypot(p[0, 0] - x, p[0, 1] - z))
     a, b = p[:-1], p[1:]
     ab = b - a
-    length2 = np.einsum("ij,ij->i", ab, ab)
-    s = np.clip(np.einsum("ij,ij->i", np.array([x, z]) - a, ab) / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)
+    length2 = ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1]
+    s = np.clip(((x - a[:, 0]) * ab[:, 0] + (z - a[:, 1]) * ab[:, 1]) / np.where(length2 > 0.0, length2, 1.0), 0.0, 1.0)
     nearest = a + s[:, None] * ab
-    return float(np.hypot(nearest[:, 0] - x, nearest[:, 1] - z).min())
+    return float(portable.hypot(nearest[:, 0] - x, nearest[:, 1] - z).min())
 
 
 def identical_bed_pair(setup: DemSetup, params, entry, seed, name, path=(), widenings=0):
@@ -637,7 +639,7 @@ def sweep_scene(entry: EntryRecord, params, tc: float, *, dt_fraction: float = D
 
     model = model_vector(params)
     state = np.concatenate([entry.vector(0, "x"), entry.vector(0, "v"), entry.vector(0, "w")])
-    lead = SWEEP_LEAD * entry.d_s / max(float(np.linalg.norm(state[3:6])), 1e-12)
+    lead = SWEEP_LEAD * entry.d_s / max(portable.norm(state[3:6]), 1e-12)
     start = state - lead * dynamics.derivatives_py(0.0, state, model)
     c = params.contact
     return SceneSpec(

@@ -40,6 +40,8 @@ from .sections import Check, Figure, Section, Table, Timer, figure_png
 from .sticking import (bootstrap_midpoint, entry_counts, fit_logistic, logistic_midpoint, newcombe_interval,
                        run_sweep)
 
+from salt_core import portable
+
 KEY = "paper"
 TITLE = "The paper's own results: Fig. 4 and §2.4"
 
@@ -340,11 +342,11 @@ def jump_grid(base, densities, seeds, processes):
 def quartz_u13(base, setup, seed_sequence, boot_seed, processes):
     """Item 2: (u* grid, JumpNumbers per u*, (u*_13, lo, hi, failed replicates)) for quartz released at rest."""
     quartz = base.replace(particle={"density": QUARTZ})
-    u = quartz.critical_shear_velocity * np.geomspace(*QUARTZ_STAGES, setup.quartz_points)
+    u = quartz.critical_shear_velocity * portable.geomspace(*QUARTZ_STAGES, setup.quartz_points)
     seeds = seed_sequence.spawn(setup.runs)
     out = run_outcomes([(quartz.replace(flow={"u_star": float(v)}), s) for v in u for s in seeds], processes)
     points = [out[i * setup.runs:(i + 1) * setup.runs] for i in range(len(u))]
-    x = np.log(u)
+    x = portable.log(u)
     per_run = [per_landing_counts(o) for o in points]
     estimator = mean_crossing()
     u13 = estimator(x, [k.sum() for k, _ in per_run], [n.sum() for _, n in per_run])
@@ -360,8 +362,8 @@ def bed_onsets(onset_base, u_onset, runs, seed_sequence, boot_seed, n_boot):
               for kind in ("hexagonal", "cubic")}
     onsets, replicates = {}, {}
     for kind, pts in sweeps.items():
-        x = np.log([pt.u_star for pt in pts])
-        replicates[kind] = np.exp(paired_replicates(x, [pt.per_run() for pt in pts], boot_seed, n_boot,
+        x = portable.log([pt.u_star for pt in pts])
+        replicates[kind] = portable.exp(paired_replicates(x, [pt.per_run() for pt in pts], boot_seed, n_boot,
                                                     logistic_midpoint))
         ok = np.isfinite(replicates[kind])
         onsets[kind] = (math.exp(logistic_midpoint(x, [pt.k for pt in pts], [pt.n for pt in pts])),
@@ -413,7 +415,7 @@ def run(preset, workdir) -> Section:
                                                                        preset.processes)
     u_c = base.replace(particle={"density": QUARTZ}).critical_shear_velocity
     onset_base = base.replace(particle={"density": QUARTZ}, numerics={"max_jumps": 100, "t_max": 30.0})
-    u_onset = u_c * np.geomspace(*ONSET_STAGES, setup.onset_points)
+    u_onset = u_c * portable.geomspace(*ONSET_STAGES, setup.onset_points)
     with Timer(section.timings, "bed onset sweeps, hexagonal and cubic, and bootstrap [s]"):
         sweeps, onsets = bed_onsets(onset_base, u_onset, setup.onset_runs, onset_seed, boot_seeds[1], setup.n_boot)
     u50 = onsets["hexagonal"][0]
@@ -707,7 +709,7 @@ def _onset_figure(sweeps, onsets, u_c) -> Figure:
         pr = np.array([pt.probability() for pt in pts])
         ax.errorbar(u * (1 + 0.005 * i), pr[:, 0], yerr=[pr[:, 0] - pr[:, 1], pr[:, 2] - pr[:, 0]], fmt="o",
                     capsize=3, color=f"C{i}", label=f"{kind}: u*_50 = {onsets[kind][0]:.4f} m/s")
-        fit = fit_logistic(np.log(u), [pt.k for pt in pts], [pt.n for pt in pts])
+        fit = fit_logistic(portable.log(u), [pt.k for pt in pts], [pt.n for pt in pts])
         uu = np.geomspace(u[0], u[-1], 100)
         ax.plot(uu, fit.probability(np.log(uu)), color=f"C{i}")
         ax.axvspan(onsets[kind][1], onsets[kind][2], color=f"C{i}", alpha=0.15)

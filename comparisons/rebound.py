@@ -33,6 +33,8 @@ import numpy as np
 from comparisons import dem_runs
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
 
+from salt_core import portable
+
 KEY = "rebound"
 TITLE = "Rebound angles: analytic contact vs DEM"
 
@@ -64,7 +66,7 @@ def impact_tangent(v, w, n, a) -> float:
     from salt_core.motion import contact_slip
 
     v, w, n = (np.asarray(x, dtype=float) for x in (v, w, n))
-    un = float(v @ n)           # the spin adds nothing along n
+    un = portable.dot(v, n)     # the spin adds nothing along n
     ut = math.hypot(*contact_slip(np.concatenate([np.zeros(3), v, w]), n[0], n[1], n[2], a))
     return math.inf if un >= 0.0 else ut / -un
 
@@ -79,12 +81,12 @@ def regime(tan_theta: float, e: float, mu: float, beta0: float) -> str:
 def rebound_measures(v_in, v_out, w_out, n) -> dict:
     """The rebound quantities of the module docstring for one impact: velocities [m/s], spin [rad/s], normal."""
     v_in, v_out, w_out, n = (np.asarray(x, dtype=float) for x in (v_in, v_out, w_out, n))
-    speed = float(np.linalg.norm(v_out))
+    speed = portable.norm(v_out)
     return {"angle_xy": math.degrees(math.atan2(v_out[1], v_out[0])),
-            "angle_tangent": math.degrees(math.asin(max(-1.0, min(1.0, float(v_out @ n) / speed)))),
+            "angle_tangent": math.degrees(math.asin(max(-1.0, min(1.0, portable.dot(v_out, n) / speed)))),
             "deflection": _wrap_deg(math.degrees(math.atan2(v_out[2], v_out[0]) - math.atan2(v_in[2], v_in[0]))),
-            "speed_ratio": speed / float(np.linalg.norm(v_in)),
-            "spin": float(np.linalg.norm(w_out))}
+            "speed_ratio": speed / portable.norm(v_in),
+            "spin": portable.norm(w_out)}
 
 
 def differences(dem: dict, ana: dict) -> dict:
@@ -145,9 +147,9 @@ def first_impact(entry, scene, contact) -> FirstImpact:
     elif out.sphere_dem != out.sphere_ana:
         margin = " (margin sphere)" if dem["margin"] else ""
         out.reason = f"first sphere differs: salt_core {out.sphere_ana}, DEM {out.sphere_dem}{margin}"
-    elif not np.linalg.norm(entry.vector(0, "v_after")) > 0.0:
+    elif not portable.norm(entry.vector(0, "v_after")) > 0.0:
         out.reason = "salt_core's first impact leaves no rebound velocity (the grain stays on the sphere)"
-    elif not np.linalg.norm(dem["v_after"]) > 0.0:
+    elif not portable.norm(dem["v_after"]) > 0.0:
         out.reason = "the DEM's first contact leaves no rebound velocity"
     if out.reason:
         return out

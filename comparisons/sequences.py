@@ -29,6 +29,7 @@ import numpy as np
 
 from comparisons import dem_runs
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
+from salt_core import portable
 from salt_core import saltation
 
 KEY = "sequences"
@@ -157,7 +158,7 @@ class EntryComparison:
 
 def _gap(position, centre, rc) -> float:
     """Surface gap [m] between the particle at ``position`` and a bed sphere at ``centre`` (rc = (d_s+d_b)/2)."""
-    return float(np.linalg.norm(np.asarray(position, dtype=float) - np.asarray(centre, dtype=float))) - rc
+    return portable.norm(np.asarray(position, dtype=float) - np.asarray(centre, dtype=float)) - rc
 
 
 def closest_dem_approach(scene, centre, rc, after: float = -math.inf, until: float = math.inf) -> float:
@@ -197,11 +198,11 @@ def compare_entry(entry, scene, impact_duration: float, window: float) -> EntryC
     for k in range(cmp.prefix):
         rec, row = dem[k][1], ana[k][1]
         n_ana, v_ana = entry.vector(row, "n"), entry.vector(row, "v")
-        cmp.dn.append(math.degrees(math.acos(min(1.0, float(n_ana @ np.asarray(rec["normal"]))))))
-        cmp.grazing.append(abs(float(v_ana @ n_ana)) / float(np.linalg.norm(v_ana)))
+        cmp.dn.append(math.degrees(math.acos(min(1.0, portable.dot(n_ana, rec["normal"])))))
+        cmp.grazing.append(abs(portable.dot(v_ana, n_ana)) / portable.norm(v_ana))
         if rec.get("v_after") is None:
             break
-        cmp.dv.append(float(np.linalg.norm(np.asarray(rec["v_after"]) - entry.vector(row, "v_after"))))
+        cmp.dv.append(portable.norm(np.asarray(rec["v_after"]) - entry.vector(row, "v_after")))
     if cmp.same_sequence and cmp.outcome_ana == cmp.outcome_dem == "left_zone" and ana:
         last = max((rec for _, rec in dem if rec.get("v_after") is not None), key=lambda r: r["t_end"],
                    default=None)
@@ -511,11 +512,11 @@ def analyse(section, setup, dem_run) -> Section:
         _, out_text = _fraction_text(sum(cmp.same_outcome for cmp in comps), n)
         prefix_texts = {k: _fraction_text(sum(cmp.same_first(k) for cmp in comps), n)[1] for k in PREFIXES}
         takeoffs = [(cmp.takeoff_ana, cmp.takeoff_dem) for cmp in comps if cmp.takeoff_ana is not None]
-        rel = [float(np.linalg.norm(d - a) / np.linalg.norm(a)) for a, d in takeoffs]
+        rel = [portable.norm(d - a) / portable.norm(a) for a, d in takeoffs]
         dang = [math.degrees(math.atan2(d[1], math.hypot(d[0], d[2])) - math.atan2(a[1], math.hypot(a[0], a[2])))
                 for a, d in takeoffs]
         exits = [(cmp.exit_ana, cmp.exit_dem) for cmp in comps if cmp.exit_ana is not None]
-        rel_exit = [float(np.linalg.norm(d - a) / np.linalg.norm(a)) for a, d in exits]
+        rel_exit = [portable.norm(d - a) / portable.norm(a) for a, d in exits]
         categories = {}
         for cmp in bad:
             categories[cmp.category] = categories.get(cmp.category, 0) + 1

@@ -33,6 +33,7 @@ import numpy as np
 from comparisons import dem_runs
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
 from salt_core import layouts as lay
+from salt_core import portable
 from salt_core.collision import walton_single
 from salt_core.params import SaltationParams
 from salt_core.reference import jump_differences, replay
@@ -164,8 +165,8 @@ def impact_errors(result, params):
 
     def angle_ratio(v):
         v = np.asarray(v, dtype=float)
-        speed = float(np.linalg.norm(v))
-        return math.degrees(math.asin(max(-1.0, min(1.0, float(v @ n) / speed)))), speed / float(np.linalg.norm(v_in))
+        speed = portable.norm(v)
+        return math.degrees(math.asin(max(-1.0, min(1.0, portable.dot(v, n) / speed)))), speed / portable.norm(v_in)
 
     th_dem, r_dem = angle_ratio(c["v_after"])
     th_w, r_w = angle_ratio(out[0:3])
@@ -357,7 +358,7 @@ def run(preset, workdir) -> Section:
                 if rtol == default_rtol:
                     default_runs, default_truths = runs, truths
                     coll = np.concatenate([r.collisions for r in default_runs])
-                    landing_speed = float(np.median(np.linalg.norm(coll[:, lay.COLL_VX:lay.COLL_VZ + 1], axis=1)))
+                    landing_speed = float(np.median(portable.norms(coll[:, lay.COLL_VX:lay.COLL_VZ + 1])))
                     specs, keys = impact_scenes(base, landing_speed, size["tcs"], size["dt_fractions"])
                     wp_specs, wp_owner = dem_entry_scenes(dem_params, wp_entries, wp_seeds[1:])
                     yade_job = pool.submit(yade_timing, specs, wp_specs, workdir / "yade")

@@ -46,6 +46,8 @@ import numpy as np
 from . import dem_runs
 from .sections import Check, Figure, Section, Table, Timer, figure_png
 
+from salt_core import portable
+
 __all__ = ["KEY", "TITLE", "FIG4_U_STAR", "SIGMA_RELS", "StickingSetup", "setup_for", "EntryCounts", "SweepPoint",
            "LogisticFit", "Onset", "YadePoint", "entry_counts", "u_star_grid", "run_sweep", "crossing",
            "refined_sweep", "fit_logistic", "logistic_midpoint", "interpolated_crossing", "bootstrap_midpoint",
@@ -218,13 +220,13 @@ def u_star_grid(params, n: int, stage_range=STAGE_RANGE, include: float | None =
     if not (isinstance(n, int) and n >= 2):
         raise ValueError(f"`n_grid` must be an integer >= 2 (got {n!r})")
     u_c = params.critical_shear_velocity
-    grid = u_c * np.geomspace(stage_range[0], stage_range[1], n)
+    grid = u_c * portable.geomspace(stage_range[0], stage_range[1], n)
     if include is None:
         return grid
     if not grid[0] <= include <= grid[-1]:
         raise ValueError(f"`include` = {include} m/s must lie in the grid's span [{grid[0]:.4g}, {grid[-1]:.4g}] m/s "
                          f"(u*/u*c in {stage_range})")
-    grid[np.argmin(np.abs(np.log(grid / include)))] = include
+    grid[np.argmin(np.abs(portable.log(grid / include)))] = include
     return np.sort(grid)
 
 
@@ -268,7 +270,7 @@ def refined_sweep(params, grid, runs: int, n_refine: int, seed_sequence) -> list
     bracket = crossing(points)
     if bracket is not None and n_refine > 0:
         lo, hi = points[bracket[0]].u_star, points[bracket[1]].u_star
-        points += run_sweep(params, np.geomspace(lo, hi, n_refine + 2)[1:-1], runs, fine_seed)
+        points += run_sweep(params, portable.geomspace(lo, hi, n_refine + 2)[1:-1], runs, fine_seed)
     return sorted(points, key=lambda pt: pt.u_star)
 
 
@@ -342,7 +344,7 @@ def fit_logistic(x, k, n, *, max_iter: int = 100, tol: float = 1e-9) -> Logistic
         grad = np.array([r.sum(), (r * xc).sum()])
         hess = np.array([[w.sum(), (w * xc).sum()], [(w * xc).sum(), (w * xc * xc).sum()]])
         try:
-            step = np.linalg.solve(hess, grad)
+            step = portable.solve2(hess, grad)
         except np.linalg.LinAlgError:
             break
         if not np.isfinite(step).all():
@@ -365,8 +367,8 @@ def fit_logistic(x, k, n, *, max_iter: int = 100, tol: float = 1e-9) -> Logistic
     b = theta[1]
     p = expit(a + b * x)
     # deviance G^2 = 2 sum[k ln(k/(n p)) + (n - k) ln((n - k)/(n (1 - p)))], with 0 ln 0 = 0
-    deviance = 2.0 * float(np.sum(xlogy(k, k) - k * np.log(n) - k * log_expit(a + b * x)
-                                  + xlogy(n - k, n - k) - (n - k) * np.log(n) - (n - k) * log_expit(-(a + b * x))))
+    deviance = 2.0 * float(np.sum(xlogy(k, k) - k * portable.log(n) - k * log_expit(a + b * x)
+                                  + xlogy(n - k, n - k) - (n - k) * portable.log(n) - (n - k) * log_expit(-(a + b * x))))
     return LogisticFit(float(a), float(b), bool(converged and np.isfinite(a) and np.isfinite(b)), it,
                        max(deviance, 0.0), bins - 2)
 
@@ -782,7 +784,7 @@ class Onset:
 
 
 def _onset(points, rng, n_boot) -> Onset:
-    x = np.log([pt.u_star for pt in points])
+    x = portable.log([pt.u_star for pt in points])
     k, n = [pt.k for pt in points], [pt.n for pt in points]
     per_run = [pt.per_run() for pt in points]
     fit = fit_logistic(x, k, n)

@@ -154,9 +154,10 @@ def basset_modes(window, history):
         raise ValueError(f"`basset_window` must be > 0 and below `basset_history` (got {window:g} s, {history:g} s)")
     xi_fast = math.log(1.0 / (math.pi * window))
     n = int(math.ceil((xi_fast - math.log(BASSET_SLOW / history)) / BASSET_DXI)) + 1
-    xi = xi_fast - BASSET_DXI * np.arange(n)
-    w = BASSET_DXI * np.exp(0.5 * xi) / math.sqrt(math.pi)
-    x = np.exp(xi)
+    xi = [xi_fast - BASSET_DXI * k for k in range(n)]
+    # the C library's exp, as in the kernels: numpy's vector exp rounds by the CPU's vector set
+    w = np.array([BASSET_DXI * math.exp(0.5 * v) / math.sqrt(math.pi) for v in xi])
+    x = np.array([math.exp(v) for v in xi])
     # the nodes above xi_fast, sum of w/x = (dxi/sqrt(pi)) sum_m exp(-(xi_fast + m dxi)/2), m >= 1
     q = math.exp(-0.5 * BASSET_DXI)
     beta = BASSET_DXI / math.sqrt(math.pi) * math.exp(-0.5 * xi_fast) * q / (1.0 - q)

@@ -70,6 +70,7 @@ from scipy.integrate import solve_ivp
 from salt_core import bed as _bed
 from salt_core import lattice as _lattice
 from salt_core import layouts as _lay
+from salt_core import portable
 from salt_core.collision import impact_restitution, resolve_contacts
 from salt_core.contact_modes import presses
 from salt_core.detect import MAX_TOUCHING, TOUCH_TOL, gather_touching
@@ -371,12 +372,12 @@ class _Replay:
         # a graze at the segment's start is the touch the segment starts from (it opens), not a missed contact
         times = [tm for (kind, k), tms, yms in zip(tags, sol.t_events, sol.y_events) if kind == "graze"
                  for tm, ym in zip(tms, yms)
-                 if sol.t[0] < tm < sol.t[-1] and np.linalg.norm(ym[:3] - sec.centres[k]) < self.rc]
+                 if sol.t[0] < tm < sol.t[-1] and portable.norm(ym[:3] - sec.centres[k]) < self.rc]
         if in_zone and sol.status == 1:
             # the segment ends inside a sphere whose event did not fire: that contact opened in the last step
             ended = {k for (kind, k), tms in zip(tags, sol.t_events) if kind == "gap" and len(tms)
                      and tms[-1] == sol.t[-1]}
-            gaps = np.linalg.norm(sol.y[:3, -1] - sec.centres, axis=1) - self.rc
+            gaps = portable.norms(sol.y[:3, -1] - sec.centres) - self.rc
             if any(g < -TOUCH_TOL * self.rc for k, g in enumerate(gaps) if k not in ended):
                 times.append(sol.t[-1])
         if sol.status == 1:
@@ -398,7 +399,7 @@ class _Replay:
         there (its speed, the flow speed at the zone top and a fall through the whole zone)."""
         if not in_zone:
             return math.inf
-        speed = math.sqrt(float(y[3:6] @ y[3:6])) + self.u_top + math.sqrt(2.0 * self.g * (self.y_high - self.y_low))
+        speed = portable.norm(y[3:6]) + self.u_top + math.sqrt(2.0 * self.g * (self.y_high - self.y_low))
         return 0.5 * self.rc / speed
 
     def _solve(self, t, y, t_bound, events, max_step):
@@ -563,8 +564,8 @@ class _Replay:
     def _leaves_free_flight(self, y, normals, n_t, dt_prev):
         """salt_core's test after a collision for rest or enduring contact (salt_core.contact_modes)."""
         a = 0.5 * self.d_s
-        speed = math.sqrt(float(y[3:6] @ y[3:6]))
-        spin_speed = a * math.sqrt(float(y[6:9] @ y[6:9]))
+        speed = portable.norm(y[3:6])
+        spin_speed = a * portable.norm(y[6:9])
         if speed + spin_speed < self.v_rest:
             return True
         acc = derivatives_py(0.0, y, self.model)
@@ -574,7 +575,7 @@ class _Replay:
 def _rebound_angle(rows):
     """Rebound angle [deg] of collision records: the post-collision velocity to the horizontal."""
     vx, vy, vz = rows[:, _lay.COLL_VX_AFTER], rows[:, _lay.COLL_VY_AFTER], rows[:, _lay.COLL_VZ_AFTER]
-    return np.degrees(np.arctan2(vy, np.hypot(vx, vz)))
+    return portable.degrees_atan2(vy, portable.hypot(vx, vz))
 
 
 def jump_differences(run, ref: ReferenceRun) -> dict:
@@ -636,4 +637,4 @@ def _incidence(rows):
     """|v_n|/|v| of the incoming velocity at collision records ``rows`` against their normals."""
     v = rows[:, _lay.COLL_VX:_lay.COLL_VZ + 1]
     nrm = rows[:, _lay.COLL_NX:_lay.COLL_NZ + 1]
-    return np.abs(np.sum(v * nrm, axis=1)) / np.linalg.norm(v, axis=1)
+    return np.abs(np.sum(v * nrm, axis=1)) / portable.norms(v)

@@ -52,7 +52,22 @@ def run_digest(run):
     return h.hexdigest()
 
 
+def digests():
+    return {label: run_digest(run) for label, run in runs()}
+
+
 if __name__ == "__main__":
+    import json
+    import sys
+    if "--json" in sys.argv:
+        if "--numpy-one-ulp-off" in sys.argv:
+            from machine_bits import numpy_one_ulp_off
+            digests()  # compiles every kernel first: a kernel compiled under the patch would fail to type it
+            with numpy_one_ulp_off():
+                print(json.dumps(digests()))
+        else:
+            print(json.dumps(digests()))
+        raise SystemExit(0)
     for label, run in runs():
         modes = sorted(set(run.collisions[:, -1].astype(int))) if len(run.collisions) else []
         print(f'"{label}": "{run_digest(run)[:16]}",  # {run.status} {len(run.jumps)} jumps '
