@@ -19,7 +19,8 @@ import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
-__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor",
+__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "DaskExecutor", "make_executor", "scheduler_host_port",
+           "probe_scheduler",
            "add_executor_arguments", "executor_from_args", "TaskProgress", "guarded", "worker_name"]
 
 #: wall seconds allowed to reach a Dask scheduler before giving up
@@ -140,6 +141,10 @@ class DaskExecutor(Executor):
         self._distributed = distributed
         self._cluster = None
         if scheduler is not None:
+            # a Client that fails to connect hangs for a minute in its own clean-up: it is made only once the
+            # address parses and its port answers
+            host, port = scheduler_host_port(scheduler)
+            probe_scheduler(scheduler, host, port)
             try:
                 self._client = distributed.Client(scheduler, timeout=DASK_CONNECT_TIMEOUT, set_as_default=False)
             except (OSError, TimeoutError) as exc:
@@ -184,6 +189,65 @@ class DaskExecutor(Executor):
         self._client.close()
         if self._cluster is not None:
             self._cluster.close()
+
+
+def scheduler_host_port(address: str):
+    """(host, port) of a Dask scheduler address such as ``tcp://10.0.0.1:8786``; ValueError naming the address."""
+    from distributed.comm.addressing import parse_address, parse_host_port
+    try:
+        scheme, location = parse_address(address.strip())
+        if scheme not in ("tcp", "tls", "ws", "wss"):
+            raise ValueError(f"the scheme {scheme!r} is not one of tcp, tls, ws, wss")
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"`--scheduler` must be the address of a Dask scheduler, e.g. tcp://host:8786 (got "
+                         f"{address!r}: {' '.join(str(exc).split())})") from None
+    if not host or not 0 < int(port) < 65536:
+        raise ValueError(f"`--scheduler` must be the address of a Dask scheduler, e.g. tcp://host:8786 (got "
+                         f"{address!r}: host {host!r}, port {port!r})")
+    return host, int(port)
+
+
+def probe_scheduler(address: str, host: str, port: int, timeout: float | None = None) -> None:
+    """Open and close one TCP connection to the scheduler's port within ``timeout`` [s] (default
+    DASK_CONNECT_TIMEOUT); ValueError saying what happened and after how long."""
+    import socket
+    timeout = DASK_CONNECT_TIMEOUT if timeout is None else timeout
+    t0 = time.monotonic()
+    try:
+        socket.create_connection((host, port), timeout=timeout).close()
+    except socket.timeout:
+        reason = "no answer"
+    except socket.gaierror as exc:
+        reason = f"unknown host {host!r} ({exc.strerror or exc})"
+    except OSError as exc:
+        reason = (exc.strerror or str(exc)).lower()
+    else:
+        reason = _dask_handshake(address, max(timeout - (time.monotonic() - t0), 0.1))
+        if reason is None:
+            return
+    raise ValueError(f"cannot reach the Dask scheduler at `--scheduler` {address!r}: {reason} after "
+                     f"{time.monotonic() - t0:.1f} s (tried for up to {timeout:g} s); start it with `dask scheduler` "
+                     f"and give the address it prints")
+
+
+def _dask_handshake(address: str, timeout: float):
+    """None when a Dask server answers Dask's handshake at ``address`` within ``timeout`` [s], else what went wrong
+    (a port that accepts connections may belong to something else, whose bytes Dask cannot read)."""
+    import asyncio
+    from distributed.comm import connect
+
+    async def shake():
+        comm = await connect(address.strip(), timeout=timeout)
+        await comm.close()
+
+    try:
+        asyncio.run(asyncio.wait_for(shake(), timeout))
+    except (asyncio.TimeoutError, TimeoutError):
+        return "the port accepts connections but no Dask server answers"
+    except Exception as exc:  # noqa: BLE001 - whatever the other end sent, it is not a Dask scheduler
+        return f"the port accepts connections but no Dask server answers ({type(exc).__name__})"
+    return None
 
 
 def make_executor(processes: int | None = None, scheduler: str | None = None,

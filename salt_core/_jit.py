@@ -39,6 +39,9 @@ def _cache_dir():
 try:
     _had_numba = "numba" in sys.modules
     os.environ["NUMBA_CACHE_DIR"] = _cache_dir()
+    # numba built against Intel's SVML vectorises loops of exp, log, sin, … with it: other roundings than the C
+    # library's, chosen by the CPU's vector set (docs/performance.md, "The same bits everywhere")
+    os.environ["NUMBA_DISABLE_INTEL_SVML"] = "1"
     import numba as _numba
     if _had_numba:  # numba read its configuration already: make it see the cache directory
         _numba.config.reload_config()

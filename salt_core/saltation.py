@@ -163,9 +163,11 @@ def initial_state(params: SaltationParams) -> np.ndarray:
 
 def _saltating_start(params: SaltationParams) -> np.ndarray:
     """The take-off state of :func:`initial_state`'s ``saltating`` start."""
-    from salt_core.params import Start
+    from salt_core.params import Jumps, Start
     s = params.start
-    source = params.replace(flow={"u_star": s.source_u_star}, start=Start(),
+    # the source counts the paper's jumps whatever the run's definition: each leaves the bed zone, and its state
+    # there is the start (a flight-definition hop may take off and land inside the zone)
+    source = params.replace(flow={"u_star": s.source_u_star}, start=Start(), jumps=Jumps(),
                             numerics={"max_jumps": s.source_jump})
     run = simulate(source, np.random.default_rng(s.source_seed), record_path=False)
     if len(run.jumps) < s.source_jump:

@@ -337,6 +337,20 @@ CLI_CASES = [
      {"r.toml": "[dem]\nn_entries = 3\n",
       "o/report.json": '{"environment": {"preset": "quick", "seed": "20261212"}}'},
      "`--resume`: 'o' holds a report of another `--config`"),
+    # a scheduler address that does not parse, or whose port refuses: at once, without a Dask client
+    ("report-scheduler-malformed", ["report", "--scheduler", "notanaddress"], {},
+     "`--scheduler` must be the address of a Dask scheduler, e.g. tcp://host:8786 (got 'notanaddress': missing "
+     "port number in address 'notanaddress')"),
+    ("report-scheduler-refused", ["report", "--scheduler", "tcp://127.0.0.1:9"], {},
+     "cannot reach the Dask scheduler at `--scheduler` 'tcp://127.0.0.1:9': connection refused after"),
+    ("sweep-scheduler-malformed", ["sweep", "--config", "s.toml", "--out", "o", "--scheduler", "tcp://h:99999"],
+     {"s.toml": SWEEP["ok"]}, "`--scheduler` must be the address of a Dask scheduler, e.g. tcp://host:8786 (got "
+     "'tcp://h:99999': host 'h', port 99999)"),
+    ("sweep-scheduler-scheme", ["sweep", "--config", "s.toml", "--out", "o", "--scheduler", "ucx://h:8786"],
+     {"s.toml": SWEEP["ok"]}, "(got 'ucx://h:8786': the scheme 'ucx' is not one of tcp, tls, ws, wss)"),
+    ("sweep-scheduler-refused", ["sweep", "--config", "s.toml", "--out", "o", "--scheduler", "tcp://127.0.0.1:9"],
+     {"s.toml": SWEEP["ok"]}, "cannot reach the Dask scheduler at `--scheduler` 'tcp://127.0.0.1:9': connection "
+     "refused after"),
     # compare
     ("compare-missing", ["compare", "nowhere"], {}, "`DIR` must be a report directory (got 'nowhere', which does not exist)"),
     ("compare-file", ["compare", "f"], {"f": "x"}, "`DIR` must be a report directory (got 'f', which is a file)"),

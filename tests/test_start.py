@@ -123,3 +123,21 @@ def test_start_round_trips_through_toml(tmp_path):
     path = tmp_path / "p.toml"
     path.write_text(dumps_toml(p))
     assert load_toml(path) == p
+
+
+@pytest.mark.parametrize("bed", ["hexagonal", "cubic"])
+@pytest.mark.parametrize("definition", ["zone_exit", "flight"])
+@pytest.mark.parametrize("kind", ["release", "launch", "saltating"])
+def test_every_start_with_every_jump_definition_and_bed(kind, definition, bed):
+    # a flight-definition hop may take off and land inside the bed zone: the saltating start takes the source
+    # run's paper jumps all the same (its state on the zone top), so the start does not depend on the definition
+    start = {"kind": kind, "source_u_star": 0.1, "source_jump": 6}
+    p = P.replace(start=start, jumps={"definition": definition}, bed={"kind": bed},
+                  flow={"u_star": 0.1}, numerics={"max_jumps": 8})
+    paper = p.replace(jumps={"definition": "zone_exit"})
+    assert initial_state(p).tolist() == initial_state(paper).tolist()
+    for seed in range(6):
+        run = simulate(p, seed)
+        assert run.status in ("max_jumps", "stuck", "passed_through"), (seed, run.status, run.reason)
+        if kind == "saltating":
+            assert run.state0[1] == bed_zone(p)[1] and run.state0[4] > 0.0

@@ -182,6 +182,25 @@ def test_an_unreachable_scheduler_is_one_clear_error(monkeypatch):
         executors.DaskExecutor(scheduler="tcp://127.0.0.1:9")
 
 
+def test_a_port_that_never_answers_is_given_up_within_the_stated_timeout(monkeypatch):
+    # a listening socket that is never served: the connection opens (the kernel's backlog), Dask's handshake waits
+    pytest.importorskip("distributed")
+    import socket
+    monkeypatch.setattr(executors, "DASK_CONNECT_TIMEOUT", 1.5)
+    with socket.socket() as silent:
+        silent.bind(("127.0.0.1", 0))
+        silent.listen(1)
+        address = f"tcp://127.0.0.1:{silent.getsockname()[1]}"
+        t0 = time.monotonic()
+        with pytest.raises(ValueError) as error:
+            executors.DaskExecutor(scheduler=address)
+        waited = time.monotonic() - t0
+    assert str(error.value).startswith(f"cannot reach the Dask scheduler at `--scheduler` {address!r}: the port "
+                                       f"accepts connections but no Dask server answers")
+    assert "(tried for up to 1.5 s)" in str(error.value)
+    assert waited < 10.0   # it gave up (a Dask client would have waited a minute more in its clean-up)
+
+
 def test_the_manifest_stores_the_seed_and_every_task(serial_sweep):
     cfg, result = serial_sweep
     manifest = json.loads((result.out / "sweep.json").read_text())
