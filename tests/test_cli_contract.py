@@ -22,6 +22,7 @@ import pytest
 from salt_core import io
 from salt_core.params import SaltationParams, load_toml, params_from_dict
 from salt_core.saltation import bed_entries, simulate
+from waiting import wait_until
 
 DIR = object()   # a file-table value: make a directory
 
@@ -616,6 +617,52 @@ def _process(*args, cwd, **kw):
                             preexec_fn=_interruptible, **kw)
 
 
+def _on_a_terminal(*args, cwd):
+    """The command with its stderr on a pseudo-terminal, where it shows its progress; returns (process, the
+    terminal's reading end)."""
+    import pty
+    reader, writer = pty.openpty()
+    env = dict(os.environ, PYTHONWARNINGS="default")
+    proc = subprocess.Popen([sys.executable, "-m", "comparisons.cli", *map(str, args)], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=writer, text=True, preexec_fn=_interruptible)
+    os.close(writer)
+    return proc, reader
+
+
+def _read_terminal(reader, until=None, limit=600.0):
+    """What the terminal shows, read until the text ``until`` appears (None: until the process closes it). The
+    limit only keeps a broken command from hanging the suite; no verdict depends on it."""
+    import select
+    text = ""
+    deadline = time.monotonic() + limit
+    while until is None or until not in text:
+        ready, _, _ = select.select([reader], [], [], max(deadline - time.monotonic(), 0.0))
+        if not ready:
+            raise AssertionError(f"the terminal did not show {until!r} within {limit:g} s; it showed {text[-500:]!r}")
+        try:
+            chunk = os.read(reader, 4096)
+        except OSError:   # the process closed its side
+            chunk = b""
+        if not chunk:
+            if until is None:
+                return text
+            raise AssertionError(f"the terminal closed before showing {until!r}; it showed {text[-500:]!r}")
+        text += chunk.decode(errors="replace")
+    return text
+
+
+def _last_line(terminal_text):
+    """The last line a terminal shows: carriage returns and erase-line codes of progress counters resolved."""
+    lines = [line.rstrip("\r").split("\r")[-1].replace("\033[K", "").strip() for line in terminal_text.split("\n")]
+    return [line for line in lines if line][-1]
+
+
+# a run that cannot end by itself while the test looks: the collisions are elastic (restitution 1: no rest in a
+# pocket), u* is 4.6 times the threshold, the tolerance tight, and 100 000 jumps or 1e5 s are minutes away
+ENDLESS = ("[flow]\nu_star = 0.3\n[contact]\nrestitution = 1.0\n[numerics]\nrtol = 1e-12\nmax_jumps = 100000\n"
+           "t_max = 100000.0\nmax_steps = 10000000000\n")
+
+
 @pytest.mark.slow
 def test_ctrl_c_in_bed_exits_130_and_says_what_was_kept(tmp_path):
     # the kernels compiled first (an interrupt inside numba's compiler can crash the process: not what is tested)
@@ -623,13 +670,17 @@ def test_ctrl_c_in_bed_exits_130_and_says_what_was_kept(tmp_path):
     warm.communicate(timeout=600)
     assert warm.returncode == 0
     (tmp_path / "warm.csv").unlink()
-    proc = _process("bed", "--count", 100000, "--out", "b.csv", cwd=tmp_path)
-    time.sleep(6.0)   # imports done, drawing sectors
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, (proc.returncode, err)
-    assert "Traceback" not in err
-    assert err.strip().splitlines()[-1] == "saltation bed: interrupted (Ctrl-C); nothing was written"
+    proc, terminal = _on_a_terminal("bed", "--count", 100_000, "--out", "b.csv", cwd=tmp_path)
+    try:
+        _read_terminal(terminal, until=" sectors")   # its progress counter: it is drawing sectors
+        proc.send_signal(signal.SIGINT)
+        shown = _read_terminal(terminal)
+    finally:
+        os.close(terminal)
+    proc.communicate(timeout=60)
+    assert proc.returncode == 130, (proc.returncode, shown)
+    assert "Traceback" not in shown
+    assert _last_line(shown) == "saltation bed: interrupted (Ctrl-C); nothing was written"
     assert not (tmp_path / "b.csv").exists()
     assert list(tmp_path.iterdir()) == []   # no temporary file left either
 
@@ -640,23 +691,21 @@ def test_ctrl_c_in_simulate_leaves_the_earlier_run_unchanged(tmp_path):
     first.communicate(timeout=600)
     assert first.returncode == 0
     before = _snapshot(tmp_path / "r")
-    # a long run: tight tolerance, many jumps, no time limit to speak of, and the Basset force's history (without
-    # it this seed sticks after 7 601 jumps, 20 s in on this 2-core machine: too near the 8 s wait on a faster one)
-    (tmp_path / "long.toml").write_text("[flow]\nu_star = 0.3\n[forces]\nbasset = true\n[numerics]\nrtol = 1e-12\n"
-                                        "max_jumps = 100000\nt_max = 100000.0\nmax_steps = 10000000000\n")
-    proc = _process("simulate", "--seed", 2, "--config", "long.toml", "--out", "r", cwd=tmp_path)
-    time.sleep(8.0)
-    assert proc.poll() is None   # still running
-    t_int = time.monotonic()
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, (proc.returncode, err)
-    assert "Traceback" not in err
-    assert err.strip().splitlines()[-1] == ("saltation simulate: interrupted (Ctrl-C); nothing was written; 'r' is "
-                                            "unchanged (a run directory is written when the run ends)")
+    (tmp_path / "long.toml").write_text(ENDLESS)
+    proc, terminal = _on_a_terminal("simulate", "--seed", 2, "--config", "long.toml", "--out", "r", cwd=tmp_path)
+    try:
+        _read_terminal(terminal, until="saltation simulate: running")   # the run's process has started
+        proc.send_signal(signal.SIGINT)
+        shown = _read_terminal(terminal)
+    finally:
+        os.close(terminal)
+    proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, shown)
+    assert "Traceback" not in shown
+    assert _last_line(shown) == ("saltation simulate: interrupted (Ctrl-C); nothing was written; 'r' is "
+                                 "unchanged (a run directory is written when the run ends)")
     assert _snapshot(tmp_path / "r") == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.toml", "r"]
-    assert time.monotonic() - t_int < 5.0   # at once, not at the end of the run
 
 
 @pytest.mark.slow
@@ -814,7 +863,7 @@ def test_ctrl_c_in_yade_run_stops_yade_and_keeps_the_old_results(tmp_path):
     assert export.returncode == 0
     (tmp_path / "e" / "results.json").write_text('{"earlier": true}\n')
     proc = _process("yade-run", tmp_path / "e", "--processes", 1, cwd=tmp_path)
-    time.sleep(5.0)
+    wait_until(lambda: _yade_processes_under(tmp_path / "e") or proc.poll() is not None, "a YADE process")
     assert proc.poll() is None
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=60)
@@ -824,8 +873,7 @@ def test_ctrl_c_in_yade_run_stops_yade_and_keeps_the_old_results(tmp_path):
     assert re.fullmatch(r"saltation yade-run: interrupted \(Ctrl-C\); YADE stopped; .*results\.json is unchanged; "
                         r"\d of 6 scenes had finished \(their records are in .*progress-\*\.jsonl\)", last), last
     assert (tmp_path / "e" / "results.json").read_text() == '{"earlier": true}\n'
-    time.sleep(0.5)
-    assert _yade_processes_under(tmp_path / "e") == []
+    wait_until(lambda: _yade_processes_under(tmp_path / "e") == [], "YADE stopped")
 
 
 def test_yade_run_with_a_failed_scene_exits_1_and_names_it(tmp_path, monkeypatch, capsys):

@@ -14,6 +14,7 @@ import pytest
 
 from comparisons.report import write_report
 from comparisons.sections import Check, Figure, Preset, Section, figure_png
+from waiting import wait_until
 
 CALLS = []
 
@@ -125,8 +126,7 @@ def test_a_report_killed_in_the_rebound_part_runs_only_its_unfinished_scenes_aga
     entries = sorted(f"entry{k:04d}" for k in range(3))
     assert 1 <= len(kept) < 3 and set(kept_names) < set(entries), "the kill must land among the entry scenes"
     assert not list(scenes.glob("entries-*.json")) and not (killed / "sections" / "rebound.json").exists()
-    time.sleep(0.5)
-    assert not _yade_processes_of(killed), "YADE must die with the killed report"
+    wait_until(lambda: not _yade_processes_of(killed), "YADE dying with the killed report")
 
     done = subprocess.run(cmd + [str(killed), "--resume"], capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stderr

@@ -181,14 +181,13 @@ def _sockets_while_a_scene_runs(workdir, legacy):
                                                                         legacy_launch=legacy)))
     thread.start()
     marker = str(Path(workdir).resolve() / "progress-0.jsonl")
-    sockets, deadline = None, time.monotonic() + 60
-    while time.monotonic() < deadline and thread.is_alive():
-        progress = Path(workdir) / "progress-0.jsonl"
+    progress = Path(workdir) / "progress-0.jsonl"
+    # every look from the scene's start (servers, if any, are up by then) to the end of the process's life
+    sockets = None
+    while thread.is_alive():
         pids = _processes_running(marker)
-        if pids and progress.exists() and progress.read_text():   # the scene has started: servers are up if any
-            time.sleep(0.5)
-            sockets = [s for pid in pids for s in _listening_sockets_of(pid)]
-            break
+        if pids and progress.exists() and progress.read_text():
+            sockets = (sockets or []) + [s for pid in pids for s in _listening_sockets_of(pid)]
         time.sleep(0.1)
     thread.join()
     assert box["res"][0].status == "failed"
