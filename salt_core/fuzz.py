@@ -2,11 +2,13 @@
 
 :func:`random_params` draws one :class:`salt_core.params.SaltationParams` from a seeded generator: grain size and
 size ratio, density, transport stage, restitution, friction, beta0, bed packing, both beds, every force switch both
-ways, all drag laws, wet restitution, the Basset force, slope, tolerance and start condition (the ranges of
-:data:`RANGES`, each inside the field's declared bounds). :func:`fuzz` runs many of them, each within a wall-time
-bound, and gathers every status and failure reason with the parameters that gave it, so that a regime the loop
-does not yet handle shows up with a reproducible case. ``benchmarks/fuzz.py`` runs a large sample; the test suite a
-small one.
+ways, all drag laws, wet restitution, the Basset force, slope, tolerance, the sector's rings and level range, the
+log-law knobs, both Shields curves, the lift and added-mass coefficients, every start kind and both jump definitions
+(the ranges of :data:`RANGES`, each inside the field's declared bounds). :func:`fuzz` runs many of them, half on a
+bed with a support layer, each within a wall-time bound, and gathers every status and failure reason with the
+parameters that gave it, so that a regime the loop does not yet handle shows up with a reproducible case. A
+saltating start whose source run ends before its jump is refused by ``simulate`` with one line: the harness counts
+it as ``refused``. ``benchmarks/fuzz.py`` runs a large sample; the test suite a small one.
 """
 
 from __future__ import annotations
@@ -36,7 +38,22 @@ RANGES = {
     "rtol": (1e-9, 1e-5, "log"),
     "height_rel": (0.0, 5.0, "lin"),
     "velocity_rel": (0.0, 1.5, "lin"),
+    "y0_half_range_rel": (0.0, 1.0, "lin"),      # in d_b
+    "kappa": (0.3, 0.5, "lin"),
+    "ks_rel": (0.1, 10.0, "log"),                # k_s / d_b
+    "y_ref_rel": (-1.0, 1.5, "lin"),             # log-law origin / d_b
+    "lift_coefficient": (0.0, 1.0, "lin"),
+    "added_mass_coefficient": (0.0, 1.0, "lin"),
+    "launch_speed": (0.0, 20.0, "lin"),          # [m/s]
+    "launch_angle": (-90.0, 90.0, "lin"),        # [deg]
+    "spin": (-10000.0, 10000.0, "lin"),          # [rad/s]
+    "source_stage": (1.2, 4.0, "log"),           # saltating start: the source run's u* / u*c
+    "flight_min_rel": (0.01, 10.0, "log"),       # in d_s
 }
+#: the most rings a sector is drawn with, and the most jumps a saltating start's source run makes
+MAX_RINGS, MAX_SOURCE_JUMP = 8, 5
+#: probabilities of the start kinds release, launch, saltating and of the jump definition "flight"
+START_SHARES, FLIGHT_SHARE = (0.5, 0.25, 0.25), 0.5
 #: probabilities of the switches that are off by default (the others are on with probability ON_SHARE)
 WET_SHARE, BASSET_SHARE, FLUID_ACCEL_SHARE, CUBIC_SHARE, ON_SHARE = 0.3, 0.15, 0.2, 0.5, 0.9
 #: share of the harness's runs on a bed with a support layer (drawn from a stream of its own, so that a case's
@@ -79,7 +96,34 @@ def _random_params(rng, max_jumps, t_max):
         numerics={"rtol": _draw(rng, "rtol"), "max_jumps": max_jumps, "t_max": t_max},
         start={"height_rel": _draw(rng, "height_rel"), "velocity_rel": _draw(rng, "velocity_rel")})
     u_star_c = p.critical_shear_velocity
-    return p.replace(flow={"u_star": min(2.0, _draw(rng, "transport_stage") * u_star_c)})
+    p = p.replace(flow={"u_star": min(2.0, _draw(rng, "transport_stage") * u_star_c)})
+    return _widened(rng, p)
+
+
+def _widened(rng, p):
+    """The fields drawn after the first set's (so those keep their draws): sector shape and level range, the
+    log-law knobs, the Shields curve, the lift and added-mass coefficients, the start kind and the jump
+    definition."""
+    from salt_core.params import SHIELDS_CURVES
+    kind = str(rng.choice(["release", "launch", "saltating"], p=START_SHARES))
+    start = {"kind": kind, "launch_speed": _draw(rng, "launch_speed"), "launch_angle": _draw(rng, "launch_angle"),
+             "spin": _draw(rng, "spin"), "source_jump": int(rng.integers(1, MAX_SOURCE_JUMP + 1)),
+             "source_seed": int(rng.integers(2**31))}
+    p = p.replace(
+        bed={"rings": int(rng.integers(1, MAX_RINGS + 1)), "y0_half_range_rel": _draw(rng, "y0_half_range_rel")},
+        flow={"kappa": _draw(rng, "kappa"), "ks_rel": _draw(rng, "ks_rel"), "y_ref_rel": _draw(rng, "y_ref_rel"),
+              "shields_curve": str(rng.choice(SHIELDS_CURVES))},
+        forces={"lift_coefficient": _draw(rng, "lift_coefficient"),
+                "added_mass_coefficient": _draw(rng, "added_mass_coefficient")},
+        jumps={"definition": "flight" if rng.random() < FLIGHT_SHARE else "zone_exit",
+               "flight_min_rel": _draw(rng, "flight_min_rel")},
+        start=start)
+    # the source grain saltates (u*c of the case's own Shields curve), as a saltating start needs
+    return p.replace(start={"source_u_star": min(2.0, _draw(rng, "source_stage") * p.critical_shear_velocity)})
+
+
+#: how the refusal of a saltating start whose source run ends before its jump begins (salt_core.saltation)
+REFUSED_START = "`start.source_jump` = "
 
 
 @dataclass(frozen=True)
@@ -107,6 +151,12 @@ def _one(args):
         t0 = time.perf_counter()
         try:
             run = simulate(p, rng, record_path=False)
+        except ValueError as exc:
+            if not str(exc).startswith(REFUSED_START):
+                return FuzzCase(index, p.to_dict(), "exception", "", 0, 0, time.perf_counter() - t0,
+                                f"{type(exc).__name__}: {exc}")
+            # a saltating start whose source run never makes the jump asked for is refused, with one line
+            return FuzzCase(index, p.to_dict(), "refused", str(exc), 0, 0, time.perf_counter() - t0)
         except Exception as exc:   # reported, never swallowed: the harness exists to find these
             return FuzzCase(index, p.to_dict(), "exception", "", 0, 0, time.perf_counter() - t0,
                             f"{type(exc).__name__}: {exc}")

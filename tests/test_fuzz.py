@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from salt_core.fuzz import RANGES, fuzz, random_params, summarize_cases
+from salt_core.fuzz import RANGES, REFUSED_START, fuzz, random_params, summarize_cases
 from salt_core.saltation import STATUS_MESSAGES
 
 
@@ -25,6 +25,10 @@ def test_the_draws_are_reproducible_and_inside_their_ranges():
     assert {p.contact.wet for p in a} == {True, False}
     assert {p.forces.basset for p in a} == {True, False}
     assert len({p.forces.drag_law for p in a}) == 3
+    assert {p.start.kind for p in a} == {"release", "launch", "saltating"}
+    assert {p.jumps.definition for p in a} == {"zone_exit", "flight"}
+    assert {p.flow.shields_curve for p in a} == {"soulsby-whitehouse", "brownlie"}
+    assert len({p.bed.rings for p in a}) > 4
 
 
 @pytest.mark.slow
@@ -33,8 +37,8 @@ def test_a_small_sample_ends_without_exceptions():
     summary = summarize_cases(cases)
     assert summary["runs"] == 8 and "exception" not in summary["by_status"], summary
     for c in cases:
-        assert c.status in STATUS_MESSAGES
-        assert (c.reason != "") == (c.status == "failed")
+        assert c.status in STATUS_MESSAGES or (c.status == "refused" and c.reason.startswith(REFUSED_START))
+        assert (c.reason != "") == (c.status in ("failed", "refused"))
         assert math.isfinite(c.wall)
     # both beds' bottoms are run, and the pass-through fraction is reported with each
     assert {c.params["bed"]["support_layer"] for c in cases} == {True, False}
