@@ -1,0 +1,56 @@
+"""The report's numbers do not depend on the CPU: the tiny preset run here, and again in a process where numpy's
+vector kernels are off, OpenBLAS runs its oldest x86-64 kernels and numpy's dispatched transcendentals are one ulp
+off (what an AVX-512 CPU can do to them; tests/machine_bits.py). Every table and check is the same, value for
+value, but for what measures time (the speed part's timings and the checks made of them)."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import machine_bits
+
+HERE = Path(__file__).resolve().parent
+#: the speed part's columns and checks made of wall or CPU time
+TIMED_COLUMNS = ("CPU time per jump [µs]", "wall time [ms]", "µs per step", "ms per entry", "cheaper than every step")
+TIMED_CHECKS = ("salt_core faster than solve_ivp", "salt_core against solve_ivp: the project's speed target",
+                "salt_core per bed entry against YADE per entry")
+
+
+def report(out, env):
+    cmd = [sys.executable, "-m", "comparisons.cli", "report", "--preset", "tiny", "--out", str(out)]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return {path.stem: json.loads(path.read_text()) for path in sorted((out / "sections").glob("*.json"))}
+
+
+def numbers(section):
+    """What a section computed: its tables (timed columns left out) and its checks (timed ones left out)."""
+    tables = []
+    for table in section["tables"]:
+        keep = [k for k, name in enumerate(table["columns"]) if name not in TIMED_COLUMNS]
+        tables.append((table["title"], [table["columns"][k] for k in keep],
+                       [[row[k] for k in keep] for row in table["rows"]]))
+    checks = [c for c in section["checks"] if not c["name"].startswith(TIMED_CHECKS)]
+    return {"error": section["error"], "tables": tables, "checks": checks}
+
+
+@pytest.mark.yade
+@pytest.mark.slow
+@pytest.mark.skipif(machine_bits.stored_digests_apply() is not None, reason=str(machine_bits.stored_digests_apply()))
+def test_the_tiny_reports_numbers_do_not_depend_on_the_cpus_vector_set(tmp_path):
+    from yade_scenes.runner import find_yade
+    find_yade()
+    here = report(tmp_path / "here", dict(os.environ))
+    # the kernels are compiled by the first run: numba could not type numpy's replaced ufuncs
+    other = {**os.environ, "NPY_DISABLE_CPU_FEATURES": " ".join(machine_bits.numpy_dispatch_targets()),
+             "OPENBLAS_CORETYPE": "Prescott",
+             "PYTHONPATH": os.pathsep.join([str(HERE / "numpy_ulp_off"), str(HERE), str(HERE.parent)])}
+    there = report(tmp_path / "there", other)
+    assert sorted(here) == sorted(there) == ["beds", "literature", "paper", "rebound", "sequences", "speed",
+                                             "sticking"]
+    for key in here:
+        assert numbers(here[key]) == numbers(there[key]), key
