@@ -651,6 +651,22 @@ def _read_terminal(reader, until=None, limit=600.0):
     return text
 
 
+def _interrupted_once_shown(marker, *args, cwd):
+    """Run the command on a terminal, send Ctrl-C once it shows ``marker``, and return all it showed; it must exit
+    130 without a traceback."""
+    proc, terminal = _on_a_terminal(*args, cwd=cwd)
+    try:
+        _read_terminal(terminal, until=marker)
+        proc.send_signal(signal.SIGINT)
+        shown = _read_terminal(terminal)
+    finally:
+        os.close(terminal)
+    proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, shown)
+    assert "Traceback" not in shown
+    return shown
+
+
 def _last_line(terminal_text):
     """The last line a terminal shows: carriage returns and erase-line codes of progress counters resolved."""
     lines = [line.rstrip("\r").split("\r")[-1].replace("\033[K", "").strip() for line in terminal_text.split("\n")]
@@ -670,16 +686,8 @@ def test_ctrl_c_in_bed_exits_130_and_says_what_was_kept(tmp_path):
     warm.communicate(timeout=600)
     assert warm.returncode == 0
     (tmp_path / "warm.csv").unlink()
-    proc, terminal = _on_a_terminal("bed", "--count", 100_000, "--out", "b.csv", cwd=tmp_path)
-    try:
-        _read_terminal(terminal, until=" sectors")   # its progress counter: it is drawing sectors
-        proc.send_signal(signal.SIGINT)
-        shown = _read_terminal(terminal)
-    finally:
-        os.close(terminal)
-    proc.communicate(timeout=60)
-    assert proc.returncode == 130, (proc.returncode, shown)
-    assert "Traceback" not in shown
+    # its progress counter shows it drawing sectors
+    shown = _interrupted_once_shown(" sectors", "bed", "--count", 100_000, "--out", "b.csv", cwd=tmp_path)
     assert _last_line(shown) == "saltation bed: interrupted (Ctrl-C); nothing was written"
     assert not (tmp_path / "b.csv").exists()
     assert list(tmp_path.iterdir()) == []   # no temporary file left either
@@ -692,16 +700,9 @@ def test_ctrl_c_in_simulate_leaves_the_earlier_run_unchanged(tmp_path):
     assert first.returncode == 0
     before = _snapshot(tmp_path / "r")
     (tmp_path / "long.toml").write_text(ENDLESS)
-    proc, terminal = _on_a_terminal("simulate", "--seed", 2, "--config", "long.toml", "--out", "r", cwd=tmp_path)
-    try:
-        _read_terminal(terminal, until="saltation simulate: running")   # the run's process has started
-        proc.send_signal(signal.SIGINT)
-        shown = _read_terminal(terminal)
-    finally:
-        os.close(terminal)
-    proc.communicate(timeout=120)
-    assert proc.returncode == 130, (proc.returncode, shown)
-    assert "Traceback" not in shown
+    # the run's process has started
+    shown = _interrupted_once_shown("saltation simulate: running", "simulate", "--seed", 2, "--config", "long.toml",
+                                    "--out", "r", cwd=tmp_path)
     assert _last_line(shown) == ("saltation simulate: interrupted (Ctrl-C); nothing was written; 'r' is "
                                  "unchanged (a run directory is written when the run ends)")
     assert _snapshot(tmp_path / "r") == before
