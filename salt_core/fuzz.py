@@ -70,13 +70,17 @@ def _draw(rng, name):
     return float(rng.uniform(lo, hi))
 
 
-def random_params(rng, *, max_jumps=200, t_max=30.0, support_layer=False) -> SaltationParams:
+def random_params(rng, *, max_jumps=200, t_max=30.0, support_layer=False, widened=True) -> SaltationParams:
     """One random parameter set (``bed.support_layer`` as given); the same generator state gives the same set. Sets
     outside a model assumption's validity (a flow not fully rough, say) are drawn on purpose, without their
-    PhysicsWarning."""
+    PhysicsWarning. ``widened=False`` draws the earlier, narrower space (the other fields at their defaults), in
+    which the hard cases of tests/test_robust.py were found."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PhysicsWarning)
-        return _random_params(rng, max_jumps, t_max).replace(bed={"support_layer": bool(support_layer)})
+        p = _random_params(rng, max_jumps, t_max)
+        if widened:
+            p = _widened(rng, p)
+        return p.replace(bed={"support_layer": bool(support_layer)})
 
 
 def _random_params(rng, max_jumps, t_max):
@@ -96,8 +100,7 @@ def _random_params(rng, max_jumps, t_max):
         numerics={"rtol": _draw(rng, "rtol"), "max_jumps": max_jumps, "t_max": t_max},
         start={"height_rel": _draw(rng, "height_rel"), "velocity_rel": _draw(rng, "velocity_rel")})
     u_star_c = p.critical_shear_velocity
-    p = p.replace(flow={"u_star": min(2.0, _draw(rng, "transport_stage") * u_star_c)})
-    return _widened(rng, p)
+    return p.replace(flow={"u_star": min(2.0, _draw(rng, "transport_stage") * u_star_c)})
 
 
 def _widened(rng, p):
@@ -140,14 +143,16 @@ class FuzzCase:
 
 
 def _one(args):
-    """Case ``index`` of harness seed ``entropy``: (index, entropy, max_jumps, t_max [s], support_share)."""
-    index, entropy, max_jumps, t_max, support_share = args
+    """Case ``index`` of harness seed ``entropy``: (index, entropy, max_jumps, t_max [s], support_share[, widened]);
+    ``widened`` (default True) as in :func:`random_params`."""
+    index, entropy, max_jumps, t_max, support_share, *rest = args
+    widened = rest[0] if rest else True
     from salt_core.saltation import simulate
     rng = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(index,)))   # = spawn(n)[index]
     support = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(index, 1))).random() < support_share
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        p = random_params(rng, max_jumps=max_jumps, t_max=t_max, support_layer=support)
+        p = random_params(rng, max_jumps=max_jumps, t_max=t_max, support_layer=support, widened=widened)
         t0 = time.perf_counter()
         try:
             run = simulate(p, rng, record_path=False)

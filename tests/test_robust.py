@@ -16,6 +16,9 @@ from salt_core.fuzz import _one
 from salt_core.params import SaltationParams
 from salt_core.saltation import COLLISION_COLUMNS, simulate
 
+#: the fuzz harness's earlier parameter space, where the hard cases below were found (salt_core.fuzz)
+NARROW = False
+
 C = COLLISION_COLUMNS.index
 NAMED = {
     "light_hops": (0, {"particle": {"diameter": 0.8733e-3, "density": 1050.0},
@@ -112,7 +115,7 @@ def test_wedges_rattles_creeping_grooves_and_touches_end_physically(index, max_j
     # seconds at mu = 0.97 (many steps). 403: e = 0.996, a 15 mm grain rattling in a pocket of 40 mm spheres with
     # hops of 50 nm that the flow keeps up: bouncing in place is a contact. 887: a groove that lets go of one
     # sphere every 0.1 us goes on on the other. 1439, 4736: touching a sphere while leaving it is no new contact
-    case = _one((index, 0, max_jumps, 30.0, 0.0))
+    case = _one((index, 0, max_jumps, 30.0, 0.0, NARROW))
     assert case.status != "failed" and not case.error, case.reason
     if index == 164:
         assert case.status == "stuck"
@@ -122,7 +125,7 @@ def test_a_grain_pinched_between_a_random_and_a_support_sphere_jams():
     # case 1868 (support layer on): a 1 mm grain in the cave under a cubic bed of 3.3 mm spheres, wedged between a
     # random sphere and a support sphere 0.85 mm apart (normals 150 deg apart, mu = 0.91): the groove's normal
     # forces reach 10^6 times its weight and change sign through infinity; jammed, its contacts stick
-    case = _one((1868, 0, 400, 30.0, 0.5))
+    case = _one((1868, 0, 400, 30.0, 0.5, NARROW))
     assert case.params["bed"]["support_layer"]
     assert case.status != "failed" and not case.error, case.reason
 
@@ -133,7 +136,7 @@ def test_a_crest_graze_and_pocket_rattles_end_physically(index):
     # left a little inside the sphere by a graze the steps missed, collided 2000 times without time passing;
     # 7255, 8356, 8588, grains the flow keeps bouncing in a pocket (intervals of 0.5-3 ms, spins of 100-340 rad/s)
     # reached the collision limit, which is for collisions without time passing only
-    case = _one((index, 1, 400, 30.0, 0.5))
+    case = _one((index, 1, 400, 30.0, 0.5, NARROW))
     assert case.status != "failed" and not case.error, case.reason
 
 
