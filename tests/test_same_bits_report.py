@@ -1,7 +1,7 @@
 """The report's numbers do not depend on the CPU: the tiny preset run here, and again in a process where numpy's
 vector kernels are off, OpenBLAS runs its oldest x86-64 kernels and numpy's dispatched transcendentals are one ulp
 off (what an AVX-512 CPU can do to them; tests/machine_bits.py). Every table and check is the same, value for
-value, but for what measures time (the speed part's timings and the checks made of them)."""
+value, but for what measures time (the timings and the checks made of them)."""
 
 import json
 import os
@@ -14,8 +14,9 @@ import pytest
 import machine_bits
 
 HERE = Path(__file__).resolve().parent
-#: the speed part's columns and checks made of wall or CPU time
-TIMED_COLUMNS = ("CPU time per jump [µs]", "wall time [ms]", "µs per step", "ms per entry", "cheaper than every step")
+#: the columns and checks made of wall or CPU time
+TIMED_COLUMNS = ("CPU time per jump [µs]", "wall time [ms]", "µs per step", "ms per entry", "cheaper than every step",
+                 "YADE wall time per scene [s]")
 TIMED_CHECKS = ("salt_core faster than solve_ivp", "salt_core against solve_ivp: the project's speed target",
                 "salt_core per bed entry against YADE per entry")
 
