@@ -28,7 +28,6 @@ import functools
 import hashlib
 import json
 import math
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -36,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from salt_core import portable
+from salt_core.io import write_atomically
 
 __all__ = ["U_STAR", "DT_FRACTION", "SWEEP_LEAD", "MARGIN_TRIES", "DemSetup", "EntryRecord", "DemPair", "DemRun",
            "SweepRun", "case_params", "case_u_star", "case_parameters", "fixed_bed_run", "polyline_distance",
@@ -321,9 +321,7 @@ def cache_dir(workdir) -> Path:
 
 
 def _write_json(path: Path, doc: dict) -> None:
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(doc) + "\n")
-    os.replace(tmp, path)
+    write_atomically(path, json.dumps(doc) + "\n")
 
 
 def _entry_spec(setup: DemSetup, params, entry, seed, rings, name, path):

@@ -33,10 +33,12 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from types import ModuleType
 
+from salt_core.io import write_atomically
+
 from .sections import PRESET_NAMES, Check, Figure, Preset, Section, Table
 
 __all__ = ["PARTS", "PartResult", "ReportResult", "write_report", "collect_environment", "yade_version",
-           "git_commit", "section_to_dict", "section_from_dict", "write_atomically", "register",
+           "git_commit", "section_to_dict", "section_from_dict", "register",
            "report_command"]
 
 PARTS = ("rebound", "sequences", "sticking", "speed", "literature", "beds", "paper")
@@ -204,16 +206,6 @@ def _jsonable(value):
     if hasattr(value, "tolist"):
         return value.tolist()
     return str(value)
-
-
-def write_atomically(path: Path, data) -> None:
-    """Write text or bytes through a temporary file, so an interruption never leaves a half-written file."""
-    tmp = path.with_name(path.name + ".tmp")
-    if isinstance(data, bytes):
-        tmp.write_bytes(data)
-    else:
-        tmp.write_text(data, encoding="utf-8")
-    os.replace(tmp, path)
 
 
 def section_to_dict(section: Section, figure_files=()) -> dict:

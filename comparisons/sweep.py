@@ -520,7 +520,7 @@ def run_sweep(cfg: SweepConfig, out, executor, *, resume: bool = False, progress
     only, so a resumed sweep writes the same files as an uninterrupted one.
     """
     from comparisons.executors import TaskProgress
-    from comparisons.report import write_atomically
+    from salt_core.io import write_atomically
     t0 = time.perf_counter()
     out = Path(out)
     check_output(out, cfg, resume)
@@ -698,7 +698,7 @@ def _write_table(cols: dict, out: Path, stem: str, parquet: bool = True) -> None
     import pyarrow.csv as pcsv
     import pyarrow.parquet as pq
 
-    from comparisons.report import write_atomically
+    from salt_core.io import write_atomically
     table = _arrow_table(cols)
     buf = io.BytesIO()
     pcsv.write_csv(table, buf)
@@ -710,7 +710,7 @@ def _write_table(cols: dict, out: Path, stem: str, parquet: bool = True) -> None
 
 
 def write_tables(cfg: SweepConfig, out: Path, records: list) -> None:
-    from comparisons.report import write_atomically
+    from salt_core.io import write_atomically
     points = point_rows(cfg, records)
     _write_table(points, out, "points")
     _write_table(run_rows(cfg, records), out, "runs")

@@ -119,6 +119,18 @@ def _replace_file(path: pathlib.Path, what: str, write) -> pathlib.Path:
     return path
 
 
+def write_atomically(path, data, what: str = "file") -> pathlib.Path:
+    """Write ``data`` (text, as UTF-8, or bytes) to ``path`` through a temporary file beside it (unique to this
+    process and thread), renamed into place: a reader, or a run killed while writing, sees the old file or the whole
+    new one. The project's one atomic writer; :class:`OutputError` names ``what`` and the path."""
+    def write(tmp: pathlib.Path) -> None:
+        if isinstance(data, (bytes, bytearray)):
+            tmp.write_bytes(data)
+        else:
+            tmp.write_text(data, encoding="utf-8")
+    return _replace_file(pathlib.Path(path), what, write)
+
+
 def check_output_file(path, what: str = "output file") -> pathlib.Path:
     """Check, before any computation, that ``path`` can be written as a file: it names a file, is no directory,
     and its nearest existing parent is a writable directory. Nothing is created. Raises :class:`OutputError`."""

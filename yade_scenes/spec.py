@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import threading
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -434,7 +432,5 @@ class SceneSpec:
 def write_json(path, doc, *, indent=None) -> None:
     """Write ``doc`` as JSON to ``path`` atomically: a temporary file of this process and thread beside it, then a
     rename, so that a reader (or a batch killed while writing) sees the old file or the whole new one."""
-    path = Path(path)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
-    tmp.write_text(json.dumps(doc, indent=indent) + "\n")
-    os.replace(tmp, path)
+    from salt_core.io import write_atomically
+    write_atomically(Path(path), json.dumps(doc, indent=indent) + "\n")
