@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from comparisons import dem_runs, rebound
+from comparisons.stats import median_interval
 from salt_core import portable
 from salt_core.saltation import bed_entries
 from yade_scenes.export import scene_from_bed_entry
@@ -126,20 +127,9 @@ def main():
         print(f"{name:34s} {1e3 * per_entry:9.2f} {steps[name] / (rounds * n):11.0f} {1e6 * per_step:8.2f} "
               f"{per_entry_old / per_entry:9.1f} {mp(d_angle, '.3f'):>24s} {mp(d_exit, '.2e'):>23s} "
               f"{mp(vs_ana, '.3f'):>21s} {same:4d}/{n}")
-    lo, hi = median_interval(medians["old"])
+    _, lo, hi, _ = median_interval(medians["old"])
     print(f"95 % interval of the old script's median |d rebound angle| against salt_core: [{lo:.3f}, {hi:.3f}] deg "
           f"(order statistics, {len(medians['old'])} entries)")
-
-
-def median_interval(values, confidence=0.95):
-    """Distribution-free interval of the median: the order statistics (k, n+1-k) with binomial coverage."""
-    from scipy.stats import binom
-
-    x = np.sort(np.asarray(values, dtype=float))
-    n = x.size
-    k = int(binom.ppf((1 - confidence) / 2, n, 0.5))
-    k = max(k, 1)
-    return (x[k - 1], x[n - k]) if n >= 2 * k else (math.nan, math.nan)
 
 
 if __name__ == "__main__":

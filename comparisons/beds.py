@@ -21,9 +21,10 @@ import math
 
 import numpy as np
 
-from comparisons.literature import CONFIDENCE, MAX_FAILED, fmt_interval, mean_interval, point_statistics
+from comparisons.literature import MAX_FAILED, fmt_interval, point_statistics
 from salt_core.ensemble import DISCARD_JUMPS, run_ensembles, summarize_run
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
+from comparisons.stats import CONFIDENCE, mean_interval, welch
 
 KEY = "beds"
 TITLE = "Bed model and sensitivity"
@@ -69,18 +70,6 @@ def _per_run(runs, name):
     if name == "collisions_per_entry":
         return np.array([r.collisions_per_entry for r in runs if r.entries])
     return np.array([getattr(r, name) for r in runs if r.saltates])
-
-
-def welch(a, b, alternative: str = "two-sided", confidence: float = CONFIDENCE):
-    """Welch's t-test of mean(b) - mean(a): (difference, lo, hi, p); NaN where either sample has < 2 values."""
-    from scipy.stats import ttest_ind
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    a, b = a[np.isfinite(a)], b[np.isfinite(b)]
-    if len(a) < 2 or len(b) < 2:
-        return math.nan, math.nan, math.nan, math.nan
-    res = ttest_ind(b, a, equal_var=False, alternative=alternative)
-    ci = ttest_ind(b, a, equal_var=False).confidence_interval(confidence)
-    return float(b.mean() - a.mean()), float(ci.low), float(ci.high), float(res.pvalue)
 
 
 def sticking_test(runs_a, runs_b, alternative: str = "two-sided"):

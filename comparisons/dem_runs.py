@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from comparisons.stats import family_level, paired_cells, paired_newcombe_interval
 from salt_core import portable
 from salt_core.io import write_atomically
 
@@ -456,7 +457,6 @@ def margin_cells(records, outcome: str) -> tuple[tuple[int, int, int, int], int]
     the random bed only, d on neither; ``censored`` entries are left out, those whose run on either bed stopped
     inside the entry (:data:`CENSORED_OUTCOMES`: a random-bed run cut at the end of its trajectory decides
     nothing, while the exported-bed run from the same zone-entry state is followed to the entry's end)."""
-    from comparisons.sticking import paired_cells
 
     decided = [(r.outcome == outcome, r.random_outcome == outcome) for r in records
                if r.outcome not in CENSORED_OUTCOMES and r.random_outcome not in CENSORED_OUTCOMES]
@@ -470,7 +470,6 @@ def margin_check(records, outcome: str, what: str, family: int = 1):
     ``what``: the entries, for the check's name; ``family``: how many such checks the part makes (each is judged at
     1 - 0.05/family, Bonferroni, as the parts' other paired checks)."""
     from comparisons.sections import Check
-    from comparisons.sticking import family_level, paired_newcombe_interval
 
     level = family_level(family)
     (a, b, c, d), censored = margin_cells(records, outcome)

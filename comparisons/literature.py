@@ -26,12 +26,12 @@ from typing import Callable
 import numpy as np
 
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
+from comparisons.stats import CONFIDENCE, mean_ci, mean_interval, wilson_interval
 from salt_core.ensemble import DISCARD_JUMPS, RunSummary, run_ensembles
 
 KEY = "literature"
 TITLE = "Ensemble statistics against published experiments"
 
-CONFIDENCE = 0.95
 BAND = 2.0              # the check: every in-range model point within a factor BAND of each relation
 MAX_FAILED = 0.05       # largest fraction of runs allowed to end 'failed'
 QUANTITIES = {"length": "L/d_s", "height": "H/d_s", "velocity": "U/u*"}
@@ -246,16 +246,8 @@ LEFT_OUT: tuple[tuple[str, str], ...] = (
 
 # -- ensemble runs (shared with comparisons.beds) --------------------------------------------------------------------
 
-def mean_interval(values, confidence: float = CONFIDENCE) -> tuple[float, float, float, int]:
-    """(mean, lo, hi, n) of the finite values: Student-t interval of :func:`salt_core.analysis.mean_ci`."""
-    from salt_core.analysis import mean_ci
-    mean, _, lo, hi, n = mean_ci(values, confidence)
-    return mean, lo, hi, n
-
-
 def point_statistics(runs: list[RunSummary], confidence: float = CONFIDENCE) -> dict:
     """Statistics of one ensemble: run-mean intervals of each quantity over the runs that saltate, run counts."""
-    from salt_core.analysis import wilson_interval
     saltating = [r for r in runs if r.saltates]
     stats = {name: mean_interval([getattr(r, name) for r in saltating], confidence) for name in QUANTITIES}
     stats["collisions_per_entry"] = mean_interval([r.collisions_per_entry for r in runs if r.entries], confidence)

@@ -37,15 +37,14 @@ from typing import NamedTuple
 import numpy as np
 
 from .sections import Check, Figure, Section, Table, Timer, figure_png
-from .sticking import (bootstrap_midpoint, entry_counts, fit_logistic, logistic_midpoint, newcombe_interval,
-                       run_sweep)
+from .stats import CONFIDENCE, newcombe_interval, wilson_interval
+from .sticking import bootstrap_midpoint, entry_counts, fit_logistic, logistic_midpoint, run_sweep
 
 from salt_core import portable
 
 KEY = "paper"
 TITLE = "The paper's own results: Fig. 4 and §2.4"
 
-CONFIDENCE = 0.95
 FIG4_U_STAR = 0.025          # m/s, the paper's Fig. 4
 TARGET_JUMPS = 13            # the paper's grain sticks at its 13th jump
 #: grain densities [kg/m^3]: polystyrene (1050) to quartz (2650), dense where the median crosses 13
@@ -171,7 +170,6 @@ def jump_numbers(jumps, stuck, confidence: float = CONFIDENCE) -> JumpNumbers:
     """The statistic of :class:`JumpNumbers` from per-run jumps made and whether each run ended stuck."""
     from scipy.stats import CensoredData, ecdf
 
-    from salt_core.analysis import wilson_interval
     jumps = np.asarray(jumps, dtype=np.int64).ravel()
     stuck = np.asarray(stuck, dtype=bool).ravel()
     if jumps.shape != stuck.shape or (jumps < 0).any():
@@ -520,7 +518,6 @@ def _fmt_dist(d) -> str:
 
 
 def _sensitivity_rows(sens):
-    from salt_core.analysis import wilson_interval
     _, k0, n0, jn0 = sens[0]
     rows = []
     for label, k, n, jn in sens:
@@ -552,7 +549,6 @@ def cited_beds_check(workdir: Path):
 def checks(region, by_start, setup, u13, u13_lo, u13_hi, failed13, u_quartz, onsets, u_onset, sens, found,
            fig_params, workdir) -> list[Check]:
     """The part's checks: the paper's claims (Fig. 4, §2.4) and the numerics of the verdict."""
-    from salt_core.analysis import wilson_interval
     out = []
     holders = {name: r["inside"] for name, r in region.items() if r["inside"]}
     out.append(Check(

@@ -32,6 +32,7 @@ import numpy as np
 
 from comparisons import dem_runs
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
+from comparisons.stats import mean_ci
 
 from salt_core import portable
 
@@ -277,7 +278,6 @@ def run(preset, workdir) -> Section:
 def analyse(section, setup, dem_run, sweep=None) -> Section:
     """The tables, figures and checks of the part on ``dem_run``'s pairs (a dem_runs.DemRun, with ``setup`` its
     DemSetup) and the contact-time ``sweep`` (a dem_runs.SweepRun, or None: no sweep); fills ``section``."""
-    from salt_core.analysis import mean_ci
     from salt_core.collision import transition_angle
     from salt_core.params import params_from_dict
 

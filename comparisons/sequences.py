@@ -29,6 +29,7 @@ import numpy as np
 
 from comparisons import dem_runs
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
+from comparisons.stats import CONFIDENCE, paired_cells, paired_newcombe_interval, wilson_interval
 from salt_core import portable
 from salt_core import saltation
 
@@ -331,7 +332,6 @@ def _fmt(x, digits=3):
 
 def _wilson_text(k, n):
     """(k/n, "p % (95 % Wilson [lo, hi] %)"), the text "0/0" when n = 0."""
-    from salt_core.analysis import wilson_interval
 
     p, lo, hi = wilson_interval(k, n)
     return p, f"{100 * p:.0f} % (95 % Wilson [{100 * lo:.0f}, {100 * hi:.0f}] %)" if n else "0/0"
@@ -372,7 +372,6 @@ def _reference(comps, dem_run, setup) -> tuple[Table, Check]:
     sequence as salt_core as often as it has the same as the DEM at tc; the check asks that, by Newcombe's paired
     interval of the difference on the entries that both DEM runs decided. (salt_core against the DEM at tc spans
     the whole tc and is expected to part more often than the DEM from itself.)"""
-    from comparisons.sticking import CONFIDENCE, paired_cells, paired_newcombe_interval
 
     n_undecided = sum(ref.status in UNDECIDED_STATUSES for ref in dem_run.reference)
     rows = []
@@ -441,7 +440,6 @@ def _agreement_figure(comparisons):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from salt_core.analysis import wilson_interval
 
     n = len(comparisons)
     labels, values, lows, highs = [], [], [], []
@@ -563,7 +561,6 @@ def analyse(section, setup, dem_run) -> Section:
                 "Take-off velocity after the last contact", _takeoff_figure(takeoffs),
                 f"{len(takeoffs)} entries with identical sequences that left the zone in both models."))
 
-    from salt_core.analysis import wilson_interval
 
     seq_lo = wilson_interval(same_seq, n)[1] if n else 0.0
     section.checks.append(Check(

@@ -45,6 +45,8 @@ import numpy as np
 
 from . import dem_runs
 from .sections import Check, Figure, Section, Table, Timer, figure_png
+from .stats import (CONFIDENCE, family_level, newcombe_interval, paired_cells, paired_newcombe_interval,
+                     wilson_interval)
 
 from salt_core import portable
 
@@ -64,7 +66,6 @@ FIG4_U_STAR = 0.025
 STAGE_RANGE = (0.3, 2.5)
 #: Bed packings sigma/d_b of the sigma sweep; the first is the default packing, that of the main sweep.
 SIGMA_RELS = (1.0 / 3.0, 1.0 / 6.0, 1.0 / 2.0)
-CONFIDENCE = 0.95
 #: The Fig. 4 check: most runs (more than STICK_FRACTION_MIN of them) stick within JUMPS_WITHIN jumps.
 JUMPS_WITHIN = 100
 STICK_FRACTION_MIN = 0.5
@@ -205,7 +206,6 @@ class SweepPoint:
 
     def probability(self, confidence: float = CONFIDENCE) -> tuple[float, float, float]:
         """Per-entry sticking probability with its Wilson interval (NaN without trials)."""
-        from salt_core.analysis import wilson_interval
         return wilson_interval(self.k, self.n, confidence)
 
     def per_run(self) -> tuple[np.ndarray, np.ndarray]:
@@ -367,8 +367,9 @@ def fit_logistic(x, k, n, *, max_iter: int = 100, tol: float = 1e-9) -> Logistic
     b = theta[1]
     p = expit(a + b * x)
     # deviance G^2 = 2 sum[k ln(k/(n p)) + (n - k) ln((n - k)/(n (1 - p)))], with 0 ln 0 = 0
-    deviance = 2.0 * float(np.sum(xlogy(k, k) - k * portable.log(n) - k * log_expit(a + b * x)
-                                  + xlogy(n - k, n - k) - (n - k) * portable.log(n) - (n - k) * log_expit(-(a + b * x))))
+    log_n = portable.log(n)
+    deviance = 2.0 * float(np.sum(xlogy(k, k) - k * log_n - k * log_expit(a + b * x)
+                                  + xlogy(n - k, n - k) - (n - k) * log_n - (n - k) * log_expit(-(a + b * x))))
     return LogisticFit(float(a), float(b), bool(converged and np.isfinite(a) and np.isfinite(b)), it,
                        max(deviance, 0.0), bins - 2)
 
@@ -431,86 +432,6 @@ def bootstrap_midpoint(x, per_run, rng, n_boot: int, confidence: float = CONFIDE
     tail = 50.0 * (1.0 - confidence)
     lo, hi = np.percentile(mids[ok], [tail, 100.0 - tail])
     return float(lo), float(hi), int(n_boot - ok.sum())
-
-
-def newcombe_interval(k1: int, n1: int, k2: int, n2: int, confidence: float = CONFIDENCE):
-    """Difference p1 - p2 of two proportions with Newcombe's hybrid score interval (Newcombe 1998, method 10).
-
-    The interval combines the two Wilson intervals (l_i, u_i):
-    ``d - sqrt((p1 - l1)^2 + (u2 - p2)^2)`` to ``d + sqrt((u1 - p1)^2 + (p2 - l2)^2)``. For paired samples (the same
-    entries in two models) it is conservative.
-
-    Returns
-    -------
-    d, lo, hi : float
-        NaN when either n is 0.
-
-    Examples
-    --------
-    >>> d, lo, hi = newcombe_interval(56, 70, 48, 80)     # Newcombe (1998), example (a)
-    >>> round(d, 4), round(lo, 4), round(hi, 4)
-    (0.2, 0.0524, 0.3339)
-    """
-    from salt_core.analysis import wilson_interval
-
-    p1, l1, u1 = wilson_interval(k1, n1, confidence)
-    p2, l2, u2 = wilson_interval(k2, n2, confidence)
-    if n1 == 0 or n2 == 0:
-        return math.nan, math.nan, math.nan
-    d = p1 - p2
-    return d, d - math.hypot(p1 - l1, u2 - p2), d + math.hypot(u1 - p1, p2 - l2)
-
-
-def paired_newcombe_interval(a: int, b: int, c: int, d: int, confidence: float = CONFIDENCE):
-    """Difference p1 - p2 of two proportions measured on the same items, with Newcombe's square-and-add interval
-    for paired data (Newcombe 1998, Stat. Med. 17, 2635, method 10).
-
-    ``a``: items positive in both; ``b``: positive in the first only; ``c``: in the second only; ``d``: in neither;
-    p1 = (a + b)/n, p2 = (a + c)/n. The two Wilson intervals (l_i, u_i) are combined with the correlation of the
-    pair, phi = max(ad - bc - n/2, 0) / sqrt((a+b)(c+d)(a+c)(b+d)) (a negative ad - bc is kept as it is):
-    ``d - sqrt((p1-l1)^2 - 2 phi (p1-l1)(u2-p2) + (u2-p2)^2)`` to
-    ``d + sqrt((u1-p1)^2 - 2 phi (u1-p1)(p2-l2) + (p2-l2)^2)``. Items that agree narrow it: with phi = 0 it is
-    :func:`newcombe_interval` of the two margins.
-
-    Returns
-    -------
-    d, lo, hi : float
-        NaN when there is no item.
-
-    Examples
-    --------
-    >>> d, lo, hi = paired_newcombe_interval(36, 12, 2, 0)     # Newcombe (1998), paired, example (a)
-    >>> round(d, 4), round(lo, 4), round(hi, 4)
-    (0.2, 0.0569, 0.3404)
-    """
-    from salt_core.analysis import wilson_interval
-
-    n = a + b + c + d
-    p1, l1, u1 = wilson_interval(a + b, n, confidence)
-    p2, l2, u2 = wilson_interval(a + c, n, confidence)
-    if n == 0:
-        return math.nan, math.nan, math.nan
-    margins = (a + b) * (c + d) * (a + c) * (b + d)
-    cross = a * d - b * c
-    if margins == 0 or 0 <= cross <= n / 2:
-        phi = 0.0
-    else:
-        phi = (cross - n / 2 if cross > 0 else cross) / math.sqrt(margins)
-    diff = p1 - p2
-    lo = diff - math.sqrt(max((p1 - l1) ** 2 - 2.0 * phi * (p1 - l1) * (u2 - p2) + (u2 - p2) ** 2, 0.0))
-    hi = diff + math.sqrt(max((u1 - p1) ** 2 - 2.0 * phi * (u1 - p1) * (p2 - l2) + (p2 - l2) ** 2, 0.0))
-    return diff, lo, hi
-
-
-def paired_cells(pairs) -> tuple[int, int, int, int]:
-    """(a, b, c, d) of :func:`paired_newcombe_interval` from (first, second) booleans, one pair per item."""
-    pairs = [(bool(x), bool(y)) for x, y in pairs]
-    return tuple(pairs.count(key) for key in ((True, True), (True, False), (False, True), (False, False)))
-
-
-def family_level(family: int) -> float:
-    """The confidence of each of ``family`` checks that hold together at CONFIDENCE (Bonferroni)."""
-    return 1.0 - (1.0 - CONFIDENCE) / max(1, family)
 
 
 def monotone_decrease(p, lo, hi) -> tuple[bool, str]:
@@ -604,7 +525,6 @@ def yade_point(u_star: float, u_c: float, pairs) -> YadePoint:
 def agreement(point: YadePoint, confidence: float = CONFIDENCE):
     """(salt_core p, YADE p, each (p, lo, hi) Wilson; d = p_salt_core - p_YADE with Newcombe's paired (d, lo, hi);
     entries decided in both) of one YadePoint, at ``confidence``: both models ran the same entries."""
-    from salt_core.analysis import wilson_interval
 
     k_a, k_y, n = point.decided()
     (a, b), (c, d) = point.table()[:2, :2]
@@ -796,7 +716,6 @@ def _onset(points, rng, n_boot) -> Onset:
 
 def _fig4(main, u_c):
     """(Check, Table, summary text) of the paper's Fig. 4 case: runs that stick within JUMPS_WITHIN jumps."""
-    from salt_core.analysis import wilson_interval
 
     fig4 = next(pt for pt in main if pt.u_star == FIG4_U_STAR)
     stuck_runs = [s == "stuck" and j <= JUMPS_WITHIN for s, j in zip(fig4.statuses, fig4.jumps)]
@@ -872,7 +791,6 @@ def run(preset, workdir) -> Section:
     """Run the part for ``preset`` (a comparisons.sections.Preset); YADE's files go to ``workdir``/yade."""
     from pathlib import Path
 
-    from salt_core.analysis import wilson_interval
     from salt_core.params import SaltationParams
 
     setup = setup_for(preset)
@@ -1099,7 +1017,6 @@ def _probability_figure(points, probs, onset, yade_points, u_c, fig4_u=FIG4_U_ST
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from salt_core.analysis import wilson_interval
 
     fit, u50, lo50, hi50 = onset.fit, onset.u50, onset.lo, onset.hi
     u = np.array([pt.u_star for pt in points])

@@ -69,6 +69,7 @@ from pathlib import Path
 
 import numpy as np
 
+from comparisons.stats import mean_interval, median_interval, wilson_interval
 from salt_core.ensemble import DISCARD_JUMPS
 
 __all__ = ["SweepConfig", "SweepResult", "load_sweep", "run_sweep", "run_task", "register", "sweep_command",
@@ -556,8 +557,7 @@ def run_sweep(cfg: SweepConfig, out, executor, *, resume: bool = False, progress
 
 def point_rows(cfg: SweepConfig, records: list) -> dict:
     """The points table as {column: values}: parameters, run counts and statistics with intervals."""
-    from comparisons.literature import mean_interval, point_statistics
-    from salt_core.analysis import wilson_interval
+    from comparisons.literature import point_statistics
     from salt_core.layouts import REGIMES
     from salt_core.ensemble import RunSummary
     by_point = [[] for _ in range(cfg.n_points)]
@@ -597,7 +597,6 @@ def _dem_columns(cfg: SweepConfig, records: list) -> dict:
     """A point's DEM columns: entries done, failed DEM tasks, the share of entries whose first contact is with the
     same sphere in both models (Wilson interval over the entries whose scene did not fail) and the median
     |Δ rebound angle, x–y plane| [deg] over the compared entries (distribution-free interval)."""
-    from salt_core.analysis import wilson_interval
     rows = [r for rec in records for r in rec["dem"]]
     judged = [r for r in rows if r["scene_status"] != "failed" and r["sphere_salt_core"] >= 0]
     same = sum(r["sphere_dem"] == r["sphere_salt_core"] for r in judged)
@@ -611,22 +610,6 @@ def _dem_columns(cfg: SweepConfig, records: list) -> dict:
     stem = "dem_abs_d_rebound_angle"
     out.update({f"{stem}_median": median, f"{stem}_ci_low": lo, f"{stem}_ci_high": hi, f"{stem}_n": n})
     return out
-
-
-def median_interval(values, confidence: float) -> tuple:
-    """(median, lo, hi, n): the sample median and the distribution-free interval [x_(r), x_(n+1-r)] of the
-    order statistics, r the largest rank with P(B <= r - 1) <= (1 - confidence)/2 for B ~ Binomial(n, 1/2)
-    (coverage at least ``confidence``); NaN bounds when n is too small for any r >= 1, NaN for n = 0."""
-    from scipy.stats import binom
-    x = np.sort(np.asarray(values, dtype=float))
-    n = len(x)
-    if n == 0:
-        return math.nan, math.nan, math.nan, 0
-    alpha = 0.5 * (1.0 - confidence)
-    r = int(np.searchsorted(binom.cdf(np.arange(n), n, 0.5), alpha, side="right"))   # ranks with cdf(r-1) <= alpha
-    if r < 1:
-        return float(np.median(x)), math.nan, math.nan, n
-    return float(np.median(x)), float(x[r - 1]), float(x[n - r]), n
 
 
 def _interval_columns(stem, stat, count="n") -> dict:

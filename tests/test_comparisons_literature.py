@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from comparisons import beds, literature
+from comparisons import beds, literature, stats
 from comparisons.literature import RELATIONS, Conditions
 from salt_core.ensemble import RunSummary, run_ensembles
 from comparisons.sections import Preset, Section
@@ -171,11 +171,11 @@ def test_run_ensembles_rejects_a_bad_process_count():
 
 
 def test_welch_and_fisher_known_answers():
-    diff, lo, hi, p = beds.welch([1, 2, 3], [4, 5, 6])
+    diff, lo, hi, p = stats.welch([1, 2, 3], [4, 5, 6])
     assert diff == 3.0
     assert p == pytest.approx(0.0213116, rel=1e-5)
     assert (lo, hi) == pytest.approx((0.733042, 5.266958), rel=1e-5)
-    assert math.isnan(beds.welch([1.0], [2.0, 3.0])[3])
+    assert math.isnan(stats.welch([1.0], [2.0, 3.0])[3])
     a = [summary(1.0, entries=100, stuck=0)]
     b = [summary(1.0, entries=100, stuck=5)]
     d, p = beds.sticking_test(a, b, alternative="greater")

@@ -101,54 +101,6 @@ def test_bootstrap_resamples_whole_runs():
     assert failed == 0 and hi - lo > 0.1
 
 
-# -- proportions ------------------------------------------------------------------------------------------------
-
-def test_newcombe_interval_matches_the_published_example():
-    # Newcombe (1998), Stat. Med. 17, 873, example (a): 56/70 - 48/80, method 10 gives 0.0524 to 0.3339
-    d, lo, hi = st.newcombe_interval(56, 70, 48, 80)
-    assert d == pytest.approx(0.2)
-    assert lo == pytest.approx(0.0524, abs=5e-5)
-    assert hi == pytest.approx(0.3339, abs=5e-5)
-
-
-def test_newcombe_interval_of_equal_samples_contains_zero_and_of_opposite_ones_not():
-    d, lo, hi = st.newcombe_interval(5, 5, 5, 5)
-    assert d == 0.0 and lo < 0.0 < hi
-    d, lo, hi = st.newcombe_interval(16, 16, 0, 16)
-    assert d == 1.0 and lo > 0.0
-    assert all(math.isnan(v) for v in st.newcombe_interval(0, 0, 1, 2))
-
-
-def test_paired_newcombe_interval_matches_the_published_example():
-    # Newcombe (1998), Stat. Med. 17, 2635, example (a): 36 both, 12 and 2 discordant, 0 neither; method 10
-    d, lo, hi = st.paired_newcombe_interval(36, 12, 2, 0)
-    assert d == pytest.approx(0.2)
-    assert lo == pytest.approx(0.0569, abs=5e-5)
-    assert hi == pytest.approx(0.3404, abs=5e-5)
-    assert all(math.isnan(v) for v in st.paired_newcombe_interval(0, 0, 0, 0))
-
-
-def test_paired_newcombe_interval_without_correlation_is_the_unpaired_one_and_agreement_narrows_it():
-    # ad - bc = 0: no correlation, so the margins' unpaired interval
-    assert st.paired_newcombe_interval(10, 10, 10, 10) == pytest.approx(st.newcombe_interval(20, 40, 20, 40))
-    # 100 entries, 6 discordant: the same margins, but the interval is several times narrower
-    d, lo, hi = st.paired_newcombe_interval(50, 4, 2, 44)
-    d0, lo0, hi0 = st.newcombe_interval(54, 100, 52, 100)
-    assert d == pytest.approx(d0) and lo < d < hi
-    assert hi - lo < 0.4 * (hi0 - lo0)
-
-
-def test_paired_newcombe_interval_covers_the_true_difference_at_its_confidence():
-    # paired verdicts of two models that agree on 90 % of the entries, p1 = 0.5, p2 = 0.45, 120 entries
-    rng = np.random.default_rng(7)
-    cells = np.array([0.425, 0.075, 0.025, 0.475])          # both, first only, second only, neither
-    true_d = cells[1] - cells[2]
-    counts = rng.multinomial(120, cells, size=2000)
-    covered = [lo <= true_d <= hi for lo, hi in
-               (st.paired_newcombe_interval(*map(int, c))[1:] for c in counts)]
-    assert 0.93 <= np.mean(covered) <= 0.975
-
-
 def test_monotone_decrease():
     ok, _ = st.monotone_decrease([1.0, 0.6, 0.1], [0.8, 0.4, 0.05], [1.0, 0.8, 0.2])
     assert ok

@@ -111,3 +111,54 @@ def test_codes_have_names():
     assert layouts.STATUS_NAMES[layouts.STUCK] == "stuck"
     assert layouts.ENTRY_NAMES[layouts.ENTRY_LEFT] == "left_zone"
     assert layouts.FAIL_NAMES[layouts.FAIL_EXTENSION_CAP] == "extension_cap"
+
+
+PACKAGES = ("salt_core", "yade_scenes", "comparisons")
+
+
+def _imports_of(path: Path, package: str) -> set:
+    """The project modules ``path`` imports, at module level or inside a function."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = (package + (f".{node.module}" if node.module else "")) if node.level else (node.module or "")
+            found.add(base)
+            found.update(f"{base}.{alias.name}" for alias in node.names)   # `from pkg import module`
+    return found
+
+
+def test_no_import_circle_in_the_package():
+    root = CORE.parent
+    graph = {}
+    for package in PACKAGES:
+        for path in sorted((root / package).glob("*.py")):
+            name = package if path.stem == "__init__" else f"{package}.{path.stem}"
+            graph[name] = _imports_of(path, package)
+    graph = {m: sorted(d for d in deps if d in graph and d != m and d not in PACKAGES) for m, deps in graph.items()}
+    # depth-first search for a back edge; the circle is reported as the path that closes it
+    state, circles = {}, []
+
+    def visit(module, path):
+        state[module] = "open"
+        for dep in graph[module]:
+            if state.get(dep) == "open":
+                circles.append(path[path.index(dep):] + [dep])
+            elif dep not in state:
+                visit(dep, path + [dep])
+        state[module] = "done"
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module, [module])
+    assert circles == []
+
+
+def test_the_package_imports_point_one_way():
+    # comparisons -> yade_scenes -> salt_core, comparisons -> salt_core: salt_core imports neither of the others
+    root = CORE.parent
+    for path in sorted(CORE.glob("*.py")):
+        assert not {d for d in _imports_of(path, "salt_core") if d.split(".")[0] in ("yade_scenes", "comparisons")}, path
+    for path in sorted((root / "yade_scenes").glob("*.py")):
+        assert not {d for d in _imports_of(path, "yade_scenes") if d.split(".")[0] == "comparisons"}, path

@@ -91,16 +91,6 @@ def test_the_dem_rows_do_not_depend_on_the_executor_or_the_chunking(tmp_path):
                                                     0.5 * (compared[len(compared) // 2 - 1] + compared[len(compared) // 2])]
 
 
-def test_the_median_interval_is_that_of_the_order_statistics():
-    # n = 10, 95 %: P(B <= 1) = 11/1024 <= 0.025 < P(B <= 2) = 56/1024, so r = 2: [x_(2), x_(9)]
-    assert sweep.median_interval(list(range(10, 0, -1)), 0.95) == (5.5, 2.0, 9.0, 10)
-    # n = 5: P(B <= 0) = 1/32 > 0.025, no interval at 95 % (one at 90 %: [x_(1), x_(5)])
-    m, lo, hi, n = sweep.median_interval([3.0, 1.0, 2.0, 5.0, 4.0], 0.95)
-    assert (m, n) == (3.0, 5) and lo != lo and hi != hi
-    assert sweep.median_interval([3.0, 1.0, 2.0, 5.0, 4.0], 0.9) == (3.0, 1.0, 5.0, 5)
-    assert sweep.median_interval([], 0.95)[3] == 0
-
-
 @pytest.mark.parametrize("dem,message", [
     ("[dem]\nentries_per_task = 2\n", "[dem] must set `entries` (bed entries per point followed in YADE), e.g. "
                                       "entries = 20"),
