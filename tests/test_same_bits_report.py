@@ -1,7 +1,8 @@
-"""The report's numbers do not depend on the CPU: the tiny preset run here, and again in a process where numpy's
-vector kernels are off, OpenBLAS runs its oldest x86-64 kernels and numpy's dispatched transcendentals are one ulp
-off (what an AVX-512 CPU can do to them; tests/machine_bits.py). Every table and check is the same, value for
-value, but for what measures time (the timings and the checks made of them)."""
+"""The report's numbers do not depend on the CPU's vector set: the tiny preset run here, and again in a process where
+numpy's vector kernels are off and numpy's dispatched transcendentals are one ulp off (what an AVX-512 CPU can do to
+them; tests/machine_bits.py). Every table and check is the same, value for value, but for what measures time (the
+timings and the checks made of them). OpenBLAS's kernels are left as they are: the speed part's solve_ivp reference
+goes through them inside SciPy (docs/performance.md, "The same bits everywhere")."""
 
 import json
 import os
@@ -48,7 +49,6 @@ def test_the_tiny_reports_numbers_do_not_depend_on_the_cpus_vector_set(tmp_path)
     here = report(tmp_path / "here", dict(os.environ))
     # the kernels are compiled by the first run: numba could not type numpy's replaced ufuncs
     other = {**os.environ, "NPY_DISABLE_CPU_FEATURES": " ".join(machine_bits.numpy_dispatch_targets()),
-             "OPENBLAS_CORETYPE": "Prescott",
              "PYTHONPATH": os.pathsep.join([str(HERE / "numpy_ulp_off"), str(HERE), str(HERE.parent)])}
     there = report(tmp_path / "there", other)
     assert sorted(here) == sorted(there) == ["beds", "literature", "paper", "rebound", "sequences", "speed",
