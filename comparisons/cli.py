@@ -9,6 +9,7 @@ import sys
 
 def main(argv=None):
     try:
+        import comparisons.config  # noqa: F401 - declares the report's config sections to salt_core's commands
         from comparisons.compare import register as register_compare
         from comparisons.report import register as register_report
         from comparisons.sweep import register as register_sweep

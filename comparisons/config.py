@@ -16,15 +16,18 @@ Layout (every key optional; a key left out keeps the preset's value)::
     tc_check = 5e-4       # contact time [s] of the tc-sensitivity row (0: no row)
     t_max = 3.0           # simulated time limit of a scene [s]
 
-    [params.particle]     # the case: a saltation parameter set in salt_core's TOML names (salt_core.params),
-    diameter = 0.002      # any of its sections as [params.<section>]; missing keys take salt_core's defaults
-    [params.bed]
+    [particle]            # the case: salt_core's parameter sections, as in a `saltation simulate --config` file
+    diameter = 0.002      # (salt_core.params); missing keys take salt_core's defaults. [params.<section>] is
+    [bed]                 # read the same (the older spelling); a section set both ways is an error
     diameter = 0.005
-    [params.contact]
+    [contact]
     restitution = 0.8
 
-The [params] case is what the DEM parts (rebound, sequences, sticking) run: rebound and sequences at [dem]
-``u_star``, else at the case's ``flow.u_star`` when [params.flow] sets it, else at the default cross-check's
+So a ``saltation simulate`` file is a report config, and a report config serves ``simulate``, ``params`` and
+``bed``: they name its [dem] and [sticking] in a warning and leave them (salt_core.params.OTHER_SECTIONS).
+
+The case is what the DEM parts (rebound, sequences, sticking) run: rebound and sequences at [dem]
+``u_star``, else at the case's ``flow.u_star`` when [flow] sets it, else at the default cross-check's
 transport stage (:func:`comparisons.dem_runs.case_u_star`); the sticking part sweeps u* around that case's onset.
 Its impacts must be dry and without the Basset force (a DEM contact has one restitution, and YADE has no history
 force).
@@ -128,12 +131,23 @@ def _with_unit(value, unit) -> str:
 
 def config_from_dict(doc: dict, where: str = "the report config") -> ReportConfig:
     """A :class:`ReportConfig` from the TOML's tables; raises :class:`ConfigError`."""
+    from salt_core.params import SECTIONS
+
     tables = {}
     doc = dict(doc)
-    case = _case(doc.pop("params", {}), where)
+    nested = doc.pop("params", {})
+    top = {name: doc.pop(name) for name in list(doc) if name in SECTIONS}
+    both = sorted(set(top) & set(nested if isinstance(nested, dict) else {}))
+    if both:
+        raise ConfigError(f"{where}: [{both[0]}] and [params.{both[0]}] both set the case; write it once, as "
+                          f"[{both[0]}]")
+    if top and isinstance(nested, dict):
+        case = _case({**top, **nested}, where, "")
+    else:
+        case = _case(nested, where)
     for name, values in doc.items():
         if name not in KEYS:
-            raise ConfigError(f"{where}: {_unknown(name, KEYS, 'the report config')}")
+            raise ConfigError(f"{where}: {_unknown(name, [*KEYS, *SECTIONS], 'the report config')}")
         if not isinstance(values, dict):
             raise ConfigError(f"{where}: [{name}] must be a table of settings (got {values!r})")
         checked = {}
@@ -159,9 +173,9 @@ def config_from_dict(doc: dict, where: str = "the report config") -> ReportConfi
     return ReportConfig(dem=tables.get("dem", {}), sticking=sticking, source=where, params=case)
 
 
-def _case(values, where: str) -> dict:
-    """The [params] table checked by salt_core's own validation (``params_from_dict``): its message names the key,
-    the value with its unit and what is allowed."""
+def _case(values, where: str, label: str = "[params] ") -> dict:
+    """The case's tables checked by salt_core's own validation (``params_from_dict``): its message names the key,
+    the value with its unit and what is allowed (after ``label``, where the tables were written)."""
     import warnings
 
     from salt_core.params import params_from_dict
@@ -174,12 +188,12 @@ def _case(values, where: str) -> dict:
             warnings.simplefilter("ignore")      # a physics warning is salt_core's to give when the case runs
             params = params_from_dict(values)
     except (ValueError, TypeError) as exc:
-        raise ConfigError(f"{where}: [params] {exc}") from None
+        raise ConfigError(f"{where}: {label}{exc}") from None
     if params.contact.wet:
-        raise ConfigError(f"{where}: [params] `contact.wet` must be false (got True): the DEM contact has one "
+        raise ConfigError(f"{where}: {label}`contact.wet` must be false (got True): the DEM contact has one "
                           f"restitution")
     if params.forces.basset:
-        raise ConfigError(f"{where}: [params] `forces.basset` must be false (got True): YADE has no history force")
+        raise ConfigError(f"{where}: {label}`forces.basset` must be false (got True): YADE has no history force")
     return {k: dict(v) for k, v in values.items()}
 
 
@@ -193,3 +207,12 @@ def load_report_config(path) -> ReportConfig:
     except ValueError as exc:
         raise ConfigError(str(exc).replace("config file", "report config", 1)) from None
     return config_from_dict(doc, where)
+
+
+def _register() -> None:
+    # a `saltation simulate` file may carry the report's sections: the one-trajectory commands name and skip them
+    from salt_core.params import register_sections
+    register_sections(KEYS, "saltation report")
+
+
+_register()

@@ -461,9 +461,8 @@ def register(subparsers) -> None:
     p.add_argument("--config", default=None, metavar="FILE",
                    help="TOML file setting the DEM parts' sizes and numerics over the preset's ([dem]: n_entries, "
                         "u_star, tc, t_max, reference_tc; [sticking]: runs, yade_entries, yade_u_stars, tc, "
-                        "tc_check, t_max) and their case ([params.particle], [params.bed], ...: salt_core's "
-                        "parameters; see "
-                        "comparisons/config.py)")
+                        "tc_check, t_max) and their case ([particle], [bed], ...: salt_core's parameters, as in a "
+                        "`simulate --config` file; see comparisons/config.py)")
     from comparisons.executors import add_executor_arguments
     add_executor_arguments(p, None)
     p.set_defaults(func=report_command)

@@ -21,12 +21,28 @@ from salt_core.forces import DRAG_LAWS
 
 __all__ = [
     "Particle", "Bed", "Fluid", "Flow", "Contact", "Forces", "Numerics", "Start", "SaltationParams",
-    "PhysicsWarning", "SHIELDS_CURVES", "critical_shields", "load_toml", "dumps_toml", "params_from_dict",
+    "PhysicsWarning", "ConfigWarning", "SHIELDS_CURVES", "critical_shields", "load_toml", "dumps_toml",
+    "params_from_dict", "OTHER_SECTIONS", "register_sections",
 ]
 
 
 class PhysicsWarning(UserWarning):
     """A parameter set that is allowed but lies outside the validity range of a model assumption."""
+
+
+class ConfigWarning(UserWarning):
+    """A section of a configuration file that belongs to another command, left unread by this one."""
+
+
+#: sections that a parameter file may hold for another command of the project, {section: command}: one file serves
+#: `saltation simulate` and `saltation report` alike, and a command names the sections it does not read
+#: (:func:`load_toml`). The packages above salt_core register theirs (:func:`register_sections`).
+OTHER_SECTIONS: dict = {}
+
+
+def register_sections(sections, command: str) -> None:
+    """Declare ``sections`` (names of TOML tables) as read by ``command``, not by the parameter set."""
+    OTHER_SECTIONS.update({str(s): command for s in sections})
 
 
 def _p(default, unit, doc, bounds=None, choices=None, source=None, integer=False):
@@ -479,12 +495,21 @@ def params_from_dict(data: dict) -> SaltationParams:
 
 
 def load_toml(path, overrides: dict | None = None) -> SaltationParams:
-    """Read parameters from a TOML file (missing keys take their defaults).
+    """Read parameters from a TOML file (missing keys take their defaults). Sections of another command
+    (:data:`OTHER_SECTIONS`, such as the report's [dem]) are left unread, with a :class:`ConfigWarning` naming them.
 
     ``overrides`` ({section: {key: value}}) replace values of the file before the parameters are built, so that
     only the final set is validated and warned about. ``path`` None reads no file (the defaults).
     """
     data = {} if path is None else _read_toml(path)
+    others = sorted(s for s in data if s in OTHER_SECTIONS and s not in SECTIONS)
+    if others:
+        import warnings
+        tables = ", ".join(f"[{s}]" for s in others)
+        commands = " and ".join(sorted({f"`{OTHER_SECTIONS[s]}`" for s in others}))
+        warnings.warn(f"config file {str(path)!r}: {tables} {'is' if len(others) == 1 else 'are'} read by "
+                      f"{commands}, not by this command", ConfigWarning, stacklevel=2)
+        data = {k: v for k, v in data.items() if k not in others}
     for section, values in (overrides or {}).items():
         table = data.setdefault(section, {})
         if isinstance(table, dict):

@@ -12,6 +12,7 @@ import pytest
 
 from comparisons import config, dem_runs, sticking
 from comparisons.sections import Preset
+from salt_core.params import load_toml
 from test_comparisons_config import _saltation
 
 CASE = {"particle": {"diameter": 0.002}, "bed": {"diameter": 0.005}, "contact": {"restitution": 0.8}}
@@ -49,6 +50,55 @@ def test_params_table_sets_the_case_of_the_dem_parts():
 def test_the_example_config_is_the_documented_case():
     cfg = config.load_report_config(EXAMPLE)
     assert cfg.params == CASE and cfg.dem == {} and cfg.sticking == {}
+
+
+# --- one config format: a `simulate --config` file is a report config, and back ----------------------------------
+
+def test_parameter_sections_at_the_top_set_the_same_case_as_params_tables():
+    top = config.config_from_dict({**CASE, "dem": {"n_entries": 3}})
+    assert top.params == config.config_from_dict({"params": CASE}).params == CASE
+    assert top.dem == {"n_entries": 3}
+    assert top.saltation_params() == config.config_from_dict({"params": CASE}).saltation_params()
+    # the two spellings together: each section once
+    mixed = config.config_from_dict({"particle": CASE["particle"], "params": {"bed": CASE["bed"]}})
+    assert mixed.params == {"particle": CASE["particle"], "bed": CASE["bed"]}
+    with pytest.raises(config.ConfigError, match=r"^c: \[particle\] and \[params.particle\] both set the case; "
+                                                 r"write it once, as \[particle\]$"):
+        config.config_from_dict({"particle": CASE["particle"], "params": {"particle": CASE["particle"]}}, "c")
+
+
+@pytest.mark.parametrize("doc, message", [
+    ({"particle": {"diameter": 0.2}}, "`particle.diameter` must be in [1e-05, 0.1] m (got 0.2 m)"),
+    ({"contact": {"wet": True}}, "`contact.wet` must be false (got True): the DEM contact has one restitution"),
+    ({"partcle": {"diameter": 0.002}}, "unknown key 'partcle' in the report config; did you mean 'particle'?"),
+])
+def test_a_bad_parameter_section_of_a_report_config_is_one_line(doc, message):
+    with pytest.raises(config.ConfigError) as info:
+        config.config_from_dict(doc, "report config 'c.toml'")
+    assert str(info.value) == f"report config 'c.toml': {message}"
+
+
+@pytest.mark.parametrize("name", ["yade.toml", "report_config.toml"])
+def test_the_simulate_examples_are_report_configs_and_back(name, tmp_path, capsys):
+    path = EXAMPLE.parent / name
+    cfg = config.load_report_config(path)
+    code, out, err = _saltation(["params", "--config", str(path)], capsys)
+    assert code == 0 and err == ""
+    assert cfg.saltation_params().to_dict() == load_toml(path).to_dict()
+
+
+def test_simulate_commands_name_the_report_sections_they_leave(tmp_path, capsys):
+    path = tmp_path / "both.toml"
+    path.write_text("[particle]\ndiameter = 0.002\n[dem]\nn_entries = 3\n[sticking]\nruns = 4\n")
+    code, out, err = _saltation(["params", "--config", str(path)], capsys)
+    assert code == 0
+    assert err == (f"saltation params: warning: config file {str(path)!r}: [dem], [sticking] are read by "
+                   f"`saltation report`, not by this command\n")
+    assert "diameter                 = 0.002 m" in out
+    # a section that no command reads is still an error
+    path.write_text("[particle]\ndiameter = 0.002\n[dme]\nn_entries = 3\n")
+    code, out, err = _saltation(["params", "--config", str(path)], capsys)
+    assert code == 2 and "unknown section 'dme'" in err
 
 
 @pytest.mark.parametrize("params, message", [
@@ -226,3 +276,21 @@ def test_report_config_runs_the_dem_parts_on_the_case(tmp_path, capsys):
     stick = json.loads((out_dir / "sections" / "sticking.json").read_text())
     assert not any(c["name"].startswith("Fig. 4") for c in stick["checks"])   # the paper's case only
     assert stick["summary"].count("the case particle.diameter = 0.002 m") == 1
+
+
+@pytest.mark.yade
+@pytest.mark.slow
+def test_the_tiny_report_runs_on_a_simulate_config(tmp_path, capsys):
+    # examples/yade.toml is the README's `yade-export --config` file: [flow] and [contact] sections, no [dem]
+    _needs_yade()
+    out_dir = tmp_path / "out"
+    code, out, err = _saltation(["report", "--preset", "tiny", "--processes", "1", "--parts", "rebound,sequences",
+                                 "--config", str(EXAMPLE.parent / "yade.toml"), "--out", str(out_dir)], capsys)
+    assert code == 0, err
+    report = json.loads((out_dir / "report.json").read_text())
+    assert json.loads(report["environment"]["config"])["params"] == {"flow": {"u_star": 0.07},
+                                                                      "contact": {"wet": False}}
+    assert all(p["error"] == "" for p in report["parts"]), [p["error"][-300:] for p in report["parts"]]
+    doc = json.loads(next((out_dir / "work" / "dem_runs").glob("entries-tiny-*.json")).read_text())
+    assert doc["params"]["flow"]["u_star"] == 0.07
+
