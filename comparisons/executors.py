@@ -196,8 +196,8 @@ def scheduler_host_port(address: str):
     from distributed.comm.addressing import parse_address, parse_host_port
     try:
         scheme, location = parse_address(address.strip())
-        if scheme not in ("tcp", "tls", "ws", "wss"):
-            raise ValueError(f"the scheme {scheme!r} is not one of tcp, tls, ws, wss")
+        if scheme != "tcp":   # the client is made without TLS credentials or other transports
+            raise ValueError(f"the scheme {scheme!r} is not supported; tcp is")
         host, port = parse_host_port(location)
     except (ValueError, TypeError) as exc:
         raise ValueError(f"`--scheduler` must be the address of a Dask scheduler, e.g. tcp://host:8786 (got "

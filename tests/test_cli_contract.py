@@ -348,7 +348,7 @@ CLI_CASES = [
      {"s.toml": SWEEP["ok"]}, "`--scheduler` must be the address of a Dask scheduler, e.g. tcp://host:8786 (got "
      "'tcp://h:99999': host 'h', port 99999)"),
     ("sweep-scheduler-scheme", ["sweep", "--config", "s.toml", "--out", "o", "--scheduler", "ucx://h:8786"],
-     {"s.toml": SWEEP["ok"]}, "(got 'ucx://h:8786': the scheme 'ucx' is not one of tcp, tls, ws, wss)"),
+     {"s.toml": SWEEP["ok"]}, "(got 'ucx://h:8786': the scheme 'ucx' is not supported; tcp is)"),
     ("sweep-scheduler-refused", ["sweep", "--config", "s.toml", "--out", "o", "--scheduler", "tcp://127.0.0.1:9"],
      {"s.toml": SWEEP["ok"]}, "cannot reach the Dask scheduler at `--scheduler` 'tcp://127.0.0.1:9': connection "
      "refused after"),
