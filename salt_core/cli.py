@@ -11,7 +11,7 @@ The contract of every sub-command:
 - a run that ends ``failed`` exits with code 1 (its records are written);
 - an unexpected internal error prints one line and exits with code 1 (``SALTATION_TRACEBACK=1`` shows the
   traceback);
-- warnings are printed once each, as one line;
+- warnings are printed once each, as one line (a library's deprecation notices are left out);
 - long commands show progress on stderr when it is a terminal.
 """
 
@@ -434,6 +434,9 @@ def run(argv, parser):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("always")
+            # a library's deprecation notice is for its callers' developers, not for the user of a command
+            warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.simplefilter("ignore", PendingDeprecationWarning)
             warnings.showwarning = show
             _check_paths(args)
             return args.func(args)
