@@ -134,7 +134,8 @@ def test_contact_velocity_map_is_walton(imp, e, mu, beta0):
     uc1 = contact_velocity(v1, w1, n, a)
     un0 = uc0 @ n
     ut0 = uc0 - un0 * n
-    beta = walton_beta(-un0, np.linalg.norm(ut0), e, mu, beta0)
+    # hypot, not norm: a slip of 1e-163 m/s would square to 0 and read as none (the kernel sees it)
+    beta = walton_beta(-un0, math.hypot(*ut0), e, mu, beta0)
     scale = np.linalg.norm(uc0)
     assert abs(uc1 @ n - (-e * un0)) <= 1e-13 * scale
     np.testing.assert_allclose(uc1 - (uc1 @ n) * n, -beta * ut0, rtol=0, atol=1e-13 * scale)
