@@ -18,6 +18,8 @@ import json
 import sys
 from pathlib import Path
 
+from comparisons.sections import needed_text
+
 __all__ = ["DEM_PARTS", "read_sections", "format_table", "format_section", "register", "compare_command"]
 
 #: The parts whose tables set salt_core against YADE (or time them side by side).
@@ -28,7 +30,7 @@ def read_sections(out: Path, keys=DEM_PARTS) -> list:
     """The finished sections (passed or failed) of ``keys`` in report directory ``out``, in that order.
 
     Raises ValueError (one line) when ``out`` is no report directory or holds none of them."""
-    from comparisons.report import section_from_dict
+    from comparisons.report import FINISHED_STATES, section_from_dict
 
     out = Path(out)
     if not out.is_dir():
@@ -46,7 +48,7 @@ def read_sections(out: Path, keys=DEM_PARTS) -> list:
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise ValueError(f"{str(path)!r} cannot be read as a report section ({type(exc).__name__}: {exc})") \
                 from None
-        if data.get("state") in ("passed", "failed"):
+        if data.get("state") in FINISHED_STATES:
             found.append((section, data.get("state"), data.get("wall_time")))
     if not found and not sections_dir.is_dir():
         raise ValueError(f"`DIR` {str(out)!r} holds no finished part among {', '.join(keys)} and is no yade-run "
@@ -76,7 +78,9 @@ def format_section(section, state: str, wall_time) -> str:
     wall = f", {wall_time:.1f} s" if isinstance(wall_time, (int, float)) else ""
     lines = [f"== {section.title} [{section.key}: {state}{wall}]"]
     for c in section.checks:
-        lines.append(f"{'PASS' if c.passed else 'FAIL'}  {c.name}: {c.value} (tolerance: {c.tolerance})")
+        lines.append(f"{c.verdict.upper()}  {c.name}: {c.value} (tolerance: {c.tolerance})")
+        if c.passed is None:
+            lines.append(f"      {needed_text(c).rsplit('undecided: ', 1)[-1]}")
     for t in section.tables:
         lines += ["", format_table(t)]
     return "\n".join(lines)
@@ -136,6 +140,9 @@ def _compare_export(d: Path, args) -> int:
     parts = yade_dir.compare_export(d, out)
     shown = [p for p in parts if p.key in args.parts]
     print("\n\n".join(format_section(p.section, p.state, p.wall_time) for p in shown))
-    print(f"\nsaltation compare: wrote {out / 'index.html'} and {out / 'sections'}; "
-          f"{sum(p.section.passed for p in parts)} of {len(parts)} parts agree within their tolerances")
+    checks = [c for p in parts for c in p.section.checks]
+    counts = {v: sum(c.verdict == v for c in checks) for v in ("pass", "fail", "undecided")}
+    print(f"\nsaltation compare: wrote {out / 'index.html'} and {out / 'sections'}; of {len(checks)} checks "
+          f"{counts['pass']} pass, {counts['fail']} fail, {counts['undecided']} undecided"
+          + (" (too few entries to tell; each says how many would decide it)" if counts["undecided"] else ""))
     return 0

@@ -11,6 +11,8 @@ import base64
 import numbers
 from html import escape
 
+from .sections import checks_text, needed_text
+
 __all__ = ["render", "cell_text", "PNG_MAGIC"]
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -31,6 +33,7 @@ tr.fail .verdict, .badge.fail { color: #a40e26; background: #ffebe9; }
 .badge { display: inline-block; padding: 0.05rem 0.5rem; border-radius: 0.7rem; font-size: 0.8em;
          font-weight: 700; vertical-align: middle; }
 .badge.pending { color: #57606a; background: #eaeef2; }
+tr.undecided .verdict, .badge.undecided, .status.undecided { color: #7d4e00; background: #fff8c5; }
 .status { font-size: 1.25rem; font-weight: 700; padding: 0.5rem 0.9rem; border-radius: 0.4rem; }
 .status.pass { color: #116329; background: #dafbe1; }
 .status.fail { color: #a40e26; background: #ffebe9; }
@@ -44,7 +47,8 @@ figcaption { font-size: 0.9rem; color: #424a53; max-width: 60rem; }
 p.caption { font-size: 0.9rem; color: #424a53; margin-top: -0.6rem; }
 """
 
-_STATE_BADGE = {"passed": ("pass", "PASS"), "failed": ("fail", "FAIL"), "error": ("fail", "ERROR"),
+_STATE_BADGE = {"passed": ("pass", "PASS"), "failed": ("fail", "FAIL"), "undecided": ("undecided", "UNDECIDED"),
+                "error": ("fail", "ERROR"),
                 "interrupted": ("fail", "INTERRUPTED"), "pending": ("pending", "NOT RUN")}
 
 
@@ -66,12 +70,12 @@ def _td(value) -> str:
     return f"<td{cls}>{escape(cell_text(value))}</td>"
 
 
-def _verdict(passed: bool) -> str:
-    return f'<td class="verdict">{"PASS" if passed else "FAIL"}</td>'
+def _verdict(check) -> str:
+    return f'<td class="verdict">{check.verdict.upper()}</td>'
 
 
-def _row_class(passed: bool) -> str:
-    return "pass" if passed else "fail"
+def _row_class(check) -> str:
+    return check.verdict
 
 
 def _badge(state: str) -> str:
@@ -91,18 +95,22 @@ def _anchor(key: str) -> str:
 
 def _status_line(result) -> tuple[str, str]:
     """(css class, text) of the overall status."""
-    n, m = result.n_passed, result.n_checks
+    n, m, u = result.n_passed, result.n_checks, result.n_undecided
+    counted = checks_text(n, m, u)
     failed = result.failed_parts
     pending = [p for p in result.parts if p.state == "pending"]
     parts_note = ""
     if failed:
         parts_note = f"; {len(failed)} part(s) did not run to the end: {', '.join(p.key for p in failed)}"
     if not result.complete:
-        text = f"INCOMPLETE — {len(pending)} of {len(result.parts)} parts not run; so far {n} of {m} checks passed"
+        text = f"INCOMPLETE — {len(pending)} of {len(result.parts)} parts not run; so far {counted}"
         return "pending", text + parts_note
     if result.passed:
         return "pass", f"PASS — all {m} checks of {len(result.parts)} parts passed"
-    return "fail", f"FAIL — {n} of {m} checks passed{parts_note}"
+    if result.failed_parts or any(p.state == "failed" for p in result.parts):
+        return "fail", f"FAIL — {counted}{parts_note}"
+    return "undecided", (f"UNDECIDED — no check failed; {counted} (their samples are too small to decide: see "
+                         f"the entries each would need)")
 
 
 def _summary_table(result) -> str:
@@ -110,8 +118,8 @@ def _summary_table(result) -> str:
     for part in result.parts:
         link = f'<a href="#{_anchor(part.key)}">{escape(part.key)}</a>'
         for check in part.checks:
-            rows.append(f'<tr class="{_row_class(check.passed)}"><td>{link}</td><td>{escape(check.name)}</td>'
-                        f"<td>{escape(check.value)}</td><td>{escape(check.tolerance)}</td>{_verdict(check.passed)}"
+            rows.append(f'<tr class="{_row_class(check)}"><td>{link}</td><td>{escape(check.name)}</td>'
+                        f"<td>{escape(check.value)}</td><td>{escape(check.tolerance)}</td>{_verdict(check)}"
                         "</tr>")
         if part.state in ("error", "interrupted"):
             last = part.section.error.strip().splitlines()[-1] if part.section.error.strip() else part.state
@@ -148,8 +156,8 @@ def _table(table, label: str) -> str:
 
 def _checks_table(checks) -> str:
     head = "<tr><th>check</th><th>value</th><th>tolerance</th><th>result</th><th>detail</th></tr>"
-    rows = "".join(f'<tr class="{_row_class(c.passed)}"><td>{escape(c.name)}</td><td>{escape(c.value)}</td>'
-                   f"<td>{escape(c.tolerance)}</td>{_verdict(c.passed)}<td>{escape(c.detail)}</td></tr>"
+    rows = "".join(f'<tr class="{_row_class(c)}"><td>{escape(c.name)}</td><td>{escape(c.value)}</td>'
+                   f"<td>{escape(c.tolerance)}</td>{_verdict(c)}<td>{escape(needed_text(c))}</td></tr>"
                    for c in checks)
     return f"<table><thead>{head}</thead><tbody>{rows}</tbody></table>"
 
@@ -182,7 +190,9 @@ def _part_section(number: int, part, complete: bool) -> str:
     for k, table in enumerate(section.tables, start=1):
         out.append(_table(table, f"{number}.{k}"))
     if section.checks:
-        out.append(f"<h3>Checks ({part.n_passed} of {part.n_checks} passed)</h3>{_checks_table(section.checks)}")
+        counted = checks_text(part.n_passed, part.n_checks, part.n_undecided).replace(" checks", "", 1)
+        out.append(f"<h3>Checks ({counted})</h3>"
+                   f"{_checks_table(section.checks)}")
     elif not section.error:
         out.append('<p class="note">This part states no checks.</p>')
     for title, mapping, header, fmt in (("Parameters", section.parameters, "value", cell_text),

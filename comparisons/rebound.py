@@ -32,7 +32,7 @@ import numpy as np
 
 from comparisons import dem_runs
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
-from comparisons.stats import mean_ci
+from comparisons.stats import mean_ci, median_below_entries, median_below_verdict
 
 from salt_core import portable
 
@@ -164,26 +164,30 @@ def first_impact(entry, scene, contact) -> FirstImpact:
 def sweep_differences(entries: dict, sweep, contact) -> dict:
     """Per contact time of the sweep: list of (regime, Δ rebound angle x–y [deg]) of the DEM against Walton's law
     applied to the DEM's own incoming state; entries whose first DEM contact is another sphere are left out."""
+    return {tc: dem_own_differences(entries, rows, contact) for tc, rows in sweep.results.items()}
+
+
+def dem_own_differences(entries: dict, rows, contact) -> list:
+    """(regime, Δ rebound angle x–y [deg]) of the DEM against Walton's law applied to the DEM's own incoming state,
+    for each (entry index, SceneResult) of ``rows`` whose first DEM contact is salt_core's first sphere: the error
+    of the DEM itself at the scenes' contact time."""
     from salt_core.collision import walton_single
 
     e, mu, beta0 = contact
-    out = {}
-    for tc, rows in sweep.results.items():
-        got = []
-        for i, res in rows:
-            entry = entries[i]
-            dem = dem_runs.first_contact(res)
-            if (dem is None or dem.get("v_after") is None or dem["bed_index"] != entry.collisions[0]["sphere"]
-                    or entry.collisions[0]["simultaneous"] > 1):
-                continue
-            a = 0.5 * entry.d_s
-            v1 = walton_single(*dem["v_before"], *dem["w_before"], *dem["normal"], a, e, mu, beta0)
-            walton = rebound_measures(dem["v_before"], v1[0:3], v1[3:6], dem["normal"])
-            measured = rebound_measures(dem["v_before"], dem["v_after"], dem["w_after"], dem["normal"])
-            tan_theta = impact_tangent(entry.vector(0, "v"), entry.vector(0, "w"), entry.vector(0, "n"), a)
-            got.append((regime(tan_theta, e, mu, beta0), _wrap_deg(measured["angle_xy"] - walton["angle_xy"])))
-        out[tc] = got
-    return out
+    got = []
+    for i, res in rows:
+        entry = entries[i]
+        dem = dem_runs.first_contact(res)
+        if (not entry.collisions or dem is None or dem.get("v_after") is None
+                or dem["bed_index"] != entry.collisions[0]["sphere"] or entry.collisions[0]["simultaneous"] > 1):
+            continue
+        a = 0.5 * entry.d_s
+        v1 = walton_single(*dem["v_before"], *dem["w_before"], *dem["normal"], a, e, mu, beta0)
+        walton = rebound_measures(dem["v_before"], v1[0:3], v1[3:6], dem["normal"])
+        measured = rebound_measures(dem["v_before"], dem["v_after"], dem["w_after"], dem["normal"])
+        tan_theta = impact_tangent(entry.vector(0, "v"), entry.vector(0, "w"), entry.vector(0, "n"), a)
+        got.append((regime(tan_theta, e, mu, beta0), _wrap_deg(measured["angle_xy"] - walton["angle_xy"])))
+    return got
 
 
 # --- statistics and figures ---------------------------------------------------------------------------------
@@ -337,14 +341,7 @@ def analyse(section, setup, dem_run, sweep=None) -> Section:
                 f"{setup.sweep_dt_fraction:g}. Stars: the entry run at tc = {setup.tc:g} s (dt = tc/"
                 f"{setup.dt_fraction:g}) against salt_core."))
 
-    n_slide = len(by_regime["sliding"])
-    med_slide = medians["sliding"]["angle_xy"]
-    section.checks.append(Check(
-        name="median |Δ rebound angle (x–y plane)|, sliding regime",
-        value=f"{_fmt(med_slide)}° over {n_slide} entries", tolerance=f"< {SLIDING_TOLERANCE_DEG:g}° (n ≥ 1)",
-        passed=n_slide >= 1 and med_slide < SLIDING_TOLERANCE_DEG,
-        detail=f"tc = {setup.tc:g} s, dt = {setup.dt:g} s; no-slip regime: "
-               f"{_fmt(medians['no-slip']['angle_xy'])}° over {len(by_regime['no-slip'])} entries"))
+    section.checks.append(_sliding_check(by_regime, medians, dem_run, setup, contact))
     tcs = sorted(sweep_medians)
     if len(tcs) >= 2:
         small, large = sweep_medians[tcs[0]]["all"], sweep_medians[tcs[-1]]["all"]
@@ -355,7 +352,7 @@ def analyse(section, setup, dem_run, sweep=None) -> Section:
             passed=bool(np.isfinite(small) and np.isfinite(large) and small < large),
             detail="DEM against Walton's law on the DEM's incoming state"))
 
-    n = len(impacts)
+    n, n_slide, med_slide = len(impacts), len(by_regime["sliding"]), medians["sliding"]["angle_xy"]
     sweep_text = ", ".join(f"{_fmt(sweep_medians[tc]['all'])}° at {tc:g} s" for tc in sorted(sweep_medians,
                                                                                            reverse=True))
     section.summary = (
@@ -384,6 +381,29 @@ def analyse(section, setup, dem_run, sweep=None) -> Section:
     }
     section.seeds = {"bed entries (SeedSequence entropy, key 'dem_runs')": dem_run.seed_entropy}
     return section
+
+
+def _sliding_check(by_regime, medians, dem_run, setup, contact) -> Check:
+    """The median |Δ rebound angle| of the sliding entries lies below SLIDING_TOLERANCE_DEG plus the DEM's own
+    error at the run's contact time (the DEM against Walton's law on its own incoming state, same scenes): pass
+    when its distribution-free 95 % interval lies below, fail when it lies above, else undecided."""
+    sliding = by_regime["sliding"]
+    entries = {pair.entry.index: pair.entry for pair in dem_run.pairs}
+    scenes = {pair.entry.index: pair.scene for pair in dem_run.pairs}
+    own = dem_own_differences(entries, [(c.index, scenes[c.index]) for c in sliding], contact)
+    own_median = _median_abs([d for _, d in own])
+    limit = SLIDING_TOLERANCE_DEG + (own_median if math.isfinite(own_median) else 0.0)
+    n = len(sliding)
+    exceed = sum(not abs(c.diff["angle_xy"]) < limit for c in sliding)
+    return Check(
+        name="median |Δ rebound angle (x–y plane)|, sliding regime",
+        value=f"{_fmt(medians['sliding']['angle_xy'])}° over {n} entries ({exceed} at or above {_fmt(limit)}°)",
+        tolerance=f"< {SLIDING_TOLERANCE_DEG:g}° + the DEM's own error at tc = {setup.tc:g} s "
+                  f"({_fmt(own_median)}° over {len(own)} entries: the DEM against Walton's law on its own incoming "
+                  f"state) = {_fmt(limit)}°, for the 95 % interval of the median (fails when it lies above)",
+        passed=median_below_verdict(exceed, n), needed=median_below_entries(exceed, n),
+        detail=f"tc = {setup.tc:g} s, dt = {setup.dt:g} s; no-slip regime: "
+               f"{_fmt(medians['no-slip']['angle_xy'])}° over {len(by_regime['no-slip'])} entries")
 
 
 def _case_text(params: dict) -> str:

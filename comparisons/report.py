@@ -35,7 +35,7 @@ from types import ModuleType
 
 from salt_core.io import write_atomically
 
-from .sections import PRESET_NAMES, Check, Figure, Preset, Section, Table
+from .sections import PRESET_NAMES, Check, Figure, Preset, Section, Table, checks_text
 
 __all__ = ["PARTS", "PartResult", "ReportResult", "write_report", "collect_environment", "yade_version",
            "git_commit", "section_to_dict", "section_from_dict", "register",
@@ -51,6 +51,7 @@ STATES = {
     "pending": "not run",
     "passed": "ran, every check passed",
     "failed": "ran, some check failed",
+    "undecided": "ran, no check failed, but some sample was too small to decide a check",
     "error": "could not be imported, raised, or returned something that is not a Section",
     "interrupted": "was running when the report was interrupted",
 }
@@ -75,7 +76,20 @@ class PartResult:
 
     @property
     def n_passed(self) -> int:
-        return sum(bool(c.passed) for c in self.checks)
+        return sum(c.passed is True for c in self.checks)
+
+    @property
+    def n_undecided(self) -> int:
+        return sum(c.passed is None for c in self.checks)
+
+
+#: the states of a part that ran to its end (kept by --resume, read by `saltation compare`)
+FINISHED_STATES = ("passed", "failed", "undecided")
+
+
+def part_state(section: Section) -> str:
+    """"passed", "failed" or "undecided" of a section that ran to its end."""
+    return "passed" if section.passed else "failed" if section.failed else "undecided"
 
 
 @dataclass
@@ -100,6 +114,10 @@ class ReportResult:
     @property
     def n_passed(self) -> int:
         return sum(p.n_passed for p in self.parts)
+
+    @property
+    def n_undecided(self) -> int:
+        return sum(p.n_undecided for p in self.parts)
 
     @property
     def failed_parts(self) -> list:
@@ -236,8 +254,9 @@ def _write_index(result: ReportResult) -> None:
     write_atomically(result.index, render(result))
     summary = {"environment": result.environment, "complete": result.complete, "passed": result.passed,
                "wall_time": result.wall_time, "n_checks": result.n_checks, "n_passed": result.n_passed,
+               "n_undecided": result.n_undecided,
                "parts": [{"key": p.key, "title": p.title, "state": p.state, "wall_time": p.wall_time,
-                          "n_checks": p.n_checks, "n_passed": p.n_passed,
+                          "n_checks": p.n_checks, "n_passed": p.n_passed, "n_undecided": p.n_undecided,
                           "error": p.section.error if p.section is not None else ""} for p in result.parts]}
     write_atomically(result.out / "report.json", json.dumps(summary, indent=1, default=_jsonable))
 
@@ -301,7 +320,7 @@ def _run_part(part, entry, preset: Preset, workdir: Path) -> None:
         part.section = Section(part.key, part.title, error=_traceback_tail())
     else:
         part.section = section
-        part.state = "passed" if section.passed else "failed"
+        part.state = part_state(section)
     part.wall_time = time.perf_counter() - t0
 
 
@@ -309,8 +328,8 @@ def _describe(part: PartResult) -> str:
     """The progress line of a finished part."""
     if part.state == "error":
         return f"FAILED after {part.wall_time:.1f} s: {part.section.error.splitlines()[-1]}"
-    text = f"done in {part.wall_time:.1f} s; {part.n_passed} of {part.n_checks} checks passed"
-    failed = [c.name for c in part.checks if not c.passed]
+    text = f"done in {part.wall_time:.1f} s; {checks_text(part.n_passed, part.n_checks, part.n_undecided)}"
+    failed = [c.name for c in part.checks if c.passed is False]
     return text + (f"; failed: {', '.join(failed)}" if failed else "")
 
 
@@ -329,7 +348,7 @@ def _finished_part(sections_dir: Path, key: str) -> PartResult | None:
     path = sections_dir / f"{key}.json"
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-        if data.get("state") not in ("passed", "failed"):
+        if data.get("state") not in FINISHED_STATES:
             return None
         section = section_from_dict(data, sections_dir)
     except (OSError, ValueError, KeyError, TypeError):   # missing, half-written by hand, or a figure is gone
@@ -508,7 +527,7 @@ def report_command(args) -> int:
     finally:
         if executor is not None:
             executor.close()
-    line = f"report: {result.index} — {result.n_passed} of {result.n_checks} checks passed"
+    line = f"report: {result.index} — {checks_text(result.n_passed, result.n_checks, result.n_undecided)}"
     if result.failed_parts:
         line += (f"; {len(result.failed_parts)} part(s) did not run to the end: "
                  f"{', '.join(p.key for p in result.failed_parts)}")

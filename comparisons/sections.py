@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .stats import VERDICTS
+
 
 @dataclass(frozen=True)
 class Preset:
@@ -50,12 +52,25 @@ PRESET_NAMES = ("tiny", "quick", "full")
 
 @dataclass
 class Check:
-    """One pass/fail statement of the report: ``value`` measured against ``tolerance`` (both as text with units)."""
+    """One statement of the report: ``value`` measured against ``tolerance`` (both as text with units).
+
+    ``passed`` is True (pass), False (fail) or None: undecided, the sample cannot tell; ``needed`` is then the number
+    of entries that would decide it if the observed proportion or spread held (None: no sample size would)."""
     name: str
     value: str
     tolerance: str
-    passed: bool
+    passed: bool | None
     detail: str = ""
+    needed: int | None = None
+
+    def __post_init__(self):
+        if self.passed is not None:
+            self.passed = bool(self.passed)
+
+    @property
+    def verdict(self) -> str:
+        """"pass", "fail" or "undecided"."""
+        return VERDICTS[self.passed]
 
 
 @dataclass
@@ -90,7 +105,27 @@ class Section:
 
     @property
     def passed(self) -> bool:
-        return not self.error and all(c.passed for c in self.checks)
+        """Every check passed (none failed, none undecided) and the part did not raise."""
+        return not self.error and all(c.passed is True for c in self.checks)
+
+    @property
+    def failed(self) -> bool:
+        """The part raised, or some check failed."""
+        return bool(self.error) or any(c.passed is False for c in self.checks)
+
+
+def checks_text(n_passed: int, n_checks: int, n_undecided: int) -> str:
+    """"3 of 4 checks passed" and, when some are, ", 1 undecided"."""
+    return f"{n_passed} of {n_checks} checks passed" + (f", {n_undecided} undecided" if n_undecided else "")
+
+
+def needed_text(check: Check) -> str:
+    """The check's detail and, when undecided, how many entries would decide it."""
+    if check.passed is not None:
+        return check.detail
+    more = (f"undecided: about {check.needed} entries would decide it at the observed proportion or spread"
+            if check.needed is not None else "undecided: no sample size would decide it at the observed values")
+    return f"{check.detail}; {more}" if check.detail else more
 
 
 def figure_png(fig, dpi: int = 110) -> bytes:

@@ -29,7 +29,8 @@ import numpy as np
 
 from comparisons import dem_runs
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
-from comparisons.stats import CONFIDENCE, paired_cells, paired_newcombe_interval, wilson_interval
+from comparisons.stats import (CONFIDENCE, difference_verdict, paired_cells, paired_newcombe_interval, proportion_entries,
+                               proportion_verdict, wilson_interval)
 from salt_core import portable
 from salt_core import saltation
 
@@ -404,7 +405,7 @@ def _reference(comps, dem_run, setup) -> tuple[Table, Check]:
         tolerance=f"the {100 * CONFIDENCE:g} % paired interval (Newcombe) of the difference contains 0 (contact times "
                   f"{ref_tc:g} s from salt_core's instantaneous impact, {setup.tc - ref_tc:g} s from the DEM's), "
                   f"with at most {100 * UNDECIDED_MAX:g} % of the reference scenes undecided",
-        passed=bool(n and lo <= 0.0 <= hi and n_undecided <= UNDECIDED_MAX * len(dem_run.reference)),
+        passed=(False if n_undecided > UNDECIDED_MAX * len(dem_run.reference) else difference_verdict(d, lo, hi)),
         detail=f"discordant entries: the reference DEM with salt_core only {cells[1]}, with the DEM at "
                f"{setup.tc:g} s only {cells[2]}; salt_core and the DEM at {setup.tc:g} s: {ana_dem}/{n}; "
                f"reference scenes undecided: {n_undecided}")
@@ -562,12 +563,13 @@ def analyse(section, setup, dem_run) -> Section:
                 f"{len(takeoffs)} entries with identical sequences that left the zone in both models."))
 
 
-    seq_lo = wilson_interval(same_seq, n)[1] if n else 0.0
     section.checks.append(Check(
         name="the sequence of bed spheres agrees in most entries",
         value=seq_text, tolerance=f">= {100 * AGREEMENT_TOLERANCE:.0f} % of the entries, the 95 % Wilson interval's "
-                                  f"lower end >= {100 * AGREEMENT_LOWER:.0f} %",
-        passed=n > 0 and p_seq >= AGREEMENT_TOLERANCE and seq_lo >= AGREEMENT_LOWER,
+                                  f"lower end >= {100 * AGREEMENT_LOWER:.0f} % (fails when its upper end is below "
+                                  f"{100 * AGREEMENT_TOLERANCE:.0f} %)",
+        passed=proportion_verdict(same_seq, n, AGREEMENT_TOLERANCE, AGREEMENT_LOWER),
+        needed=proportion_entries(same_seq, n, AGREEMENT_TOLERANCE, AGREEMENT_LOWER),
         detail=f"same first sphere: {prefix_texts[1]}; same outcome: {out_text}"))
     if dem_run.reference:
         table, check = _reference(comps, dem_run, setup)

@@ -45,8 +45,8 @@ import numpy as np
 
 from . import dem_runs
 from .sections import Check, Figure, Section, Table, Timer, figure_png
-from .stats import (CONFIDENCE, family_level, newcombe_interval, paired_cells, paired_newcombe_interval,
-                     wilson_interval)
+from .stats import (CONFIDENCE, difference_entries, difference_verdict, family_level, newcombe_interval,
+                    paired_cells, paired_newcombe_interval, wilson_interval)
 
 from salt_core import portable
 
@@ -552,7 +552,8 @@ def agreement_check(yp: YadePoint, family: int = 1) -> Check:
                   f"combining the two Wilson intervals with the entries' correlation) contains 0 and lies within "
                   f"±{DIFFERENCE_HALF_WIDTH:g} of the difference, with at least {_pct(DECIDED_MIN)} of the "
                   f"entries decided in both",
-        passed=bool(enough and d_lo <= 0.0 <= d_hi and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH),
+        passed=difference_verdict(d, d_lo, d_hi, DIFFERENCE_HALF_WIDTH) if enough else False,
+        needed=difference_entries(d, d_lo, d_hi, len(yp.yade_verdicts), DIFFERENCE_HALF_WIDTH),
         detail=f"discordant entries: salt_core stuck/YADE not {t[0, 1]}, YADE stuck/salt_core not {t[1, 0]}")
 
 
@@ -763,8 +764,9 @@ def _tc_sensitivity(setup: StickingSetup, u_star: float, u_c: float, yade_points
               f"{len(main_tc.yade_verdicts)} entries decided at both tc)",
         tolerance=f"the 95 % interval (Newcombe, paired) contains 0 and lies within ±{DIFFERENCE_HALF_WIDTH:g} of "
                   f"the difference, with at least {_pct(DECIDED_MIN)} of the entries decided at both tc",
-        passed=bool(n_tc >= max(1, math.ceil(DECIDED_MIN * len(main_tc.yade_verdicts))) and d_lo <= 0.0 <= d_hi
-                    and max(d - d_lo, d_hi - d) <= DIFFERENCE_HALF_WIDTH))
+        passed=(difference_verdict(d, d_lo, d_hi, DIFFERENCE_HALF_WIDTH)
+                if n_tc >= max(1, math.ceil(DECIDED_MIN * len(main_tc.yade_verdicts))) else False),
+        needed=difference_entries(d, d_lo, d_hi, len(main_tc.yade_verdicts), DIFFERENCE_HALF_WIDTH))
     rows = []
     for tc, yp in ((setup.tc, main_tc), (setup.tc_check, check_tc)):
         pa, py, (dd, lo, hi), n = agreement(yp)
@@ -967,8 +969,8 @@ def run(preset, workdir) -> Section:
         f"landings of saltation jumps stick with p = {_fmt_p(*later_above)} (pooled). Against the bed packing: "
         f"{onset_text}. YADE (ViscElMat, tc = {setup.tc:g} s, dt = tc/{setup.dt_fraction:g}) re-ran "
         f"{len(specs)} of these bed entries from zone entry at {len(yade_points)} u*; the two models' per-entry "
-        f"probabilities agree within the combined 95 % intervals at {sum(c.passed for c in agree)} of "
-        f"{len(agree)} u*; YADE left {len(undecided)} of {len(results)} scenes undecided ({undecided_text}).")
+        f"probabilities agree within the combined 95 % intervals at {sum(c.passed is True for c in agree)} of "
+        f"{len(agree)} u* (too few entries to tell at {sum(c.passed is None for c in agree)}); YADE left {len(undecided)} of {len(results)} scenes undecided ({undecided_text}).")
     section.parameters.update({
         "u* grid [m/s]": ", ".join(f"{u:.4f}" for u in grid),
         "u* added where p crosses 1/2 (sigma = d_b/3) [m/s]": ", ".join(f"{u:.4f}" for u in u_main

@@ -142,7 +142,7 @@ def compare_export(d: Path, out: Path) -> list:
     """Compare the export directory ``d`` with salt_core and write the sections as a report directory ``out``
     (``out/index.html``, ``out/sections/<part>.json`` and the figures); returns the report's PartResults."""
     from comparisons import rebound, sequences
-    from comparisons.report import PartResult, ReportResult, _write_index, _write_section
+    from comparisons.report import PartResult, ReportResult, _write_index, _write_section, part_state
     from comparisons.sections import Preset
 
     t0 = time.perf_counter()
@@ -157,7 +157,7 @@ def compare_export(d: Path, out: Path) -> list:
         section = make()
         section.summary = f"From the YADE run in {d}. " + section.summary + note
         section.timings["salt_core on the exported beds"] = run.timings["salt_core on the exported beds"]
-        parts.append(PartResult(section.key, section.title, "passed" if section.passed else "failed", section,
+        parts.append(PartResult(section.key, section.title, part_state(section), section,
                                 time.perf_counter() - t))
     sections_dir = Path(out) / "sections"
     sections_dir.mkdir(parents=True, exist_ok=True)

@@ -97,15 +97,20 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
         raise ValueError(f"`k` must be in [0, n] = [0, {n}] (got {k})")
     if n == 0:
         return math.nan, math.nan, math.nan
+    return wilson_bounds(k / n, n, c)
+
+
+def wilson_bounds(p: float, n: float, confidence: float = 0.95) -> tuple[float, float, float]:
+    """(p, lo, hi): :func:`wilson_interval` of a proportion ``p`` in [0, 1] observed on ``n`` > 0 items, neither
+    needing to be a count (the interval a larger sample with the same proportion would give)."""
     from scipy.special import ndtri
-    z = float(ndtri(0.5 * (1.0 + c)))
-    p = k / n
+    z = float(ndtri(0.5 * (1.0 + _check_confidence(confidence))))
     denom = 1.0 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1.0 - p) / n + z * z / (4.0 * n * n)) / denom
-    # exact ends at k = 0 and k = n (the formula gives them up to round-off)
-    lo = 0.0 if k == 0 else centre - half
-    hi = 1.0 if k == n else centre + half
+    # exact ends at p = 0 and p = 1 (the formula gives them up to round-off)
+    lo = 0.0 if p == 0.0 else centre - half
+    hi = 1.0 if p == 1.0 else centre + half
     return p, lo, hi
 
 

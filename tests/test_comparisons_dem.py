@@ -5,6 +5,7 @@ The ``yade``/``slow`` test runs both parts on the tiny preset with the real YADE
 """
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -341,8 +342,10 @@ def test_rebound_part_on_tiny_meets_its_tolerances(parts):
     sec = parts[0]
     assert sec.key == "rebound" and sec.figures and sec.tables
     slide = next(c for c in sec.checks if "sliding regime" in c.name)
-    assert slide.passed, (slide.value, slide.detail)
-    assert all(c.passed for c in sec.checks), [(c.name, c.value) for c in sec.checks]
+    # every sliding entry of tiny lies below the tolerance; fewer than 6 cannot decide the median
+    n_slide, exceed = (int(x) for x in re.search(r"over (\d+) entries \((\d+) at or above", slide.value).groups())
+    assert exceed == 0 and slide.passed is (True if n_slide >= 6 else None), (slide.value, slide.detail)
+    assert all(c.passed for c in sec.checks if c is not slide), [(c.name, c.value) for c in sec.checks]
     compared = sec.tables[0].rows
     assert sum(int(r[3]) for r in compared if r[1].startswith("Δ rebound angle")) >= 1
 
@@ -358,8 +361,9 @@ def test_sequences_part_on_tiny_reuses_the_run_and_lists_every_disagreement(part
 
     agree = next(c for c in sec.checks if c.name == "the sequence of bed spheres agrees in most entries")
     k, n = (int(v) for v in agree.value.split(" = ")[0].split("/"))
-    assert agree.passed == (n > 0 and k / n >= sequences.AGREEMENT_TOLERANCE
-                            and wilson_interval(k, n)[1] >= sequences.AGREEMENT_LOWER), agree.value
+    p_seq, lo, hi = wilson_interval(k, n)
+    assert agree.passed is (True if p_seq >= sequences.AGREEMENT_TOLERANCE and lo >= sequences.AGREEMENT_LOWER
+                            else False if hi < sequences.AGREEMENT_TOLERANCE else None), agree.value
     undecided = next(c for c in sec.checks if c.name == "DEM scenes that end undecided")
     k, n = (int(v) for v in undecided.value.split(" (")[0].split(" of "))
     assert n == 4 and undecided.passed == (k <= sequences.UNDECIDED_MAX * n), undecided.value

@@ -198,7 +198,7 @@ def test_tiny_preset_checks(tiny_section):
         assert any(n.startswith(start) for n in names), (start, names)
     for c in sec.checks:
         assert c.tolerance and c.value, c
-        assert isinstance(c.passed, bool)
+        assert c.passed in (True, False, None)
     agree = [c for c in sec.checks if c.name.startswith("salt_core vs YADE")]
     assert len(agree) == st.setup_for(Preset("tiny")).yade_points
     # on tiny's 6 entries per u* the interval cannot be narrow: each verdict must follow from its numbers, every
@@ -211,7 +211,10 @@ def test_tiny_preset_checks(tiny_section):
             c.value).groups())
         assert n_both == n == 6, c.value
         assert lo <= 0.0 <= hi, (c.value, c.detail)
-        assert c.passed == (max(d - lo, hi - d) <= st.DIFFERENCE_HALF_WIDTH)
+        # holding 0 it cannot fail; too wide it is undecided, with the entries that would narrow it enough
+        wide = max(d - lo, hi - d)
+        assert c.passed is (True if wide <= st.DIFFERENCE_HALF_WIDTH else None), c.value
+        assert c.passed or c.needed == max(7, math.ceil(6 * (wide / st.DIFFERENCE_HALF_WIDTH) ** 2)), c.needed
     # the Fig. 4 case sticks (the model's result at the defaults: most runs at the first landing)
     fig4 = next(c for c in sec.checks if c.name.startswith("Fig. 4 case"))
     assert fig4.passed, fig4.value
@@ -243,7 +246,9 @@ def test_tiny_preset_tc_sensitivity_row_follows_from_its_numbers(tiny_section):
     d, lo, hi, n_both, n = (float(x) for x in re.search(
         r"difference ([-+.\d]+), 95 % interval \[([-+.\d]+), ([-+.\d]+)\] \((\d+) of (\d+) entries", check.value).groups())
     enough = n_both >= math.ceil(st.DECIDED_MIN * n)
-    assert check.passed == (enough and lo <= 0.0 <= hi and max(d - lo, hi - d) <= st.DIFFERENCE_HALF_WIDTH)
+    expected = (False if not enough or not lo <= 0.0 <= hi
+                else True if max(d - lo, hi - d) <= st.DIFFERENCE_HALF_WIDTH else None)
+    assert check.passed is expected, check.value
     table = next(t for t in tiny_section.tables if t.title.startswith("YADE contact-time sensitivity"))
     assert [row[0] for row in table.rows] == [f"{setup.tc:g}", f"{setup.tc_check:g}",
                                               f"{setup.tc:g} against {setup.tc_check:g}"]

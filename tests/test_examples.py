@@ -60,3 +60,15 @@ def test_the_readme_yade_workflow_works_as_written(tmp_path):
         ana, dem = row[4].split("|")
         assert ana == dem, row
         assert float(row[-1]) < 0.05, row
+    # `saltation compare` on those 4 entries: where every entry agrees nothing fails, and what 4 entries cannot
+    # decide says so, with the entries that would
+    proc = subprocess.run([str(REPO / ".venv" / "bin" / "saltation"), "compare", out], cwd=REPO, capture_output=True,
+                          text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
+    verdicts = [line.split()[0] for line in proc.stdout.splitlines() if line.split()[:1] in (["PASS"], ["FAIL"],
+                                                                                            ["UNDECIDED"])]
+    assert "FAIL" not in verdicts and "UNDECIDED" in verdicts, proc.stdout
+    assert "the sequence of bed spheres agrees in most entries: 4/4 = 100 %" in proc.stdout
+    assert re.search(r"^UNDECIDED  the sequence of bed spheres agrees.*\n +about 22 entries would decide it", proc.stdout,
+                     re.M), proc.stdout
+    assert re.search(r"of \d+ checks \d+ pass, 0 fail, \d+ undecided", proc.stdout), proc.stdout

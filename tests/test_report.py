@@ -161,6 +161,40 @@ def test_only_passing_parts_pass(tmp_path):
     assert re.search(r'class="status pass"[^>]*>PASS — all 3 checks of 2 parts passed<', page)
 
 
+def run_epsilon(preset, workdir):
+    s = Section("epsilon", "Epsilon: too few entries to decide")
+    s.checks += [Check("rebound angle", "0.3° over 3 entries", "< 0.5°", None, detail="median", needed=6),
+                 Check("jumps counted", "10", "= 10", True)]
+    return s
+
+
+EPSILON = fake_part("epsilon", "Epsilon: too few entries to decide", run_epsilon)
+
+
+def test_an_undecided_check_is_neither_pass_nor_fail_and_says_what_would_decide_it(tmp_path):
+    lines = []
+    result = write_report(Preset("tiny"), tmp_path, parts=(ALPHA, EPSILON), progress=lines.append)
+    assert [p.state for p in result.parts] == ["passed", "undecided"]
+    assert (result.n_checks, result.n_passed, result.n_undecided) == (4, 3, 1) and not result.passed
+    assert "[2/2] epsilon: done in" in lines[-1] and lines[-1].endswith("1 of 2 checks passed, 1 undecided")
+    page = result.index.read_text()
+    status = re.search(r'<p class="status (\w+)" id="status">([^<]*)</p>', page)
+    assert status.group(1) == "undecided" and status.group(2).startswith("UNDECIDED — no check failed; 3 of 4 checks "
+                                                                          "passed, 1 undecided")
+    rows = Page(page).table("summary")[1:]
+    assert rows[2] == ("undecided", ["epsilon", "rebound angle", "0.3° over 3 entries", "< 0.5°", "UNDECIDED"])
+    assert "median; undecided: about 6 entries would decide it at the observed proportion or spread" in page
+    summary = json.loads((tmp_path / "report.json").read_text())
+    assert (summary["n_checks"], summary["n_passed"], summary["n_undecided"]) == (4, 3, 1)
+    section = json.loads((tmp_path / "sections" / "epsilon.json").read_text())
+    assert section["state"] == "undecided" and section["checks"][0]["passed"] is None
+    assert section["checks"][0]["needed"] == 6
+    # an undecided part ran to its end: --resume keeps it
+    again = write_report(Preset("tiny"), tmp_path, parts=(ALPHA, EPSILON), progress=lines.append, resume=True)
+    assert [p.state for p in again.parts] == ["passed", "undecided"] and "kept from the earlier run" in lines[-1]
+    assert again.parts[1].checks[0].verdict == "undecided"
+
+
 def test_every_check_is_in_the_summary_with_tolerance_and_verdict(mixed):
     result, page, _ = mixed
     rows = Page(page).table("summary")
@@ -433,20 +467,24 @@ def test_the_whole_report_with_the_real_parts(tmp_path):
     assert result.environment["YADE"].startswith("2023.02")
     # the analytic contact model against the DEM: the acceptance metrics hold on the tiny preset too
     checks = {(p.key, c.name): c for p in result.parts for c in p.checks}
-    for key, name in (("rebound", "median |Δ rebound angle (x–y plane)|, sliding regime"),
-                      ("sequences", "every disagreement is listed with a cause")):
-        assert checks[(key, name)].passed, (key, checks[(key, name)].value)
+    assert checks[("sequences", "every disagreement is listed with a cause")].passed
+    # tiny's few sliding entries all lie below the tolerance, but fewer than 6 leave the median's 95 % interval
+    # unbounded: undecided, and 6 entries with none above would decide it
+    slide = checks[("rebound", "median |Δ rebound angle (x–y plane)|, sliding regime")]
+    n_slide, exceed = (int(x) for x in re.search(r"over (\d+) entries \((\d+) at or above", slide.value).groups())
+    assert exceed == 0 and slide.passed is (True if n_slide >= 6 else None) and slide.needed == max(6, n_slide + 1)
     # (the agreement of the sequences, on tiny's 4 entries a coin toss, is held to its tolerance on quick and full;
-    # here it must judge the fraction it states)
-    import re
-
+    # here it must judge the fraction it states: a pass needs the Wilson interval's lower end at its bound, a fail
+    # its upper end below the tolerance)
     from salt_core.analysis import wilson_interval
 
     agree = checks[("sequences", "the sequence of bed spheres agrees in most entries")]
     k, n = (int(v) for v in agree.value.split(" = ")[0].split("/"))
-    assert agree.passed == (n > 0 and k / n >= sequences.AGREEMENT_TOLERANCE
-                            and wilson_interval(k, n)[1] >= sequences.AGREEMENT_LOWER), agree.value
-    # the sticking agreement at 6 entries per u*: its interval holds 0, and it cannot be narrow enough to pass
+    p_seq, lo, hi = wilson_interval(k, n)
+    expected = (True if p_seq >= sequences.AGREEMENT_TOLERANCE and lo >= sequences.AGREEMENT_LOWER
+                else False if hi < sequences.AGREEMENT_TOLERANCE else None)
+    assert agree.passed is expected, agree.value
+    # the sticking agreement at 6 entries per u*: its interval holds 0, and it cannot be narrow enough to decide
     from comparisons import sticking
 
     agreement = [c for (key, name), c in checks.items() if key == "sticking" and "vs YADE" in name]
@@ -455,4 +493,5 @@ def test_the_whole_report_with_the_real_parts(tmp_path):
         d, lo, hi = (float(x) for x in re.search(
             r"difference ([-+.\d]+), [.\d]+ % interval \[([-+.\d]+), ([-+.\d]+)\]", c.value).groups())
         assert lo <= 0.0 <= hi, c.value
-        assert not c.passed and max(d - lo, hi - d) > sticking.DIFFERENCE_HALF_WIDTH, c.value
+        assert c.passed is None and max(d - lo, hi - d) > sticking.DIFFERENCE_HALF_WIDTH, c.value
+        assert c.needed > 6, (c.value, c.needed)

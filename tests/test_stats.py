@@ -143,3 +143,58 @@ def test_one_confidence_in_the_validation_layer():
     root = Path(stats.__file__).parent
     defined = [p.name for p in sorted(root.glob("*.py")) if "\nCONFIDENCE = " in p.read_text()]
     assert defined == ["stats.py"]
+
+
+# -- three-valued verdicts ----------------------------------------------------------------------------------------
+
+def test_a_proportion_passes_fails_or_waits_for_its_interval():
+    # 4 of 4 agree: the point estimate passes, but Wilson's lower end (51 %) is below 85 %: undecided, and 22 of 22
+    # is the first sample whose lower end reaches 85 %
+    assert stats.proportion_verdict(4, 4, 0.9, 0.85) is None
+    assert stats.wilson_interval(21, 21)[1] < 0.85 <= stats.wilson_interval(22, 22)[1]
+    assert stats.proportion_entries(4, 4, 0.9, 0.85) == 22
+    assert stats.proportion_verdict(22, 22, 0.9, 0.85) is True
+    # 1 of 4: the upper end (78 %) is below 90 %: that sample already says the models part
+    assert stats.wilson_interval(1, 4)[2] < 0.9 and stats.proportion_verdict(1, 4, 0.9, 0.85) is False
+    assert stats.proportion_verdict(0, 0, 0.9, 0.85) is None and stats.proportion_entries(0, 0, 0.9, 0.85) is None
+
+
+@pytest.mark.parametrize("k,n", [(3, 4), (9, 10), (18, 20), (50, 60), (2, 3)])
+def test_the_entries_that_decide_a_proportion_are_the_fewest(k, n):
+    m = stats.proportion_entries(k, n, 0.9, 0.85)
+    # the proportion held at k/n, the sample grown: the first size at which the interval decides
+    at = lambda size: stats._proportion_verdict(k / n, size, 0.9, 0.85, stats.CONFIDENCE)   # noqa: E731
+    assert at(m) is not None and all(at(size) is None for size in range(n + 1, m))
+    assert at(m) is (True if k / n >= 0.9 else False)
+
+
+def test_a_difference_fails_outside_zero_and_waits_when_too_wide():
+    assert stats.difference_verdict(0.0, -0.49, 0.49, 0.15) is None
+    assert stats.difference_verdict(0.05, -0.05, 0.15, 0.15) is True
+    assert stats.difference_verdict(0.3, 0.01, 0.6, 0.15) is False
+    assert stats.difference_verdict(0.0, -0.01, 0.01) is True and stats.difference_verdict(0.1, 0.02, 0.2) is False
+    assert stats.difference_verdict(math.nan, math.nan, math.nan) is None
+    # the half-width shrinks as 1/sqrt(n): 4 entries at ±0.49 need 4 (0.49/0.15)^2 = 42.7 -> 43
+    assert stats.difference_entries(0.0, -0.49, 0.49, 4, 0.15) == 43
+    assert stats.difference_entries(math.nan, math.nan, math.nan, 0, 0.15) is None
+
+
+@pytest.mark.parametrize("n", [1, 5, 6, 9, 20, 57])
+def test_the_median_verdict_is_the_median_intervals(n):
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        values = rng.exponential(0.4, n)
+        limit = 0.5
+        median, lo, hi, _ = stats.median_interval(values)
+        exceed = int(np.sum(values >= limit))
+        expected = None if not np.isfinite(hi) else True if hi < limit else False if lo >= limit else None
+        assert stats.median_below_verdict(exceed, n) is expected, (values, lo, hi)
+
+
+def test_fewer_than_six_values_cannot_place_a_median():
+    # at 95 % the distribution-free interval needs 6 values: P(all 6 on one side) = 2 / 64 < 5 %
+    assert [stats.median_below_verdict(0, n) for n in range(1, 7)] == [None] * 5 + [True]
+    assert stats.median_below_entries(0, 1) == 6 and stats.median_below_entries(1, 1) == 6
+    assert stats.median_below_verdict(6, 6) is False
+    # half the values above the limit never decides
+    assert stats.median_below_entries(5, 10) is None
