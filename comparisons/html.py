@@ -174,7 +174,8 @@ def _seconds(value) -> str:
 def _part_section(number: int, part, complete: bool) -> str:
     out = [f'<section id="{_anchor(part.key)}"><h2>{number}. {escape(part.title)} {_badge(part.state)}</h2>',
            f'<p class="note">part <code>{escape(part.key)}</code>'
-           + (f"; wall time {part.wall_time:.1f} s" if part.wall_time is not None else "") + "</p>"]
+           + (f"; wall time {part.wall_time:.1f} s" if part.wall_time is not None else "")
+           + (f"; its tasks ran on {escape(part.executor)}" if part.executor else "") + "</p>"]
     section = part.section
     if section is None:
         why = "not run yet (the report is still running)" if not complete else "not run"

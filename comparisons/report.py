@@ -65,6 +65,7 @@ class PartResult:
     state: str = "pending"
     section: Section | None = None
     wall_time: float | None = None
+    executor: str = ""          # where its tasks ran (salt_core ensembles and YADE scenes)
 
     @property
     def checks(self) -> list:
@@ -245,7 +246,7 @@ def _write_section(sections_dir: Path, part: PartResult) -> None:
         write_atomically(sections_dir / name, fig.png)
         names.append(name)
     data = section_to_dict(part.section, names)
-    data.update(state=part.state, wall_time=part.wall_time)
+    data.update(state=part.state, wall_time=part.wall_time, executor=part.executor)
     write_atomically(sections_dir / f"{part.key}.json", json.dumps(data, indent=1, default=_jsonable))
 
 
@@ -257,6 +258,7 @@ def _write_index(result: ReportResult) -> None:
                "n_undecided": result.n_undecided,
                "parts": [{"key": p.key, "title": p.title, "state": p.state, "wall_time": p.wall_time,
                           "n_checks": p.n_checks, "n_passed": p.n_passed, "n_undecided": p.n_undecided,
+                          "executor": p.executor,
                           "error": p.section.error if p.section is not None else ""} for p in result.parts]}
     write_atomically(result.out / "report.json", json.dumps(summary, indent=1, default=_jsonable))
 
@@ -353,7 +355,8 @@ def _finished_part(sections_dir: Path, key: str) -> PartResult | None:
         section = section_from_dict(data, sections_dir)
     except (OSError, ValueError, KeyError, TypeError):   # missing, half-written by hand, or a figure is gone
         return None
-    return PartResult(key, section.title, state=data["state"], section=section, wall_time=data.get("wall_time"))
+    return PartResult(key, section.title, state=data["state"], section=section, wall_time=data.get("wall_time"),
+                      executor=data.get("executor", ""))
 
 
 def _check_resumable(out: Path, preset: Preset) -> None:
@@ -419,7 +422,7 @@ def write_report(preset: Preset, out: Path, parts=PARTS, progress=print, *, resu
     result = ReportResult(out=out, preset=preset, parts=[PartResult(k, k) for k in keys],
                           environment=collect_environment(preset))
     if executor is not None:
-        result.environment["ensembles on"] = executor.name
+        result.environment["tasks on"] = executor.name
     progress(f"report: preset {preset.name}, seed {preset.seed}, {preset.processes} processes, {len(keys)} parts; "
              f"YADE {result.environment['YADE']}; writing {result.index}")
 
@@ -429,6 +432,8 @@ def write_report(preset: Preset, out: Path, parts=PARTS, progress=print, *, resu
         _write_index(result)
 
     from salt_core.ensemble import use_executor
+    where = (executor.name if executor is not None
+             else f"this machine ({preset.processes} YADE processes, a pool of {preset.processes} local processes)")
     update()
     for i, (entry, part) in enumerate(zip(entries, result.parts), start=1):
         kept = _finished_part(sections_dir, part.key) if resume else None
@@ -438,6 +443,7 @@ def write_report(preset: Preset, out: Path, parts=PARTS, progress=print, *, resu
             update()
             continue
         progress(f"[{i}/{len(keys)}] {part.key}: started")
+        part.executor = where
         try:
             with use_executor(executor):
                 _run_part(part, entry, preset, workdir)

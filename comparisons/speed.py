@@ -320,7 +320,7 @@ def yade_timing(impacts, wp_specs, workdir):
     warm = dataclasses.replace(impacts[0], name="warm-up")
     t0 = time.perf_counter()
     results = run_scenes([warm] + list(impacts) + list(wp_specs), workdir, processes=1, timeout=120.0,
-                         reuse=False)   # timed: never read from the scene cache
+                         reuse=False, local=True)   # timed here: never read from the cache, never sent elsewhere
     wall = time.perf_counter() - t0
     return results[1:], max(0.0, wall - sum(r.wall_time for r in results)), wall
 

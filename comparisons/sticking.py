@@ -34,6 +34,7 @@ then scatters by about ±0.01), the full preset dt = tc/50, the tiny one (tests)
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 from concurrent.futures import ThreadPoolExecutor
@@ -593,6 +594,7 @@ def _yade_specs(params, u_stars, grid_index, setup: StickingSetup, seed_sequence
     Returns (specs, entries per u*); the specs are interleaved across u* (first entry of every u*, then the second,
     ...), so that a run cut short holds every u* alike.
     """
+    from salt_core.ensemble import current_executor
     from salt_core.saltation import bed_entries
 
     from .executors import ProcessExecutor, SerialExecutor
@@ -608,7 +610,9 @@ def _yade_specs(params, u_stars, grid_index, setup: StickingSetup, seed_sequence
     tasks = [(dem, p, e, m, _scene_name(gi, e)) for gi, p, dem, found, margins in points
              for e, m in zip(found, margins)]
     made = [None] * len(tasks)
-    with (ProcessExecutor(processes) if processes > 1 and len(tasks) > 1 else SerialExecutor()) as executor:
+    with contextlib.ExitStack() as stack:
+        executor = current_executor() or stack.enter_context(
+            ProcessExecutor(processes) if processes > 1 and len(tasks) > 1 else SerialExecutor())
         for k, (state, value) in executor.map_unordered(_bed_pair, tasks):
             if state != "ok":
                 raise RuntimeError(f"exporting the bed of scene {tasks[k][-1]}: {value}")

@@ -96,6 +96,11 @@ def _run_chunk_task(task):
     return _run_chunk(*task)
 
 
+def current_executor():
+    """The executor of the enclosing :func:`use_executor` block, or None."""
+    return _default_executor
+
+
 def run_ensembles(params_list, seeds, processes: int = 1, discard: int = DISCARD_JUMPS,
                   timings: dict | None = None, executor=None) -> list[list[RunSummary]]:
     """Run every parameter set with every seed: ``result[i][k]`` is run ``k`` of ``params_list[i]``.

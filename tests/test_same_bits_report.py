@@ -22,8 +22,8 @@ TIMED_CHECKS = ("salt_core faster than solve_ivp", "salt_core against solve_ivp:
                 "salt_core per bed entry against YADE per entry")
 
 
-def report(out, env):
-    cmd = [sys.executable, "-m", "comparisons.cli", "report", "--preset", "tiny", "--out", str(out)]
+def report(out, env, *options):
+    cmd = [sys.executable, "-m", "comparisons.cli", "report", "--preset", "tiny", "--out", str(out), *options]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=1800)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return {path.stem: json.loads(path.read_text()) for path in sorted((out / "sections").glob("*.json"))}
@@ -55,3 +55,27 @@ def test_the_tiny_reports_numbers_do_not_depend_on_the_cpus_vector_set(tmp_path)
                                              "sticking"]
     for key in here:
         assert numbers(here[key]) == numbers(there[key]), key
+
+
+@pytest.mark.yade
+@pytest.mark.slow
+def test_the_tiny_report_on_a_local_dask_cluster_gives_the_local_tables(tmp_path):
+    """Every task on the executor: the YADE scenes, the bed exports and the salt_core ensembles go to the Dask
+    workers, and the tables and checks are those of the local run, value for value."""
+    pytest.importorskip("distributed")
+    from yade_scenes.runner import find_yade
+    find_yade()
+    parts = ("--parts", "rebound,sequences,sticking,beds")
+    here = report(tmp_path / "here", dict(os.environ), *parts)
+    there = report(tmp_path / "dask", dict(os.environ), *parts, "--dask-workers", "2")
+    assert sorted(here) == sorted(there) == ["beds", "rebound", "sequences", "sticking"]
+    for key in here:
+        assert numbers(here[key]) == numbers(there[key]), key
+        assert here[key]["executor"].startswith("this machine")
+        assert there[key]["executor"] == "local Dask cluster of 2 workers"
+    # the scenes ran on the workers: the local runner's progress logs are only in the local run's directory
+    assert list((tmp_path / "here" / "work").rglob("progress-*.jsonl"))
+    assert not list((tmp_path / "dask" / "work").rglob("progress-*.jsonl"))
+    assert list((tmp_path / "dask" / "work").rglob("scenes/*.json"))       # and their cache is on this side
+    page = (tmp_path / "dask" / "index.html").read_text()
+    assert "its tasks ran on local Dask cluster of 2 workers" in page

@@ -35,7 +35,7 @@ from pathlib import Path
 from .spec import FORMAT, UNITS, write_json
 
 __all__ = ["SceneResult", "YadeNotFoundError", "find_yade", "launch_command", "clean_environment", "run_scenes",
-           "scene_key", "write_results", "read_results", "SCRIPT", "SCENE_CACHE"]
+           "scene_key", "run_scene_task", "write_results", "read_results", "SCRIPT", "SCENE_CACHE"]
 
 SCRIPT = Path(__file__).with_name("scene_script.py")
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -153,12 +153,17 @@ def _code_digest(script) -> str:
     return h.hexdigest()
 
 
-def scene_key(spec, yade: str, script=SCRIPT, legacy: bool = False) -> str:
+def scene_key(spec, yade: str | None, script=SCRIPT, legacy: bool = False) -> str:
     """The cache key of ``spec``'s result: a digest of the spec (every field, its name too), the code, the scene
-    script, the launch and the YADE executable (its path, size and modification time)."""
-    st = os.stat(yade)
+    script, the launch and the YADE executable (its path, size and modification time; None: this machine has no
+    YADE, the scenes run on an executor's workers, whose YADE the key cannot see)."""
+    if yade is None:
+        identity = ["the executor's workers"]
+    else:
+        st = os.stat(yade)
+        identity = [os.path.realpath(yade), st.st_size, st.st_mtime_ns]
     doc = {"format": SCENE_CACHE_FORMAT, "spec": spec.to_json(), "code": _code_digest(str(script)),
-           "legacy": bool(legacy), "yade": [os.path.realpath(yade), st.st_size, st.st_mtime_ns]}
+           "legacy": bool(legacy), "yade": identity}
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
@@ -319,6 +324,8 @@ class _Yade:
 
     def send(self, slot: int, spec) -> None:
         """Give the process (launched if there is none) its next scene; :meth:`wait` for its result."""
+        if self.proc is not None and self.proc.poll() is not None:   # died between scenes (its thread ended)
+            self._end(kill=False)
         self.fresh = self.proc is None or not self.queue_fed
         if self.fresh:
             self._launch(spec)
@@ -357,7 +364,8 @@ class _Yade:
 
 
 def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, yade: str | None = None,
-               script=SCRIPT, legacy_launch: bool = False, reuse: bool = True, follow=None):
+               script=SCRIPT, legacy_launch: bool = False, reuse: bool = True, follow=None, executor=None,
+               local: bool = False):
     """Run ``specs`` (SceneSpec) in up to ``processes`` YADE processes; returns a SceneResult per spec, in order.
 
     Each process takes the next scene of one queue when it has ended the last, so a process is never idle while
@@ -373,6 +381,12 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
     Raises YadeNotFoundError when YADE is missing; a scene that fails does not raise.
     ``script`` and ``legacy_launch`` (``yade -n -x script``, with YADE's servers) are for benchmarks of other
     scene scripts.
+
+    ``executor`` (a ``comparisons.executors.Executor``; default: the one of
+    :func:`salt_core.ensemble.use_executor`, if any) runs each scene as one task on its workers instead of the
+    local processes (:func:`run_scene_task`); the cache stays on this side, so a worker needs no shared files,
+    and a worker without YADE fails its scenes with one line while the others go on. ``local`` keeps the scenes
+    in local processes whatever the executor (timings of this machine).
     """
     specs = list(specs)
     names = [s.name for s in specs]
@@ -380,6 +394,11 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
         raise ValueError("scene names in a batch must be unique")
     if processes < 1:
         raise ValueError(f"`processes` must be >= 1 (got {processes})")
+    if executor is None and not local and Path(script) == SCRIPT and not legacy_launch:
+        from salt_core.ensemble import current_executor
+        executor = current_executor()
+    if executor is not None:
+        return _run_on_executor(specs, workdir, executor, timeout=timeout, yade=yade, reuse=reuse, follow=follow)
     exe = find_yade(yade)
     # absolute: YADE runs with the work directory as its cwd, where a relative path would point elsewhere
     workdir = Path(workdir).resolve()
@@ -448,6 +467,85 @@ def run_scenes(specs, workdir, *, processes: int = 2, timeout: float = 120.0, ya
     return [SceneResult.from_record(records.get(i, {"status": "failed", "message": "no result recorded",
                                                      "name": spec.name, "index": i}))
             for i, spec in enumerate(specs)]
+
+
+def _run_on_executor(specs, workdir, executor, *, timeout, yade, reuse, follow):
+    """:func:`run_scenes` with one executor task per scene. The scenes run in rounds: the given ones, then the
+    follow-ups their results asked for, and so on (each chain of follow-ups is a function of its results only, so
+    the records are those of the local runner)."""
+    try:
+        exe = find_yade(yade)
+    except YadeNotFoundError:
+        exe = None                  # the workers may have it: each says so for itself
+    cache = Path(workdir).resolve() / SCENE_CACHE
+    cache.mkdir(parents=True, exist_ok=True)
+    records = {}
+    current = list(enumerate(specs))        # (spec index, spec) of this round
+    while current:
+        keys = [scene_key(spec, exe) for _, spec in current]
+        found = [_cached(cache / f"{key}.json", key) if reuse else None for key in keys]
+        todo = [j for j, rec in enumerate(found) if rec is None]
+        tasks = [(current[j][1], yade, timeout) for j in todo]
+        following = []
+        finished = [(j, rec) for j, rec in enumerate(found) if rec is not None]
+        for t, (state, value) in executor.map_unordered(run_scene_task, tasks):
+            j = todo[t]
+            rec = value if state == "ok" else {"status": "failed", "message": f"the task failed: {value}"}
+            if rec.get("status") != "failed":
+                _store(cache / f"{keys[j]}.json", keys[j], rec)
+            finished.append((j, rec))
+        for j, rec in sorted(finished, key=lambda item: item[0]):
+            k, spec = current[j]
+            records[k] = {**rec, "name": spec.name, "index": k}
+            follow_up = follow(k, SceneResult.from_record(records[k])) if follow and rec.get("status") != "failed" \
+                else None
+            if follow_up is not None:
+                following.append((k, follow_up))
+        current = following
+    return [SceneResult.from_record(records[i]) for i in range(len(specs))]
+
+
+_WORKER_PROCESSES = {}      # (executable, timeout, thread) -> _Yade of this worker process
+_WORKER_LOCK = threading.Lock()
+
+
+def run_scene_task(task) -> dict:
+    """Run one scene where an executor put it: ``task`` = (SceneSpec, YADE executable or None, timeout [s]).
+    Returns the scene's record. Each worker thread keeps one YADE process for the scenes it is given (YADE's start
+    costs a second or two), in a temporary directory of its own; a worker without YADE returns a failed record
+    saying so."""
+    import socket
+    import tempfile
+
+    spec, yade, timeout = task
+    where = f"{socket.gethostname()} (process {os.getpid()})"
+    try:
+        exe = find_yade(yade)
+    except YadeNotFoundError as exc:
+        return {"status": "failed", "message": f"on {where}: {exc}"}
+    slot = (exe, float(timeout), threading.get_ident())
+    with _WORKER_LOCK:
+        process = _WORKER_PROCESSES.get(slot)
+        if process is None:
+            if not _WORKER_PROCESSES:
+                import atexit
+                atexit.register(_close_worker_processes)
+            workdir = Path(tempfile.mkdtemp(prefix="saltation-yade-"))
+            process = _WORKER_PROCESSES[slot] = _Yade(exe, SCRIPT, False, workdir, f"t{len(_WORKER_PROCESSES)}",
+                                                      float(timeout))
+    process.send(0, spec)
+    rec, _ = process.wait()
+    if rec.get("status") == "failed":
+        rec = {**rec, "message": f"on {where}: {rec.get('message', '')}"}
+    return rec
+
+
+def _close_worker_processes() -> None:
+    with _WORKER_LOCK:
+        for process in _WORKER_PROCESSES.values():
+            process.close()
+            shutil.rmtree(process.workdir, ignore_errors=True)
+        _WORKER_PROCESSES.clear()
 
 
 def write_results(results, path) -> None:
