@@ -22,8 +22,9 @@ import math
 import numpy as np
 
 from comparisons.literature import MAX_FAILED, fmt_interval, point_statistics
-from salt_core.ensemble import DISCARD_JUMPS, run_ensembles, summarize_run
-from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
+from salt_core.ensemble import DISCARD_JUMPS, RunSummary, summarize_run
+from comparisons.protocol import Part, Task
+from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png, part_seed_sequence
 from comparisons.stats import CONFIDENCE, mean_interval, welch
 
 KEY = "beds"
@@ -149,17 +150,64 @@ def _draw_tornado(base_stats, sens):
     return figure_png(fig)
 
 
-def run(preset, workdir) -> Section:
+@dataclasses.dataclass(frozen=True)
+class BedsSetup:
+    """The part's sizes: ``n_runs`` runs of ``max_jumps`` jumps per condition, the first ``n_repeat`` base runs run
+    again; ``chunk`` runs per task; the report's ``seed`` and ``processes``."""
+    seed: int
+    n_runs: int
+    max_jumps: int
+    n_repeat: int
+    chunk: int
+    processes: int
+
+
+class BedsPart(Part):
     """The 'beds' part of the report (see the module docstring)."""
-    section = Section(key=KEY, title=TITLE)
-    n_runs = preset.pick(tiny=8, quick=250, full=800)
-    max_jumps = preset.pick(tiny=15, quick=40, full=100)
-    conds = conditions(max_jumps)
-    seeds = preset.seed_sequence(KEY).spawn(n_runs)
-    ensembles = run_ensembles([p for _, _, p in conds], seeds, preset.processes, timings=section.timings)
-    n_repeat = preset.pick(tiny=3, quick=10, full=20)
-    with Timer(section.timings, "reproducibility re-run"):
-        repeat = [summarize_run(conds[0][2], s) for s in seeds[:n_repeat]]
+    KEY, TITLE = KEY, TITLE
+
+    def setup(self, preset) -> BedsSetup:
+        return BedsSetup(seed=preset.seed, n_runs=preset.pick(tiny=8, quick=250, full=800),
+                         max_jumps=preset.pick(tiny=15, quick=40, full=100), n_repeat=preset.pick(tiny=3, quick=10,
+                                                                                                  full=20),
+                         chunk=preset.pick(tiny=4, quick=25, full=50), processes=preset.processes)
+
+    def plan(self, setup: BedsSetup, done) -> list:
+        """One task per chunk of runs of each condition, and the reproducibility re-run of the first base runs."""
+        tasks = [Task(f"c{i:02d}-{k0:04d}", ("runs", setup, i, k0, min(k0 + setup.chunk, setup.n_runs)))
+                 for i in range(len(conditions(setup.max_jumps))) for k0 in range(0, setup.n_runs, setup.chunk)]
+        return tasks + [Task("repeat", ("runs", setup, 0, 0, setup.n_repeat))]
+
+    @staticmethod
+    def compute(args) -> list:
+        """The RunSummaries (as dicts) of runs k0 <= k < k1 of condition i."""
+        _, setup, i, k0, k1 = args
+        params = conditions(setup.max_jumps)[i][2]
+        seeds = part_seed_sequence(setup.seed, KEY).spawn(setup.n_runs)[k0:k1]
+        return [dataclasses.asdict(summarize_run(params, seed)) for seed in seeds]
+
+    def analyse(self, setup: BedsSetup, results, needs) -> Section:
+        section = Section(key=KEY, title=TITLE)
+        conds = conditions(setup.max_jumps)
+        chunks = range(0, setup.n_runs, setup.chunk)
+        ensembles = [[RunSummary(**r) for k0 in chunks for r in results[f"c{i:02d}-{k0:04d}"]]
+                     for i in range(len(conds))]
+        repeat = [RunSummary(**r) for r in results["repeat"]]
+        return _analyse(section, setup, conds, ensembles, repeat)
+
+
+PART = BedsPart()
+
+
+def run(preset, workdir) -> Section:
+    """The part run on its own, all its tasks in this process or the preset's local processes (as the report
+    would, without an executor)."""
+    from .protocol import run_part
+    return run_part(PART, preset, workdir)
+
+
+def _analyse(section, setup, conds, ensembles, repeat) -> Section:
+    n_runs, max_jumps, n_repeat = setup.n_runs, setup.max_jumps, setup.n_repeat
     stats = [point_statistics(runs) for runs in ensembles]
     hexa, cubic = ensembles[0], ensembles[1]
 
@@ -235,8 +283,8 @@ def run(preset, workdir) -> Section:
         **{f"{label} (base; low / high)": f"{_level(getattr(getattr(base, sec), name))}; {_level(low)} / "
                                             f"{_level(high)}"
            for label, sec, name, low, high in SENSITIVITY},
-        "processes": preset.processes}
-    ss = preset.seed_sequence(KEY)
+        "processes": setup.processes}
+    ss = part_seed_sequence(setup.seed, KEY)
     section.seeds = {"runs": f"SeedSequence(entropy={ss.entropy}); child k of spawn({n_runs}) seeds run k of every "
                              "condition"}
     return section

@@ -266,8 +266,11 @@ def _write_index(result: ReportResult) -> None:
 # -- running the parts --------------------------------------------------------------------------------------------
 
 def _provisional_key(part) -> str:
-    """The key of a part before it is imported: its module's KEY, else the last component of its name."""
+    """The key of a part before it is imported: its module's KEY (or its PART's), else the last component of its
+    name."""
     if isinstance(part, ModuleType):
+        if getattr(part, "PART", None) is not None:
+            return str(part.PART.KEY)
         return str(getattr(part, "KEY", part.__name__.rsplit(".", 1)[-1]))
     if isinstance(part, str) and part:
         return part.rsplit(".", 1)[-1]
@@ -303,15 +306,24 @@ def _traceback_tail() -> str:
     return "\n".join(lines)
 
 
-def _run_part(part, entry, preset: Preset, workdir: Path) -> None:
-    """Import and run one part, filling ``part`` (state, section, wall time); errors become an error section."""
+def _run_part(part, entry, preset: Preset, workdir: Path, executor=None, finished=None) -> None:
+    """Import and run one part, filling ``part`` (state, section, wall time); errors become an error section.
+    A module with ``PART`` (a :class:`comparisons.protocol.Part`) runs through :func:`comparisons.protocol.run_part`
+    on ``executor`` with the Sections of its NEEDS from ``finished`` (key -> PartResult); a module with ``run``
+    is called as ``run(preset, workdir)``."""
     t0 = time.perf_counter()
     try:
         module = _import_part(entry)
-        part.key, part.title = str(module.KEY), str(module.TITLE)
+        protocol_part = getattr(module, "PART", None)
+        owner = protocol_part if protocol_part is not None else module
+        part.key, part.title = str(owner.KEY), str(owner.TITLE)
         part_dir = workdir / part.key
         part_dir.mkdir(parents=True, exist_ok=True)
-        section = module.run(preset, part_dir)
+        if protocol_part is not None:
+            from .protocol import run_part
+            section = run_part(protocol_part, preset, part_dir, executor, _needed(protocol_part, finished or {}))
+        else:
+            section = module.run(preset, part_dir)
         _validate(section, module.__name__)
     except KeyboardInterrupt:
         part.state, part.wall_time = "interrupted", time.perf_counter() - t0
@@ -324,6 +336,19 @@ def _run_part(part, entry, preset: Preset, workdir: Path) -> None:
         part.section = section
         part.state = part_state(section)
     part.wall_time = time.perf_counter() - t0
+
+
+def _needed(protocol_part, finished: dict) -> dict:
+    """key -> Section of each part ``protocol_part`` NEEDS; ValueError naming one that did not run to its end."""
+    needs = {}
+    for key in protocol_part.NEEDS:
+        done = finished.get(key)
+        if done is None or done.state not in FINISHED_STATES:
+            state = "was not run before it" if done is None else f"ended {done.state}"
+            raise ValueError(f"part {protocol_part.KEY!r} needs part {key!r}, which {state}; run both "
+                             f"(`--parts {key},{protocol_part.KEY}`)")
+        needs[key] = done.section
+    return needs
 
 
 def _describe(part: PartResult) -> str:
@@ -446,7 +471,7 @@ def write_report(preset: Preset, out: Path, parts=PARTS, progress=print, *, resu
         part.executor = where
         try:
             with use_executor(executor):
-                _run_part(part, entry, preset, workdir)
+                _run_part(part, entry, preset, workdir, executor, {p.key: p for p in result.parts[:i - 1]})
         except KeyboardInterrupt:
             progress(f"[{i}/{len(keys)}] {part.key}: interrupted after {part.wall_time:.1f} s")
             update()
@@ -502,7 +527,24 @@ def parts_argument(text):
     if not names or any(n not in keys for n in names):
         raise argparse.ArgumentTypeError(f"`--parts` must be a comma-separated list of {', '.join(keys)} "
                                          f"(got {text!r})")
-    return tuple(part for part, key in zip(PARTS, keys) if key in names)
+    return tuple(part for part, key in zip(PARTS, keys) if key in with_needs(names))
+
+
+def with_needs(names) -> set:
+    """``names`` and every part their protocol parts NEED, and what those need (keys of :data:`PARTS`)."""
+    chosen, todo = set(), list(names)
+    while todo:
+        key = todo.pop()
+        if key in chosen:
+            continue
+        chosen.add(key)
+        entry = next((p for p in PARTS if _provisional_key(p) == key), None)
+        try:
+            module = _import_part(entry) if entry is not None else None
+        except Exception:   # noqa: BLE001 - a part that cannot be imported fails when it runs, with its traceback
+            module = None
+        todo += list(getattr(getattr(module, "PART", None), "NEEDS", ()))
+    return chosen
 
 
 def report_command(args) -> int:

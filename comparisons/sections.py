@@ -41,13 +41,18 @@ class Preset:
 
     def seed_sequence(self, key: str) -> np.random.SeedSequence:
         """One independent, reproducible stream per report part (does not depend on which parts run)."""
-        return np.random.SeedSequence([self.seed, zlib.crc32(key.encode())])
+        return part_seed_sequence(self.seed, key)
 
     def rng(self, key: str) -> np.random.Generator:
         return np.random.default_rng(self.seed_sequence(key))
 
 
 PRESET_NAMES = ("tiny", "quick", "full")
+
+
+def part_seed_sequence(seed: int, key: str) -> np.random.SeedSequence:
+    """The stream of report part ``key`` under the report's root ``seed`` (:meth:`Preset.seed_sequence`)."""
+    return np.random.SeedSequence([seed, zlib.crc32(key.encode())])
 
 
 @dataclass

@@ -114,3 +114,123 @@ def test_without_a_jump_the_same_fall_has_no_break_event(toy_package):
     loop's."""
     out = _run(toy_package, "yen")
     assert [e for e in out["log"] if e["ev"] == out["drag_break"]] == []
+
+
+# -- walkthrough 3: a new report part ------------------------------------------------------------------------------
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "extending.md"
+
+NEEDING = '''
+from comparisons.protocol import Part, Task
+from comparisons.sections import Check, Section
+
+
+class Needing(Part):
+    KEY, TITLE, NEEDS = "needing", "Needs the toy part", ("toy",)
+
+    def setup(self, preset):
+        return ()
+
+    def plan(self, setup, done):
+        return [Task("one", 1)]
+
+    @staticmethod
+    def compute(args):
+        return args + 1
+
+    def analyse(self, setup, results, needs):
+        toy_mean = needs["toy"].tables[0].rows[0][0]
+        section = Section(self.KEY, self.TITLE)
+        section.checks.append(Check("reads the toy part's table", f"{toy_mean:.4g} m", "> 0", toy_mean > 0.0))
+        section.checks.append(Check("its own task", str(results["one"]), "= 2", results["one"] == 2))
+        return section
+
+
+PART = Needing()
+'''
+
+
+def _toy_source() -> str:
+    text = DOCS.read_text(encoding="utf-8")
+    section = text[text.index("## 3. A new part of the validation report"):]
+    return section.split("```python\n", 1)[1].split("```", 1)[0]
+
+
+@pytest.fixture
+def toy_parts(tmp_path, monkeypatch):
+    """The walkthrough's comparisons/toy.py as written in the docs, and a part that needs it, importable."""
+    package = tmp_path / "toyparts"
+    package.mkdir()
+    (package / "toy.py").write_text(_toy_source())
+    (package / "needing.py").write_text(NEEDING)
+    monkeypatch.syspath_prepend(str(package))
+    import importlib
+    toy, needing = importlib.import_module("toy"), importlib.import_module("needing")
+    yield toy, needing
+    for name in ("toy", "needing"):
+        sys.modules.pop(name, None)
+
+
+def test_the_walkthroughs_toy_part_runs_through_the_report_and_resumes(toy_parts, tmp_path):
+    from comparisons.report import write_report
+    from comparisons.sections import Preset
+
+    toy, needing = toy_parts
+    lines = []
+    result = write_report(Preset("tiny", processes=1), tmp_path / "r", parts=(toy, needing), progress=lines.append)
+    assert [p.state for p in result.parts] == ["passed", "passed"], [p.section.error for p in result.parts]
+    section = result.parts[0].section
+    (check,) = section.checks
+    assert check.name == "jumps are forward" and check.passed is True
+    mean, interval = section.tables[0].rows[0]
+    assert mean > 0.0 and interval.startswith("[")
+    assert section.parameters["tasks (computed / read back)"] == "1 / 0"
+    stored = tmp_path / "r" / "work" / "toy" / "results" / "lengths.json"
+    assert json.loads(stored.read_text())["result"]      # the task's result, on disk as it finished
+    # --resume keeps finished parts; a part run again reads its stored task results back
+    again = write_report(Preset("tiny", processes=1), tmp_path / "r", parts=(toy,), progress=lines.append,
+                         resume=True)
+    assert "kept from the earlier run" in lines[-1] and again.parts[0].section.tables[0].rows == section.tables[0].rows
+    (tmp_path / "r" / "sections" / "toy.json").unlink()
+    third = write_report(Preset("tiny", processes=1), tmp_path / "r", parts=(toy,), progress=lines.append,
+                         resume=True)
+    assert third.parts[0].section.parameters["tasks (computed / read back)"] == "0 / 1"
+    assert third.parts[0].section.tables[0].rows == section.tables[0].rows
+
+
+def test_a_part_whose_need_did_not_run_says_which(toy_parts, tmp_path):
+    from comparisons.report import write_report
+    from comparisons.sections import Preset
+
+    _, needing = toy_parts
+    result = write_report(Preset("tiny", processes=1), tmp_path, parts=(needing,), progress=lambda line: None)
+    assert result.parts[0].state == "error"
+    assert result.parts[0].section.error.splitlines()[-1] == (
+        "ValueError: part 'needing' needs part 'toy', which was not run before it; run both (`--parts toy,needing`)")
+
+
+def test_a_failing_task_fails_its_part_after_the_others_are_stored(tmp_path):
+    from comparisons.protocol import Part, Task, run_part
+    from comparisons.sections import Preset, Section
+
+    class Half(Part):
+        KEY, TITLE = "half", "Half of the tasks raise"
+
+        def setup(self, preset):
+            return ()
+
+        def plan(self, setup, done):
+            return [Task(f"t{k}", k) for k in range(4)]
+
+        @staticmethod
+        def compute(k):
+            if k % 2:
+                raise ArithmeticError(f"odd {k}")
+            return k
+
+        def analyse(self, setup, results, needs):
+            return Section(self.KEY, self.TITLE)
+
+    with pytest.raises(RuntimeError, match=r"^2 of 4 tasks of part 'half' failed \(t1: ArithmeticError: odd 1 "):
+        run_part(Half(), Preset("tiny", processes=1), tmp_path)
+    assert sorted(p.name for p in (tmp_path / "results").glob("*.json")) == ["t0.json", "t2.json"]
