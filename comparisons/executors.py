@@ -63,6 +63,18 @@ class Executor:
         """Yield ``(index, outcome)`` for every task of ``tasks`` as it finishes (see the module docstring)."""
         raise NotImplementedError
 
+    def stream(self, fn, pull):
+        """Yield ``(token, outcome)`` of tasks taken one at a time from ``pull()`` (a ``(token, task)``, or None for
+        none now), as they finish: ``pull`` is called whenever a worker could take a task, so its caller can
+        decide what runs next from the results so far; the stream ends when nothing runs and ``pull()`` gives
+        None. Here in waves of :meth:`map_unordered`."""
+        while True:
+            wave = list(iter(pull, None))
+            if not wave:
+                return
+            for i, outcome in self.map_unordered(fn, [task for _, task in wave]):
+                yield wave[i][0], outcome
+
     def warm_up(self, fn, task) -> None:
         """Run ``fn(task)`` where the tasks will run, before them: it compiles or loads the kernels once. Here it
         runs in this process, whose forked workers inherit what it loaded."""
@@ -86,6 +98,10 @@ class SerialExecutor(Executor):
     def map_unordered(self, fn, tasks):
         for i, task in enumerate(tasks):
             yield i, guarded(fn, task)
+
+    def stream(self, fn, pull):
+        for token, task in iter(pull, None):
+            yield token, guarded(fn, task)
 
 
 class ProcessExecutor(Executor):
@@ -117,6 +133,26 @@ class ProcessExecutor(Executor):
                 yield futures[future], future.result()
         finally:
             for future in futures:
+                future.cancel()
+
+    def stream(self, fn, pull):
+        from concurrent.futures import FIRST_COMPLETED, wait
+        pool = self._start()
+        running = {}
+        try:
+            while True:
+                while len(running) < 2 * self.workers:      # a task queued behind each running one, no more
+                    item = pull()
+                    if item is None:
+                        break
+                    running[pool.submit(guarded, fn, item[1])] = item[0]
+                if not running:
+                    return
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    yield running.pop(future), future.result()
+        finally:
+            for future in running:
                 future.cancel()
 
     def close(self) -> None:
@@ -183,6 +219,33 @@ class DaskExecutor(Executor):
                     yield i, ("failed", f"{type(exc).__name__} on the Dask cluster: {' '.join(str(exc).split())}")
         finally:
             for future in futures:
+                future.cancel()
+
+    def stream(self, fn, pull):
+        running = {}
+        queue = self._distributed.as_completed(loop=self._client.loop)
+
+        def fill():
+            while len(running) < 2 * self.workers:
+                item = pull()
+                if item is None:
+                    return
+                future = self._client.submit(guarded, fn, item[1], pure=False)
+                running[future] = item[0]
+                queue.add(future)
+
+        fill()
+        try:
+            for future in queue:
+                token = running.pop(future)
+                try:
+                    outcome = future.result()
+                except Exception as exc:   # the worker died (KilledWorker) or could not unpickle the task
+                    outcome = ("failed", f"{type(exc).__name__} on the Dask cluster: {' '.join(str(exc).split())}")
+                yield token, outcome
+                fill()
+        finally:
+            for future in running:
                 future.cancel()
 
     def close(self) -> None:
@@ -308,6 +371,14 @@ class TaskProgress:
             from tqdm import tqdm
             self._bar = tqdm(total=total, initial=done, desc=label, unit="task", file=self.stream,
                              dynamic_ncols=True, leave=False)
+
+    def grow(self, total: int) -> None:
+        """Raise the total to ``total`` (tasks that finished ones made known)."""
+        if total > self.total:
+            self.total = total
+            if self._bar is not None:
+                self._bar.total = total
+                self._bar.refresh()
 
     def advance(self, failed: bool = False) -> None:
         self.done += 1

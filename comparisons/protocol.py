@@ -40,9 +40,11 @@ RESULT_FORMAT = "saltation-part-result/1"
 @dataclasses.dataclass(frozen=True)
 class Task:
     """One unit of a part's work: ``name`` (unique in the part; letters, digits, ``-``, ``_``, ``.``) names its result
-    file; ``args`` (picklable, and JSON-able for its key) is what ``compute`` takes."""
+    file; ``args`` (picklable) is what ``compute`` takes; ``identity`` (JSON-able) is what its result depends on
+    beyond the setup, for the key it is stored under (None: ``args``, which must then be JSON-able)."""
     name: str
     args: object
+    identity: object = None
 
 
 class Part:
@@ -108,7 +110,8 @@ def code_digest() -> str:
 
 def task_key(part: Part, setup, task: Task) -> str:
     """The key a task's stored result must carry to be read back: part, setup, task and code."""
-    doc = {"part": part.KEY, "setup": _jsonable(setup), "task": task.name, "args": _jsonable(task.args),
+    what = task.args if task.identity is None else task.identity
+    doc = {"part": part.KEY, "setup": _jsonable(setup), "task": task.name, "args": _jsonable(what),
            "code": code_digest()}
     return hashlib.sha256(json.dumps(doc, sort_keys=True, default=repr).encode()).hexdigest()[:32]
 
@@ -144,55 +147,103 @@ def run_part(part: Part, preset, workdir: Path, executor=None, needs=None, strea
     analyse. ``executor`` runs the tasks (None: a pool of ``preset.processes`` local processes, after the first task
     ran here, so that the forked workers inherit the kernels it compiled); ``needs`` maps the keys of ``NEEDS`` to
     their Sections. Raises RuntimeError naming the failed tasks once the others are stored."""
-    from .executors import ProcessExecutor, SerialExecutor, TaskProgress
+    from .executors import ProcessExecutor, SerialExecutor
 
     t0 = time.perf_counter()
     setup = part.setup(preset)
     directory = Path(workdir) / RESULTS_DIR
     directory.mkdir(parents=True, exist_ok=True)
-    keys, failures, counts = {}, {}, {"computed": 0, "read back": 0}
-    compute_seconds = 0.0
+    work = _Work(part, setup, directory)
+    work.expand()
+    if work.queue and executor is None:
+        first = work.queue.pop(0)
+        work.finish(first, _run_here(part, first))
+        work.expand()
     local = None
+    if executor is None:
+        local = ProcessExecutor(preset.processes) if preset.processes > 1 and work.queue else SerialExecutor()
     try:
-        while True:
-            tasks = _planned(part, setup, Results(directory, {n: k for n, k in keys.items() if n not in failures}))
-            new = [t for t in tasks if t.name not in keys]
-            for task in new:
-                keys[task.name] = task_key(part, setup, task)
-            todo = [t for t in new if _stored(directory / f"{t.name}.json", keys[t.name]) is None]
-            counts["read back"] += len(new) - len(todo)
-            if not new:
-                break
-            t1 = time.perf_counter()
-            if todo and executor is None and local is None:
-                first, todo = todo[0], todo[1:]
-                _finish(directory, keys, failures, first, _run_here(part, first))
-                counts["computed"] += 1
-                local = ProcessExecutor(preset.processes) if preset.processes > 1 and todo else SerialExecutor()
-            runner = executor if executor is not None else local
-            if todo:
-                progress = TaskProgress(f"{part.KEY}", len(todo), stream=stream)
-                try:
-                    for i, (state, value) in runner.map_unordered(part.compute, [t.args for t in todo]):
-                        _finish(directory, keys, failures, todo[i], (state, value))
-                        progress.advance(failed=state != "ok")
-                finally:
-                    progress.close()
-                counts["computed"] += len(todo)
-            compute_seconds += time.perf_counter() - t1
+        work.run(executor if executor is not None else local, stream)
     finally:
         if local is not None:
             local.close()
-    if failures:
-        shown = "; ".join(f"{name}: {why}" for name, why in list(failures.items())[:3])
-        raise RuntimeError(f"{len(failures)} of {len(keys)} tasks of part {part.KEY!r} failed ({shown}); the "
-                           f"others are stored, and `--resume` runs only the failed ones")
+    if work.failures:
+        shown = "; ".join(f"{name}: {why}" for name, why in list(work.failures.items())[:3])
+        raise RuntimeError(f"{len(work.failures)} of {len(work.keys)} tasks of part {part.KEY!r} failed ({shown}); "
+                           f"the others are stored, and `--resume` runs only the failed ones")
     t2 = time.perf_counter()
-    section = part.analyse(setup, Results(directory, keys), dict(needs or {}))
+    section = part.analyse(setup, Results(directory, work.keys), dict(needs or {}))
     section.timings.setdefault("plan and compute [s]", t2 - t0)
     section.timings.setdefault("analyse [s]", time.perf_counter() - t2)
-    section.parameters.setdefault("tasks (computed / read back)", f"{counts['computed']} / {counts['read back']}")
+    section.parameters.setdefault("tasks (computed / read back)", f"{work.computed} / {work.read_back}")
     return section
+
+
+class _Work:
+    """The tasks of one part run: those planned so far (``keys``), those waiting to be computed (``queue``, in the
+    plan's order: a part lists first what the rest waits for) and those that failed."""
+
+    #: wall seconds between two plans while tasks run (so that a task a finished one unlocks is queued soon)
+    REPLAN = 1.0
+
+    def __init__(self, part: Part, setup, directory: Path):
+        self.part, self.setup, self.directory = part, setup, directory
+        self.keys, self.failures, self.queue, self.running = {}, {}, [], set()
+        self.order = {}
+        self.computed = self.read_back = 0
+        self.planned_at = -float("inf")
+
+    def expand(self) -> None:
+        """Plan until the plan lists nothing new, queueing what is not stored (stored results count as done)."""
+        while True:
+            done = Results(self.directory, {n: k for n, k in self.keys.items()
+                                            if n not in self.failures and n not in self._waiting()})
+            tasks = _planned(self.part, self.setup, done)
+            self.order = {t.name: i for i, t in enumerate(tasks)}
+            new = [t for t in tasks if t.name not in self.keys]
+            for task in new:
+                self.keys[task.name] = task_key(self.part, self.setup, task)
+            todo = [t for t in new if _stored(self.directory / f"{t.name}.json", self.keys[t.name]) is None]
+            self.read_back += len(new) - len(todo)
+            self.queue += todo
+            if len(todo) == len(new):     # nothing read back that could unlock more
+                break
+        self.queue.sort(key=lambda t: self.order.get(t.name, len(self.order)))
+        self.planned_at = time.monotonic()
+
+    def _waiting(self) -> set:
+        return {t.name for t in self.queue} | self.running
+
+    def pull(self):
+        if not self.queue or time.monotonic() - self.planned_at >= self.REPLAN:
+            self.expand()
+        if not self.queue:
+            return None
+        task = self.queue.pop(0)
+        self.running.add(task.name)
+        return task, task.args
+
+    def run(self, executor, stream) -> None:
+        from .executors import TaskProgress
+
+        progress = TaskProgress(self.part.KEY, len(self.queue), stream=stream)
+        try:
+            for task, outcome in executor.stream(self.part.compute, self.pull):
+                self.running.discard(task.name)
+                self.finish(task, outcome)
+                progress.grow(progress.done + 1 + len(self.queue) + len(self.running))
+                progress.advance(failed=outcome[0] != "ok")
+        finally:
+            progress.close()
+
+    def finish(self, task: Task, outcome) -> None:
+        state, value = outcome
+        if state == "ok":
+            _store(self.directory / f"{task.name}.json", self.keys[task.name], value)
+            self.failures.pop(task.name, None)
+        else:
+            self.failures[task.name] = value
+        self.computed += 1
 
 
 def _planned(part: Part, setup, done: Results) -> list:
@@ -209,12 +260,3 @@ def _planned(part: Part, setup, done: Results) -> list:
 def _run_here(part: Part, task: Task):
     from .executors import guarded
     return guarded(part.compute, task.args)
-
-
-def _finish(directory: Path, keys: dict, failures: dict, task: Task, outcome) -> None:
-    state, value = outcome
-    if state == "ok":
-        _store(directory / f"{task.name}.json", keys[task.name], value)
-        failures.pop(task.name, None)
-    else:
-        failures[task.name] = value

@@ -34,18 +34,16 @@ then scatters by about ±0.01), the full preset dt = tc/50, the tiny one (tests)
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import math
-from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import asdict, dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
 
 from . import dem_runs
-from .sections import Check, Figure, Section, Table, Timer, figure_png
+from .protocol import Part, Task
+from .sections import Check, Figure, Section, Table, Timer, figure_png, part_seed_sequence
 from .stats import (CONFIDENCE, difference_entries, difference_verdict, family_level, newcombe_interval,
                     paired_cells, paired_newcombe_interval, wilson_interval)
 
@@ -231,25 +229,19 @@ def u_star_grid(params, n: int, stage_range=STAGE_RANGE, include: float | None =
     return np.sort(grid)
 
 
-def run_sweep(params, u_stars, runs: int, seed_sequence) -> list[SweepPoint]:
-    """``runs`` salt_core runs at each u* [m/s] of ``u_stars`` with the other parameters of ``params``.
-
-    ``seed_sequence`` (numpy SeedSequence) gets one child per u* and each child one grandchild per run, so a
-    point's first runs do not depend on how many runs or points there are.
-    """
+def sweep_point(params, u_star: float, runs: int, seed_sequence) -> SweepPoint:
+    """``runs`` salt_core runs at ``u_star`` [m/s] with the other parameters of ``params``, run k seeded by child k
+    of ``seed_sequence`` (so that a point's first runs do not depend on how many there are)."""
     from salt_core.saltation import simulate
 
-    points = []
-    for u, child in zip(u_stars, seed_sequence.spawn(len(u_stars))):
-        p = params.replace(flow={"u_star": float(u)})
-        point = SweepPoint(sigma_rel=params.bed.sigma_rel, u_star=float(u), stage=p.transport_stage)
-        for run_seed in child.spawn(runs):
-            run = simulate(p, np.random.default_rng(run_seed), record_path=False)
-            point.counts.append(entry_counts(run))
-            point.statuses.append(run.status)
-            point.jumps.append(int(len(run.jumps)))
-        points.append(point)
-    return points
+    p = params.replace(flow={"u_star": float(u_star)})
+    point = SweepPoint(sigma_rel=params.bed.sigma_rel, u_star=float(u_star), stage=p.transport_stage)
+    for run_seed in seed_sequence.spawn(runs):
+        run = simulate(p, np.random.default_rng(run_seed), record_path=False)
+        point.counts.append(entry_counts(run))
+        point.statuses.append(run.status)
+        point.jumps.append(int(len(run.jumps)))
+    return point
 
 
 def crossing(points) -> tuple[int, int] | None:
@@ -262,17 +254,14 @@ def crossing(points) -> tuple[int, int] | None:
     return None
 
 
-def refined_sweep(params, grid, runs: int, n_refine: int, seed_sequence) -> list[SweepPoint]:
-    """:func:`run_sweep` on ``grid``, then on ``n_refine`` u* geometrically spaced strictly inside the grid
-    interval where p crosses 1/2 (:func:`crossing`), so that the onset fit has points on its slope. Points sorted by
-    u*; the grid's and the refinement's runs come from two children of ``seed_sequence``."""
-    coarse_seed, fine_seed = seed_sequence.spawn(2)
-    points = run_sweep(params, grid, runs, coarse_seed)
+def refinement(points, n_refine: int) -> list:
+    """The ``n_refine`` u* [m/s] geometrically spaced strictly inside the grid interval where p crosses 1/2
+    (:func:`crossing`), so that the onset fit has points on its slope; none when it does not cross."""
     bracket = crossing(points)
-    if bracket is not None and n_refine > 0:
-        lo, hi = points[bracket[0]].u_star, points[bracket[1]].u_star
-        points += run_sweep(params, portable.geomspace(lo, hi, n_refine + 2)[1:-1], runs, fine_seed)
-    return sorted(points, key=lambda pt: pt.u_star)
+    if bracket is None or n_refine <= 0:
+        return []
+    lo, hi = points[bracket[0]].u_star, points[bracket[1]].u_star
+    return [float(u) for u in portable.geomspace(lo, hi, n_refine + 2)[1:-1]]
 
 
 # -- statistics -------------------------------------------------------------------------------------------------
@@ -583,56 +572,6 @@ def _scene_name(grid_index: int, entry) -> str:
     return f"u{grid_index}-e{entry.index}"
 
 
-def _bed_pair(task):
-    """identical_bed_pair of one (DemSetup, params, entry, margin seed, name): a task for the executor."""
-    return dem_runs.identical_bed_pair(*task)
-
-
-def _yade_specs(params, u_stars, grid_index, setup: StickingSetup, seed_sequence, processes: int = 1):
-    """Bed entries of salt_core runs at each chosen u* and their scenes, exported in ``processes`` processes.
-
-    Returns (specs, entries per u*); the specs are interleaved across u* (first entry of every u*, then the second,
-    ...), so that a run cut short holds every u* alike.
-    """
-    from salt_core.ensemble import current_executor
-    from salt_core.saltation import bed_entries
-
-    from .executors import ProcessExecutor, SerialExecutor
-
-    children = seed_sequence.spawn(len(u_stars))   # one per grid point, so a point's entries do not depend on
-    points = []                                      # which other points are chosen
-    for gi in grid_index:
-        p = params.replace(flow={"u_star": float(u_stars[gi])})
-        dem = dem_setup(setup, float(u_stars[gi]))
-        entry_seed, margin_seed = children[gi].spawn(2)
-        found = bed_entries(p, np.random.default_rng(entry_seed), setup.yade_entries)
-        points.append((gi, p, dem, found, margin_seed.spawn(len(found))))
-    tasks = [(dem, p, e, m, _scene_name(gi, e)) for gi, p, dem, found, margins in points
-             for e, m in zip(found, margins)]
-    made = [None] * len(tasks)
-    with contextlib.ExitStack() as stack:
-        executor = current_executor() or stack.enter_context(
-            ProcessExecutor(processes) if processes > 1 and len(tasks) > 1 else SerialExecutor())
-        for k, (state, value) in executor.map_unordered(_bed_pair, tasks):
-            if state != "ok":
-                raise RuntimeError(f"exporting the bed of scene {tasks[k][-1]}: {value}")
-            made[k] = value
-    per_u, entries, builders = [], [], []
-    start = 0
-    for gi, p, dem, found, margins in points:
-
-        def build(e, m, name, path=(), widenings=0, p=p, dem=dem):
-            return dem_runs.identical_bed_pair(dem, p, e, m, name, path, widenings)
-
-        pairs = made[start:start + len(found)]
-        start += len(found)
-        per_u.append([(sp, rec, functools.partial(build, e, m)) for (sp, rec), e, m in zip(pairs, found, margins)])
-        entries.append([rec for _, rec in pairs])
-    longest = max((len(sp) for sp in per_u), default=0)
-    order = [sp[j] for j in range(longest) for sp in per_u if j < len(sp)]
-    return [o[0] for o in order], [o[1] for o in order], [o[2] for o in order], entries
-
-
 def dem_setup(setup: StickingSetup, u_star: float):
     """The scene numerics of ``setup`` as a :class:`comparisons.dem_runs.DemSetup` (for identical_bed_pair)."""
     return dem_runs.DemSetup(preset="sticking", seed=0, u_star=u_star, n_entries=1, tc=setup.tc, t_max=setup.t_max,
@@ -644,41 +583,120 @@ def dem_setup(setup: StickingSetup, u_star: float):
                              fan_reach=setup.fan_reach)
 
 
-def _run_yade(specs, records, builders, workdir, processes, timing: dict):
-    """``run_scenes``, then the entries whose grain went over the edge of its bed again on a wider one (both models;
-    ``specs`` and ``records`` are updated); wall time in ``timing["wall"]`` [s]."""
-    from yade_scenes.runner import run_scenes
+# -- the part's tasks -------------------------------------------------------------------------------------------
+#
+# sweep-s<j>-g<i>  salt_core runs at grid point i of packing j; sweep-s<j>-f<i>: at refinement point i, once the
+# grid says where p crosses 1/2; entries-u<g>: the bed entries of salt_core runs at YADE point g, once the main
+# sweep chose the points; scene-u<g>-e<k>: entry k exported (both models on the same spheres) and run in YADE,
+# widened and run again while the grain goes over the edge of its bed; tc-u<g>-e<k>: the same entry at the tc of
+# the sensitivity row, on the bed its main scene ended on.
 
-    with Timer(timing, "wall"):
-        return run_scenes(specs, workdir, processes=processes, timeout=SCENE_TIMEOUT,
-                          follow=dem_runs.widening(specs, records, lambda k, name, path, n: builders[k](name, path, n)))
-
-
-def _tc_check_run(setup: StickingSetup, u_star, specs, records, builders, prefix, workdir, processes, timing):
-    """The entries of one u* (scene names starting with ``prefix``) again in YADE at ``setup.tc_check``, each on the
-    bed its main run ended on (widened again where a grain goes over its edge): (records, results) of those
-    entries, records as salt_core ran them on the tc-check beds."""
-    mine = [k for k, sp in enumerate(specs) if sp.name.startswith(prefix)]
-    mine = mine[:setup.tc_check_entries or len(mine)]
-    alt = dem_setup(replace(setup, tc=setup.tc_check), u_star)
-    rebuild = [functools.partial(builders[k], dem=alt) for k in mine]
-    made = [b(f"{specs[k].name.split('_m')[0]}-tc", records[k].margin_path, records[k].widenings)
-            for b, k in zip(rebuild, mine)]
-    tc_specs, tc_records = [m[0] for m in made], [m[1] for m in made]
-    results = _run_yade(tc_specs, tc_records, rebuild, workdir, processes, timing)
-    return tc_records, results
+@dataclass(frozen=True)
+class PartSetup:
+    """The part's setup: its sizes, the report's seed and processes, and the case (``SaltationParams.to_dict()``)."""
+    sizes: StickingSetup
+    seed: int
+    processes: int
+    case: dict
 
 
-def _run_all_yade(setup, specs, records, builders, workdir, processes, timing, tc_point):
-    """The main YADE run, then (``tc_point`` = (u*, scene-name prefix), or None) the tc-sensitivity run."""
-    results = _run_yade(specs, records, builders, workdir, processes, timing)
-    if tc_point is None:
-        return results, None
-    check_timing = {}
-    check = _tc_check_run(setup, tc_point[0], specs, records, builders, tc_point[1], Path(workdir) / "tc_check",
-                          processes, check_timing)
-    timing["tc check wall"] = check_timing["wall"]
-    return results, check
+class _Fixed:
+    """What the setup fixes before any task: the case, the packings, the u* grid and the seed streams."""
+
+    def __init__(self, setup: PartSetup):
+        from salt_core.params import SaltationParams, params_from_dict
+
+        self.base = params_from_dict(setup.case)
+        # the paper's Fig. 4 point and check belong to the default case only (the part sets u* itself)
+        self.fig4_case = self.base.replace(flow={"u_star": FIG4_U_STAR}) == SaltationParams()
+        self.sigma_rels = (self.base.bed.sigma_rel,) + tuple(s for s in SIGMA_RELS[1:]
+                                                             if not math.isclose(s, self.base.bed.sigma_rel))
+        self.u_c = self.base.critical_shear_velocity
+        self.grid = u_star_grid(self.base, setup.sizes.n_grid, include=FIG4_U_STAR if self.fig4_case else None)
+        self.root = part_seed_sequence(setup.seed, KEY)
+        sweep_seed, self.yade_seed, self.boot_seed = self.root.spawn(3)
+        self.sigma_seeds = sweep_seed.spawn(len(self.sigma_rels))
+
+    def packing(self, j: int):
+        """The case at packing j (0: the case's own sigma)."""
+        return self.base if j == 0 else self.base.replace(bed={"sigma_rel": self.sigma_rels[j]})
+
+
+def _sweep_task(setup: PartSetup, j: int, kind: str, i: int, u_star: float) -> dict:
+    fixed = _Fixed(setup)
+    runs = setup.sizes.runs if j == 0 else setup.sizes.sigma_runs
+    coarse, fine = fixed.sigma_seeds[j].spawn(2)
+    seeds = coarse.spawn(len(fixed.grid)) if kind == "grid" else fine.spawn(setup.sizes.n_refine)
+    point = sweep_point(fixed.packing(j), u_star, runs, seeds[i])
+    return {"sigma_rel": point.sigma_rel, "u_star": point.u_star, "stage": point.stage,
+            "counts": [list(c) for c in point.counts], "statuses": point.statuses, "jumps": point.jumps}
+
+
+def _sweep_from(doc) -> SweepPoint:
+    return SweepPoint(doc["sigma_rel"], doc["u_star"], doc["stage"], [EntryCounts(*c) for c in doc["counts"]],
+                      list(doc["statuses"]), list(doc["jumps"]))
+
+
+def _entry_seeds(fixed: _Fixed, gi: int, n_points: int):
+    """(entry seed, margin seed) of YADE point ``gi`` of ``n_points`` (one child of the YADE stream per point, so
+    that a point's entries do not depend on which other points are chosen)."""
+    return fixed.yade_seed.spawn(n_points)[gi].spawn(2)
+
+
+def _entries_task(setup: PartSetup, gi: int, n_points: int, u_star: float) -> str:
+    """The bed entries of salt_core runs at ``u_star``, pickled (numpy arrays and sectors, bit for bit)."""
+    import base64
+    import pickle
+
+    from salt_core.saltation import bed_entries
+
+    fixed = _Fixed(setup)
+    entry_seed, _ = _entry_seeds(fixed, gi, n_points)
+    found = bed_entries(fixed.base.replace(flow={"u_star": u_star}), np.random.default_rng(entry_seed),
+                        setup.sizes.yade_entries)
+    return base64.b64encode(pickle.dumps(found)).decode("ascii")
+
+
+@functools.lru_cache(maxsize=32)
+def _entries_from(text: str) -> list:
+    """The entries an entries task stored (read again at every plan: kept)."""
+    import base64
+    import pickle
+    return pickle.loads(base64.b64decode(text))
+
+
+def _scene_task(setup: PartSetup, gi: int, n_points: int, u_star: float, entry, again) -> dict:
+    """Entry ``entry`` of YADE point ``gi`` on its exported bed in both models, run in YADE (in this worker's YADE
+    process) and exported again, wider, while its grain goes over the edge; ``again`` = (path, widenings) of the
+    main scene runs it at the tc-check contact time on the bed that scene ended on. The entry's record, the
+    scene's result and its stuck criterion."""
+    from yade_scenes.runner import SceneResult, run_scene_task
+
+    fixed = _Fixed(setup)
+    params = fixed.base.replace(flow={"u_star": u_star})
+    dem = dem_setup(setup.sizes if again is None else replace(setup.sizes, tc=setup.sizes.tc_check), u_star)
+    _, margin_seed = _entry_seeds(fixed, gi, n_points)
+    margin = margin_seed.spawn(entry.index + 1)[entry.index]
+    path, widenings = ((), 0) if again is None else again
+    name = _scene_name(gi, entry) + ("" if again is None else "-tc")
+    first_spec, first_record = dem_runs.identical_bed_pair(dem, params, entry, margin, name, path, widenings)
+    specs, records = [first_spec], [first_record]
+    follow = dem_runs.widening(specs, records, lambda k, nm, pth, n: dem_runs.identical_bed_pair(
+        dem, params, entry, margin, nm, pth, n))
+    stop = [specs[0].stop.stuck_speed, specs[0].stop.stuck_time]
+    spec = specs[0]
+    while spec is not None:
+        record = run_scene_task((spec, None, SCENE_TIMEOUT))
+        if record.get("status") == "failed" and "YADE executable" in record.get("message", ""):
+            raise RuntimeError(record["message"])       # a worker without YADE: this task fails, not the entry
+        result = SceneResult.from_record({**record, "name": spec.name, "index": 0})
+        spec = follow(0, result) if result.status != "failed" else None
+    return {"record": asdict(records[0]), "scene": asdict(result), "stop": stop}
+
+
+def _compute(args):
+    kind, *rest = args
+    return {"sweep": _sweep_task, "entries": _entries_task, "scene": _scene_task}[kind](*rest)
 
 
 # -- the part ---------------------------------------------------------------------------------------------------
@@ -793,109 +811,203 @@ def _tc_sensitivity(setup: StickingSetup, u_star: float, u_c: float, yade_points
     return check, table
 
 
+class SceneOutcome(NamedTuple):
+    """What the analysis keeps of one YADE scene and its entry (not the whole records: a part of any size)."""
+    outcome: str            # salt_core's outcome on the exported bed
+    random_outcome: str     # salt_core's outcome of the same entry on its random bed
+    status: str             # the YADE scene's status
+    wall_time: float        # [s]
+
+
+class StickingPart(Part):
+    """The part (see the module docstring): salt_core sweeps in u* and packing, the onset fits, and YADE on the same
+    bed entries at a few u*."""
+    KEY, TITLE = KEY, TITLE
+
+    def setup(self, preset) -> PartSetup:
+        sizes = setup_for(preset)
+        base = dem_runs.case_params(preset)
+        if base.contact.wet:
+            raise ValueError("the sticking part needs `contact.wet` = false (the DEM contact has one restitution)")
+        fig4_case = base.replace(flow={"u_star": FIG4_U_STAR}) == type(base)()
+        if fig4_case and base.numerics.max_jumps < JUMPS_WITHIN:
+            raise ValueError(f"`numerics.max_jumps` must be >= {JUMPS_WITHIN} for the Fig. 4 check "
+                             f"(got {base.numerics.max_jumps})")
+        return PartSetup(sizes=sizes, seed=preset.seed, processes=preset.processes, case=base.to_dict())
+
+    def plan(self, setup: PartSetup, done) -> list:
+        """The main sweep, then the YADE tasks its outcome unlocks, then the other packings (in the order that
+        keeps the longest chain moving: the YADE scenes wait for the main sweep, the other packings for nothing)."""
+        fixed = _Fixed(setup)
+        sweeps = [_sweep_tasks(setup, fixed, j, done) for j in range(len(fixed.sigma_rels))]
+        main = sweeps[0][1]
+        yade = _yade_tasks(setup, fixed, main, done) if main is not None else []
+        return sweeps[0][0] + yade + [t for tasks, _ in sweeps[1:] for t in tasks]
+
+    compute = staticmethod(_compute)
+
+    def analyse(self, setup: PartSetup, results, needs) -> Section:
+        fixed = _Fixed(setup)
+        sweeps = {}
+        for j, s_rel in enumerate(fixed.sigma_rels):
+            names = [n for n in results.names if n.startswith(f"sweep-s{j}-")]
+            sweeps[s_rel] = sorted((_sweep_from(results[n]) for n in names), key=lambda pt: pt.u_star)
+        main = sweeps[fixed.sigma_rels[0]]
+        yade_u, chosen, tc_index = _yade_choice(setup, fixed, main)
+        scenes = {gi: _scene_outcomes(results, "scene", gi) for gi in chosen}
+        tc_check = _scene_outcomes(results, "tc", tc_index) if tc_index is not None else None
+        stop = next((results[n]["stop"] for n in results.names if n.startswith("scene-")), None)
+        section = Section(KEY, TITLE)
+        section.timings["YADE scenes [s]"] = sum(o.wall_time for rows in scenes.values() for o in rows)
+        if tc_check is not None:
+            section.timings[f"YADE scenes of the tc check, tc = {setup.sizes.tc_check:g} s [s]"] = \
+                sum(o.wall_time for o in tc_check)
+        with Timer(section.timings, "fits and bootstrap [s]"):
+            boot_rngs = [np.random.default_rng(s) for s in fixed.boot_seed.spawn(len(fixed.sigma_rels))]
+            onsets = {s: _onset(sweeps[s], rng, setup.sizes.n_boot) for s, rng in zip(fixed.sigma_rels, boot_rngs)}
+        yade_points = [yade_point(float(yade_u[gi]), fixed.u_c, [(o, o) for o in scenes[gi]]) for gi in chosen]
+        tc_point = None if tc_index is None else float(yade_u[tc_index])
+        return _section(section, setup.sizes, fixed, sweeps, onsets, yade_points, scenes, tc_point, tc_check, stop)
+
+
+PART = StickingPart()
+
+
 def run(preset, workdir) -> Section:
-    """Run the part for ``preset`` (a comparisons.sections.Preset); YADE's files go to ``workdir``/yade."""
-    from pathlib import Path
+    """The part run on its own (as the report runs it without an executor)."""
+    from .protocol import run_part
+    return run_part(PART, preset, workdir)
 
-    from salt_core.params import SaltationParams
 
-    setup = setup_for(preset)
-    section = Section(KEY, TITLE)
-    base = dem_runs.case_params(preset)
-    # the paper's Fig. 4 point and check belong to the default case only (the part sets u* itself)
-    fig4_case = base.replace(flow={"u_star": FIG4_U_STAR}) == SaltationParams()
-    sigma_rels = (base.bed.sigma_rel,) + tuple(s for s in SIGMA_RELS[1:]
-                                               if not math.isclose(s, base.bed.sigma_rel))
-    if base.contact.wet:
-        raise ValueError("the sticking part needs `contact.wet` = false (the DEM contact has one restitution)")
-    if fig4_case and base.numerics.max_jumps < JUMPS_WITHIN:
-        raise ValueError(f"`numerics.max_jumps` must be >= {JUMPS_WITHIN} for the Fig. 4 check "
-                         f"(got {base.numerics.max_jumps})")
-    u_c = base.critical_shear_velocity
-    grid = u_star_grid(base, setup.n_grid, include=FIG4_U_STAR if fig4_case else None)
-    root = preset.seed_sequence(KEY)
-    sweep_seed, yade_seed, boot_seed = root.spawn(3)
-    sigma_seeds = sweep_seed.spawn(len(sigma_rels))
-    boot_rngs = [np.random.default_rng(s) for s in boot_seed.spawn(len(sigma_rels))]
+def _sweep_tasks(setup: PartSetup, fixed: _Fixed, j: int, done):
+    """(tasks, sorted SweepPoints once all are done, else None) of packing j: the grid, then its refinement."""
+    grid = [Task(f"sweep-s{j}-g{i}", ("sweep", setup, j, "grid", i, float(u))) for i, u in enumerate(fixed.grid)]
+    if not all(t.name in done for t in grid):
+        return grid, None
+    points = [_sweep_from(done[t.name]) for t in grid]
+    fine = [Task(f"sweep-s{j}-f{i}", ("sweep", setup, j, "fine", i, u))
+            for i, u in enumerate(refinement(points, setup.sizes.n_refine))]
+    if not all(t.name in done for t in fine):
+        return grid + fine, None
+    return grid + fine, sorted(points + [_sweep_from(done[t.name]) for t in fine], key=lambda pt: pt.u_star)
 
-    with Timer(section.timings, "salt_core sweep, sigma = d_b/3 [s]"):
-        main = refined_sweep(base, grid, setup.runs, setup.n_refine, sigma_seeds[0])
-    u_main = np.array([pt.u_star for pt in main])
+
+def _yade_choice(setup: PartSetup, fixed: _Fixed, main):
+    """(YADE u* array, chosen indices into it, index of the tc-check point or None) from the main sweep."""
     probs = [pt.probability() for pt in main]
-    if setup.yade_u_stars:
-        yade_u, chosen = np.array(setup.yade_u_stars, dtype=float), list(range(len(setup.yade_u_stars)))
+    if setup.sizes.yade_u_stars:
+        yade_u, chosen = np.array(setup.sizes.yade_u_stars, dtype=float), list(range(len(setup.sizes.yade_u_stars)))
     else:
-        yade_u, chosen = u_main, yade_grid_indices(u_main, [p for p, _, _ in probs], setup.yade_points,
-                                                   include=FIG4_U_STAR if fig4_case else None)
-
-    with Timer(section.timings, "bed entries for YADE [s]"):
-        specs, records, builders, _ = _yade_specs(base, yade_u, chosen, setup, yade_seed, preset.processes)
-    # YADE works in its own processes; the other sigma sweeps run in this thread meanwhile
+        yade_u = np.array([pt.u_star for pt in main])
+        chosen = yade_grid_indices(yade_u, [p for p, _, _ in probs], setup.sizes.yade_points,
+                                   include=FIG4_U_STAR if fixed.fig4_case else None)
     # the tc-sensitivity row at the YADE point whose salt_core probability is nearest 1/2 (the steepest one)
-    tc_index = (min(chosen, key=lambda i: abs(probs[i][0] - 0.5)) if not setup.yade_u_stars else chosen[0]) \
-        if setup.tc_check else None
-    tc_point = None if tc_index is None else (float(yade_u[tc_index]), f"u{tc_index}-")
-    yade_timing = {}
-    with ThreadPoolExecutor(max_workers=1) as pool:
-        future = pool.submit(_run_all_yade, setup, specs, records, builders, Path(workdir) / "yade",
-                             preset.processes, yade_timing, tc_point)
-        sweeps = {sigma_rels[0]: main}
-        with Timer(section.timings, "salt_core sweeps, other sigma (beside YADE) [s]"):
-            for s_rel, seed in zip(sigma_rels[1:], sigma_seeds[1:]):
-                sweeps[s_rel] = refined_sweep(base.replace(bed={"sigma_rel": s_rel}), grid, setup.sigma_runs,
-                                              setup.n_refine, seed)
-        results, tc_check = future.result()
-    section.timings["YADE scenes [s]"] = yade_timing["wall"]
-    if tc_check is not None:
-        section.timings[f"YADE scenes of the tc check, tc = {setup.tc_check:g} s [s]"] = yade_timing["tc check wall"]
+    tc_index = ((min(chosen, key=lambda i: abs(probs[i][0] - 0.5)) if not setup.sizes.yade_u_stars else chosen[0])
+                if setup.sizes.tc_check else None)
+    return yade_u, chosen, tc_index
 
-    with Timer(section.timings, "fits and bootstrap [s]"):
-        onsets = {s: _onset(sweeps[s], rng, setup.n_boot) for s, rng in zip(sigma_rels, boot_rngs)}
 
-    by_scene = {spec.name.split("_m")[0]: (rec, res) for spec, rec, res in zip(specs, records, results)}
-    yade_points = [yade_point(float(yade_u[gi]), u_c, [v for name, v in by_scene.items()
-                                                      if name.startswith(f"u{gi}-")]) for gi in chosen]
+def _yade_tasks(setup: PartSetup, fixed: _Fixed, main, done) -> list:
+    """The entries, scene and tc-check tasks of the YADE points the main sweep chose, each once its inputs are
+    done."""
+    yade_u, chosen, tc_index = _yade_choice(setup, fixed, main)
+    n_points = len(yade_u)
+    tasks = []
+    for gi in chosen:
+        u = float(yade_u[gi])
+        entries = Task(f"entries-u{gi}", ("entries", setup, gi, n_points, u))
+        tasks.append(entries)
+        if entries.name not in done:
+            continue
+        found = _entries_from(done[entries.name])
+        scenes = [Task(f"scene-u{gi}-e{e.index}", ("scene", setup, gi, n_points, u, e, None),
+                       identity=["scene", gi, n_points, u, e.index]) for e in found]
+        tasks += scenes
+        if gi != tc_index:
+            continue
+        mine = scenes[:setup.sizes.tc_check_entries or len(scenes)]
+        for task, e in zip(mine, found):
+            if task.name in done:
+                record = done[task.name]["record"]
+                again = (record["margin_path"], record["widenings"])
+                tasks.append(Task(f"tc-u{gi}-e{e.index}", ("scene", setup, gi, n_points, u, e, again),
+                                  identity=["tc", gi, n_points, u, e.index, again]))
+    return tasks
 
-    # -- checks ------------------------------------------------------------------------------------------------
+
+def _scene_outcomes(results, kind: str, gi: int) -> list:
+    """The SceneOutcomes of the ``kind`` tasks ("scene", "tc") of YADE point ``gi``, in entry order, read one at a
+    time."""
+    prefix = f"{kind}-u{gi}-e"
+    names = sorted((n for n in results.names if n.startswith(prefix)), key=lambda n: int(n[len(prefix):]))
+    out = []
+    for name in names:
+        doc = results[name]
+        out.append(SceneOutcome(doc["record"]["outcome"], doc["record"]["random_outcome"], doc["scene"]["status"],
+                                doc["scene"]["wall_time"]))
+    return out
+
+
+def _section(section, setup: StickingSetup, fixed: _Fixed, sweeps, onsets, yade_points, scenes, tc_point, tc_check,
+             stop) -> Section:
+    """The part's checks, tables, figures, summary and parameters from its analysed numbers."""
+    main = sweeps[fixed.sigma_rels[0]]
+    probs = [pt.probability() for pt in main]
+    fig4 = _fig4(main, fixed.u_c) if fixed.fig4_case else None
+    tc = _tc_sensitivity(setup, tc_point, fixed.u_c, yade_points, (tc_check, tc_check)) if tc_point is not None \
+        else None
+    everyone = [o for rows in scenes.values() for o in rows]
+    section.checks += _checks(setup, fixed, main, probs, onsets, yade_points, everyone, fig4, tc)
+    section.tables += _tables(setup, main, probs, onsets, sweeps, fixed.u_c)
+    section.tables += [agreement_table(yp) for yp in yade_points]
+    if tc is not None:
+        section.tables.append(tc[1])
+    if fig4 is not None:
+        section.tables.append(fig4[1])
+    with Timer(section.timings, "figures [s]"):
+        section.figures.append(_probability_figure(main, probs, onsets[fixed.sigma_rels[0]], yade_points, fixed.u_c,
+                                                   FIG4_U_STAR if fixed.fig4_case else None))
+        section.figures.append(_sigma_figure(sweeps, onsets, fixed.u_c))
+        section.figures.append(_jumps_figure(main))
+    section.summary = _summary(setup, fixed, main, onsets, yade_points, everyone, fig4, section.checks)
+    _describe_run(section, setup, fixed, main, yade_points, stop)
+    return section
+
+
+def _checks(setup: StickingSetup, fixed: _Fixed, main, probs, onsets, yade_points, everyone, fig4, tc) -> list:
+    u_main = np.array([pt.u_star for pt in main])
     p_arr = np.array([p for p, _, _ in probs])
-    lo_arr = np.array([lo for _, lo, _ in probs])
-    hi_arr = np.array([hi for _, _, hi in probs])
-    ok, detail = monotone_decrease(p_arr, lo_arr, hi_arr)
-    section.checks.append(Check(
+    ok, detail = monotone_decrease(p_arr, np.array([lo for _, lo, _ in probs]), np.array([hi for _, _, hi in probs]))
+    checks = [Check(
         name="per-entry sticking probability decreases with u* (salt_core)",
         value=f"p = {p_arr[0]:.3f} at u* = {u_main[0]:.4f} m/s ... {p_arr[-1]:.3f} at u* = {u_main[-1]:.4f} m/s "
               f"({len(main)} points)",
         tolerance="95 % Wilson intervals: no higher-u* point entirely above a lower-u* point's interval, and the "
                   "lowest-u* interval entirely above the highest-u* one",
-        passed=ok, detail=detail))
-
-    fig4 = _fig4(main, u_c) if fig4_case else None
+        passed=ok, detail=detail)]
     if fig4 is not None:
-        section.checks.append(fig4[0])
-
-    on = onsets[sigma_rels[0]]
-    fit, u50, u50_lo, u50_hi, failed = on.fit, on.u50, on.lo, on.hi, on.failed
-    inside = (math.isfinite(u50_lo) and math.isfinite(u50_hi) and grid[0] <= u50_lo <= u50 <= u50_hi <= grid[-1])
-    section.checks.append(Check(
+        checks.append(fig4[0])
+    on, grid = onsets[fixed.sigma_rels[0]], fixed.grid
+    inside = (math.isfinite(on.lo) and math.isfinite(on.hi) and grid[0] <= on.lo <= on.u50 <= on.hi <= grid[-1])
+    checks.append(Check(
         name="onset of sticking u*_50 (p = 1/2, logistic fit in ln u*, sigma = d_b/3)",
-        value=f"u*_50 = {u50:.4f} m/s (95 % CI {u50_lo:.4f} to {u50_hi:.4f} m/s), u*_50/u*c = {u50 / u_c:.3f}",
+        value=f"u*_50 = {on.u50:.4f} m/s (95 % CI {on.lo:.4f} to {on.hi:.4f} m/s), u*_50/u*c = "
+              f"{on.u50 / fixed.u_c:.3f}",
         tolerance=f"fit converged; u*_50 and its 95 % cluster-bootstrap CI inside the swept range "
                   f"[{grid[0]:.4f}, {grid[-1]:.4f}] m/s; at most {_pct(BOOT_FAIL_MAX)} of {setup.n_boot} "
                   f"replicates failed",
-        passed=bool(fit.converged and inside and failed <= BOOT_FAIL_MAX * setup.n_boot),
-        detail=f"slope {fit.slope:.2f} per unit ln u*; deviance/dof = {fit.deviance:.1f}/{fit.dof} (entries of a "
-               f"run are correlated, so more than 1 per dof is expected); {failed} bootstrap fits failed; "
+        passed=bool(on.fit.converged and inside and on.failed <= BOOT_FAIL_MAX * setup.n_boot),
+        detail=f"slope {on.fit.slope:.2f} per unit ln u*; deviance/dof = {on.fit.deviance:.1f}/{on.fit.dof} (entries "
+               f"of a run are correlated, so more than 1 per dof is expected); {on.failed} bootstrap fits failed; "
                f"interpolated crossing {on.u50_interp:.4f} m/s ({on.lo_interp:.4f} to {on.hi_interp:.4f} m/s)"))
+    checks += [agreement_check(yp, len(yade_points)) for yp in yade_points]
+    checks.append(dem_runs.margin_check(everyone, "stuck", f"the YADE entries of the {len(yade_points)} u*"))
+    if tc is not None:
+        checks.append(tc[0])
+    return checks
 
-    section.checks += [agreement_check(yp, len(yade_points)) for yp in yade_points]
-    section.checks.append(dem_runs.margin_check([rec for rec, _ in by_scene.values()], "stuck",
-                                                f"the YADE entries of the {len(yade_points)} u*"))
 
-    if tc_check is not None:
-        tc_row_check, tc_table = _tc_sensitivity(setup, tc_point[0], u_c, yade_points, tc_check)
-        section.checks.append(tc_row_check)
-
-    # -- tables ------------------------------------------------------------------------------------------------
+def _tables(setup: StickingSetup, main, probs, onsets, sweeps, u_c) -> list:
     rows = []
     for pt, (p, lo, hi) in zip(main, probs):
         first_k = sum(c.first_stuck for c in pt.counts)
@@ -904,24 +1016,22 @@ def run(preset, workdir) -> Section:
         later = wilson_interval(pt.k - first_k, pt.n - first_n)
         rows.append([f"{pt.u_star:.4f}", f"{pt.stage:.2f}", len(pt.counts), pt.n, pt.k, _fmt_p(p, lo, hi),
                      f"{first_k}/{first_n}", _fmt_p(*later), pt.censored, statuses])
-    section.tables.append(Table(
+    tables = [Table(
         title="salt_core: per-entry sticking probability against u* (sigma = d_b/3)",
         columns=["u* [m/s]", "u*/u*c", "runs", "entries", "stuck", "p [95 % Wilson]", "first entry stuck",
                  "p of later entries [95 % Wilson]", "censored entries", "run statuses"],
         rows=rows,
         caption="Entries with at least one collision. 'first entry stuck': the landing from the release at rest "
                 "(1 d_s above the bed); 'later entries': the landings of saltation jumps. Censored entries (the run "
-                "ended inside them: failed, max_jumps) are left out."))
-
+                "ended inside them: failed, max_jumps) are left out.")]
     rows = []
     for s in sorted(onsets):
-        o = onsets[s]
-        pts = sweeps[s]
+        o, pts = onsets[s], sweeps[s]
         rows.append([f"{s:.3f}", len(pts[0].counts), sum(pt.n for pt in pts), f"{o.u50:.4f}",
                      f"{o.lo:.4f} to {o.hi:.4f}", f"{o.u50 / u_c:.3f}", f"{o.fit.slope:.2f}",
                      f"{o.fit.deviance:.1f}/{o.fit.dof}", o.failed, f"{o.u50_interp:.4f}",
                      f"{o.lo_interp:.4f} to {o.hi_interp:.4f}", o.failed_interp])
-    section.tables.append(Table(
+    tables.append(Table(
         title="salt_core: onset of sticking against bed packing sigma",
         columns=["sigma/d_b", "runs per u*", "entries", "u*_50, logistic [m/s]", "95 % CI [m/s]", "u*_50/u*c",
                  "slope [1/ln u*]", "deviance/dof", "failed bootstrap fits", "u*_50, interpolated [m/s]",
@@ -931,24 +1041,16 @@ def run(preset, workdir) -> Section:
                 f"interval where each packing's measured p crosses 1/2, and the shape-free crossing (linear in ln u* "
                 f"between the two u* around it); CIs from "
                 f"{setup.n_boot} cluster-bootstrap replicates (runs resampled within each u*)."))
+    return tables
 
-    section.tables += [agreement_table(yp) for yp in yade_points]
 
-    if tc_check is not None:
-        section.tables.append(tc_table)
-
-    if fig4 is not None:
-        section.tables.append(fig4[1])
-
-    # -- figures -----------------------------------------------------------------------------------------------
-    with Timer(section.timings, "figures [s]"):
-        section.figures.append(_probability_figure(main, probs, onsets[sigma_rels[0]], yade_points, u_c,
-                                                   FIG4_U_STAR if fig4_case else None))
-        section.figures.append(_sigma_figure(sweeps, onsets, u_c))
-        section.figures.append(_jumps_figure(main))
-
-    # -- summary, parameters, seeds ----------------------------------------------------------------------------
-    agree = [c for c in section.checks if c.name.startswith("salt_core vs YADE")]
+def _summary(setup: StickingSetup, fixed: _Fixed, main, onsets, yade_points, everyone, fig4, checks) -> str:
+    u_c, grid = fixed.u_c, fixed.grid
+    u_main = [pt.u_star for pt in main]
+    p_first, p_last = main[0].probability()[0], main[-1].probability()[0]
+    on = onsets[fixed.sigma_rels[0]]
+    u50 = on.u50
+    agree = [c for c in checks if c.name.startswith("salt_core vs YADE")]
     onset_text = "; ".join(f"sigma = d_b/{1 / s:.0f}: {onsets[s].u50:.4f} m/s ({onsets[s].lo:.4f} to "
                            f"{onsets[s].hi:.4f}), interpolated {onsets[s].u50_interp:.4f} m/s "
                            f"({onsets[s].lo_interp:.4f} to {onsets[s].hi_interp:.4f})" for s in sorted(onsets))
@@ -958,52 +1060,57 @@ def run(preset, workdir) -> Section:
                    sum(c.first_trial for pt in below for c in pt.counts))
     later_above = wilson_interval(sum(pt.k - sum(c.first_stuck for c in pt.counts) for pt in above),
                                   sum(pt.n - sum(c.first_trial for c in pt.counts) for pt in above))
-    changed = dem_runs.case_parameters(base)["case: salt_core parameters other than the defaults"]
-    case_text = "the Fig. 4 defaults" if fig4_case else f"the case {changed}"
-    undecided = [r.status for r in results if yade_verdict(r.status) is None]
+    changed = dem_runs.case_parameters(fixed.base)["case: salt_core parameters other than the defaults"]
+    case_text = "the Fig. 4 defaults" if fixed.fig4_case else f"the case {changed}"
+    undecided = [o.status for o in everyone if yade_verdict(o.status) is None]
     undecided_text = ", ".join(f"{s} {undecided.count(s)}" for s in sorted(set(undecided))) or "none"
-    section.summary = (
+    return (
         f"salt_core ran {setup.runs} trajectories at each of {len(main)} shear velocities u* = {u_main[0]:.4f} to "
         f"{u_main[-1]:.4f} m/s (u*/u*c = {grid[0] / u_c:.2f} to {grid[-1] / u_c:.2f}, u*c = {u_c:.4f} m/s) with "
         f"{case_text}; each bed entry with a collision is a trial that ends stuck or not. The per-entry "
-        f"sticking probability is {p_arr[0]:.2f} at the lowest u* and {p_arr[-1]:.3f} at the highest"
+        f"sticking probability is {p_first:.2f} at the lowest u* and {p_last:.3f} at the highest"
         f"{fig4[2] if fig4 is not None else ''}. A logistic fit in ln u* puts the onset (p = 1/2) at u*_50 = "
-        f"{u50:.4f} m/s (95 % CI {u50_lo:.4f} to {u50_hi:.4f} m/s, u*_50/u*c = {u50 / u_c:.2f}); below it the "
+        f"{u50:.4f} m/s (95 % CI {on.lo:.4f} to {on.hi:.4f} m/s, u*_50/u*c = {u50 / u_c:.2f}); below it the "
         f"first landing from the release stuck in {first_below[0]} of {first_below[1]} runs, above it the "
         f"landings of saltation jumps stick with p = {_fmt_p(*later_above)} (pooled). Against the bed packing: "
         f"{onset_text}. YADE (ViscElMat, tc = {setup.tc:g} s, dt = tc/{setup.dt_fraction:g}) re-ran "
-        f"{len(specs)} of these bed entries from zone entry at {len(yade_points)} u*; the two models' per-entry "
+        f"{len(everyone)} of these bed entries from zone entry at {len(yade_points)} u*; the two models' per-entry "
         f"probabilities agree within the combined 95 % intervals at {sum(c.passed is True for c in agree)} of "
-        f"{len(agree)} u* (too few entries to tell at {sum(c.passed is None for c in agree)}); YADE left {len(undecided)} of {len(results)} scenes undecided ({undecided_text}).")
+        f"{len(agree)} u* (too few entries to tell at {sum(c.passed is None for c in agree)}); YADE left "
+        f"{len(undecided)} of {len(everyone)} scenes undecided ({undecided_text}).")
+
+
+def _describe_run(section, setup: StickingSetup, fixed: _Fixed, main, yade_points, stop) -> None:
+    """The section's parameters and seeds."""
+    u_main = [pt.u_star for pt in main]
+    changed = dem_runs.case_parameters(fixed.base)["case: salt_core parameters other than the defaults"]
     section.parameters.update({
-        "u* grid [m/s]": ", ".join(f"{u:.4f}" for u in grid),
+        "u* grid [m/s]": ", ".join(f"{u:.4f}" for u in fixed.grid),
         "u* added where p crosses 1/2 (sigma = d_b/3) [m/s]": ", ".join(f"{u:.4f}" for u in u_main
-                                                                       if u not in grid) or "none",
-        "u*c [m/s] (Soulsby-Whitehouse)": f"{u_c:.4f}",
+                                                                       if u not in fixed.grid) or "none",
+        "u*c [m/s] (Soulsby-Whitehouse)": f"{fixed.u_c:.4f}",
         "runs per u* (sigma = d_b/3)": setup.runs,
         "runs per u* (other sigma)": setup.sigma_runs,
-        "sigma/d_b of the sweep": ", ".join(f"{s:.3f}" for s in sigma_rels),
+        "sigma/d_b of the sweep": ", ".join(f"{s:.3f}" for s in fixed.sigma_rels),
         "other parameters": ("salt_core defaults (paper Fig. 4: d_s = d_b = 5 mm, rho_s 2650 kg/m^3, e 0.65, "
                              "mu 0.1, beta0 0, release at rest 1 d_s above the bed, max_jumps "
-                             f"{base.numerics.max_jumps})") if fig4_case else f"the case: {changed}",
-        **dem_runs.case_parameters(base),
+                             f"{fixed.base.numerics.max_jumps})") if fixed.fig4_case else f"the case: {changed}",
+        **dem_runs.case_parameters(fixed.base),
         "bootstrap replicates": setup.n_boot,
         "YADE u* [m/s]": ", ".join(f"{yp.u_star:.4f}" for yp in yade_points),
         "YADE entries per u*": setup.yade_entries,
         "YADE contact": f"ViscElMat calibrated to (e, mu, beta0), tc = {setup.tc:g} s, dt = {setup.dt:g} s, "
                         f"contact inertia M, margin rings {setup.margin_rings}",
         "YADE t_max [s]": setup.t_max,
-        "YADE stuck criterion": (f"in contact and |v| < {specs[0].stop.stuck_speed:g} m/s for "
-                                 f"{specs[0].stop.stuck_time:g} s") if specs else "n/a",
+        "YADE stuck criterion": (f"in contact and |v| < {stop[0]:g} m/s for {stop[1]:g} s") if stop else "n/a",
         "confidence": CONFIDENCE,
     })
     section.seeds.update({
-        "entropy (SeedSequence of the part)": str(root.entropy),
-        "spawn_key": str(root.spawn_key),
+        "entropy (SeedSequence of the part)": str(fixed.root.entropy),
+        "spawn_key": str(fixed.root.spawn_key),
         "layout": "children 0: sweeps (one child per sigma, per u*, per run), 1: YADE entries (one child per grid "
                   "point), 2: bootstrap (one child per sigma)",
     })
-    return section
 
 
 def _u_axis(ax) -> None:

@@ -136,3 +136,46 @@ def test_a_report_killed_in_the_rebound_part_runs_only_its_unfinished_scenes_aga
     assert {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in kept} == kept   # and those were not rewritten
     a, b = (json.loads((d / "sections" / "rebound.json").read_text()) for d in (tmp_path / "whole", killed))
     assert a["tables"] == b["tables"] and a["checks"] == b["checks"]
+
+
+@pytest.mark.yade
+@pytest.mark.slow
+def test_a_report_killed_in_the_sticking_part_recomputes_no_finished_task(tmp_path):
+    """The sticking part's tasks (salt_core sweeps, bed entries, YADE scenes) are stored as they finish: killed once
+    some YADE scenes are stored, the resumed report computes only the tasks that were not, rewrites none of the
+    stored ones, and gives the tables of an uninterrupted run."""
+    from yade_scenes.runner import find_yade
+    find_yade()
+    cmd = [sys.executable, "-m", "comparisons.cli", "report", "--preset", "tiny", "--parts", "sticking", "--out"]
+    whole = subprocess.run(cmd + [str(tmp_path / "whole")], capture_output=True, text=True, timeout=900)
+    assert whole.returncode == 0, whole.stderr
+    total = sum(int(n) for n in _tasks(tmp_path / "whole").split(" / "))
+
+    killed = tmp_path / "killed"
+    results = killed / "work" / "sticking" / "results"
+    proc = subprocess.Popen(cmd + [str(killed)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        wait_until(lambda: len(list(results.glob("scene-*.json"))) >= 2, "two YADE scenes stored", limit=900,
+                   every=0.005)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    kept = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in results.glob("*.json")}
+    assert any(p.name.startswith("sweep-") for p in kept) and not (killed / "sections" / "sticking.json").exists()
+    assert len(kept) < total
+
+    done = subprocess.run(cmd + [str(killed), "--resume"], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr
+    assert _tasks(killed) == f"{total - len(kept)} / {len(kept)}"       # computed / read back
+    assert {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in kept} == kept
+    a, b = (json.loads((d / "sections" / "sticking.json").read_text()) for d in (tmp_path / "whole", killed))
+    timed = "YADE wall time per scene [s]"
+    for ta, tb in zip(a["tables"], b["tables"]):
+        keep = [k for k, c in enumerate(ta["columns"]) if c != timed]
+        assert [[r[k] for k in keep] for r in ta["rows"]] == [[r[k] for k in keep] for r in tb["rows"]], ta["title"]
+    assert a["checks"] == b["checks"]
+
+
+def _tasks(out: Path) -> str:
+    return json.loads((out / "sections" / "sticking.json").read_text())["parameters"]["tasks (computed / read back)"]

@@ -523,13 +523,17 @@ def run_scene_task(task) -> dict:
         exe = find_yade(yade)
     except YadeNotFoundError as exc:
         return {"status": "failed", "message": f"on {where}: {exc}"}
-    slot = (exe, float(timeout), threading.get_ident())
+    # the process id too: a forked worker inherits its parent's table, whose YADE processes are not its own
+    slot = (os.getpid(), exe, float(timeout), threading.get_ident())
     with _WORKER_LOCK:
         process = _WORKER_PROCESSES.get(slot)
         if process is None:
-            if not _WORKER_PROCESSES:
+            if not any(key[0] == os.getpid() for key in _WORKER_PROCESSES):
                 import atexit
+                import multiprocessing.util
                 atexit.register(_close_worker_processes)
+                # a pool's worker process ends without atexit, but runs multiprocessing's finalizers
+                multiprocessing.util.Finalize(None, _close_worker_processes, exitpriority=10)
             workdir = Path(tempfile.mkdtemp(prefix="saltation-yade-"))
             process = _WORKER_PROCESSES[slot] = _Yade(exe, SCRIPT, False, workdir, f"t{len(_WORKER_PROCESSES)}",
                                                       float(timeout))
@@ -541,11 +545,12 @@ def run_scene_task(task) -> dict:
 
 
 def _close_worker_processes() -> None:
+    """End this process's YADE processes of :func:`run_scene_task` and remove their directories."""
     with _WORKER_LOCK:
-        for process in _WORKER_PROCESSES.values():
+        for slot in [key for key in _WORKER_PROCESSES if key[0] == os.getpid()]:
+            process = _WORKER_PROCESSES.pop(slot)
             process.close()
             shutil.rmtree(process.workdir, ignore_errors=True)
-        _WORKER_PROCESSES.clear()
 
 
 def write_results(results, path) -> None:
