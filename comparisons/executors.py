@@ -376,6 +376,8 @@ class TaskProgress:
         """Raise the total to ``total`` (tasks that finished ones made known)."""
         if total > self.total:
             self.total = total
+            self._step = max(1, math.ceil(total / 20))
+            self._next = self.done + self._step
             if self._bar is not None:
                 self._bar.total = total
                 self._bar.refresh()

@@ -29,8 +29,8 @@ import numpy as np
 
 from comparisons import dem_runs
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
-from comparisons.stats import (CONFIDENCE, difference_verdict, paired_cells, paired_newcombe_interval, proportion_entries,
-                               proportion_verdict, wilson_interval)
+from comparisons.stats import (CONFIDENCE, difference_verdict, paired_cells, paired_newcombe_interval,
+                               proportion_entries, proportion_verdict, wilson_interval)
 from salt_core import portable
 from salt_core import saltation
 

@@ -50,9 +50,10 @@ from .stats import (CONFIDENCE, difference_entries, difference_verdict, family_l
 from salt_core import portable
 
 __all__ = ["KEY", "TITLE", "FIG4_U_STAR", "SIGMA_RELS", "StickingSetup", "setup_for", "EntryCounts", "SweepPoint",
-           "LogisticFit", "Onset", "YadePoint", "entry_counts", "u_star_grid", "run_sweep", "crossing",
-           "refined_sweep", "fit_logistic", "logistic_midpoint", "interpolated_crossing", "bootstrap_midpoint",
-           "newcombe_interval", "paired_newcombe_interval", "monotone_decrease", "yade_grid_indices", "yade_verdict",
+           "LogisticFit", "Onset", "YadePoint", "entry_counts", "u_star_grid", "sweep_point", "run_sweep",
+           "crossing", "refinement", "PART", "fit_logistic", "logistic_midpoint", "interpolated_crossing",
+           "bootstrap_midpoint", "newcombe_interval", "paired_newcombe_interval", "monotone_decrease",
+           "yade_grid_indices", "yade_verdict",
            "yade_point", "agreement",
            "tc_difference", "agreement_check", "agreement_table", "run"]
 
@@ -91,7 +92,7 @@ class StickingSetup:
     ----------
     n_grid : points of the u* grid (geometric in u*/u*c over STAGE_RANGE, the Fig. 4 u* replacing the nearest).
     n_refine : u* added inside the grid interval where the measured probability crosses 1/2 (see
-        :func:`refined_sweep`).
+        :func:`refinement`).
     runs : salt_core runs per u* at the default packing; sigma_runs : runs per u* at the other packings.
     n_boot : bootstrap replicates of each onset fit.
     yade_points : number of u* values compared with YADE; yade_entries : bed entries per such u*.
@@ -242,6 +243,11 @@ def sweep_point(params, u_star: float, runs: int, seed_sequence) -> SweepPoint:
         point.statuses.append(run.status)
         point.jumps.append(int(len(run.jumps)))
     return point
+
+
+def run_sweep(params, u_stars, runs: int, seed_sequence) -> list[SweepPoint]:
+    """:func:`sweep_point` at each u* [m/s] of ``u_stars``, point i seeded by child i of ``seed_sequence``."""
+    return [sweep_point(params, u, runs, child) for u, child in zip(u_stars, seed_sequence.spawn(len(u_stars)))]
 
 
 def crossing(points) -> tuple[int, int] | None:
