@@ -491,6 +491,22 @@ def run(preset, workdir) -> Section:
     return analyse(section, setup, dem_run)
 
 
+def _figures(section, comps, takeoffs) -> None:
+    """The part's figures: collisions per entry, the agreement, the take-off velocities."""
+    if comps:
+        section.figures.append(Figure(
+            "Collisions per entry and the growth of the velocity difference", _counts_figure(comps),
+            "Left: collisions per entry (raw contact counts). Right: |Δv'| after each collision while the "
+            "sequences agree, one line per entry."))
+        section.figures.append(Figure(
+            "Agreement of the sequences", _agreement_figure(comps),
+            "Fractions of the entries with 95 % Wilson intervals."))
+    if takeoffs:
+        section.figures.append(Figure(
+            "Take-off velocity after the last contact", _takeoff_figure(takeoffs),
+            f"{len(takeoffs)} entries with identical sequences that left the zone in both models."))
+
+
 def analyse(section, setup, dem_run) -> Section:
     """The tables, figures and checks of the part on ``dem_run``'s pairs (a dem_runs.DemRun, with ``setup`` its
     DemSetup); fills ``section``."""
@@ -549,18 +565,7 @@ def analyse(section, setup, dem_run) -> Section:
             rows=[[cmp.index, f"{cmp.n_ana} / {cmp.n_dem}", " ".join(map(str, cmp.seq_ana)),
                    " ".join(map(str, cmp.seq_dem)), f"{cmp.outcome_ana} / {cmp.outcome_dem}",
                    " ".join(f"{d:.2g}" for d in cmp.durations)] for cmp in comps]))
-        if comps:
-            section.figures.append(Figure(
-                "Collisions per entry and the growth of the velocity difference", _counts_figure(comps),
-                "Left: collisions per entry (raw contact counts). Right: |Δv'| after each collision while the "
-                "sequences agree, one line per entry."))
-            section.figures.append(Figure(
-                "Agreement of the sequences", _agreement_figure(comps),
-                "Fractions of the entries with 95 % Wilson intervals."))
-        if takeoffs:
-            section.figures.append(Figure(
-                "Take-off velocity after the last contact", _takeoff_figure(takeoffs),
-                f"{len(takeoffs)} entries with identical sequences that left the zone in both models."))
+        _figures(section, comps, takeoffs)
 
 
     section.checks.append(Check(

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from types import SimpleNamespace
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -331,6 +332,16 @@ def _fmt(x, spec=".2e"):
 
 def run(preset, workdir) -> Section:
     section = Section(key=KEY, title=TITLE)
+    m = _measure(preset, workdir, section)
+    with Timer(section.timings, "analysis and figures"):
+        verdicts = _checks(section, m, preset, workdir)
+        _tables_and_figures(section, m)
+        _summary(section, m, verdicts)
+    return section
+
+
+def _measure(preset, workdir, section):
+    """Every timing and error of the part: salt_core over rtol, solve_ivp, YADE beside them, the steady rate."""
     size = _sizes(preset)
     base = SaltationParams().replace(flow={"u_star": U_STAR}, numerics={"max_jumps": size["jumps"]})
     default_rtol = base.numerics.rtol
@@ -393,151 +404,172 @@ def run(preset, workdir) -> Section:
     with Timer(section.timings, "salt_core steady rate"):
         rate, rate_jumps = steady_rate(base, seeds, size["rate_jumps"])
 
-    # ---- checks ---------------------------------------------------------------------------------------------
-    with Timer(section.timings, "analysis and figures"):
-        d_salt = next(p for p in salt if p["rtol"] == default_rtol)
-        dl, dh, inc = (d_salt["diff"][k] for k in ("length", "height", "landing_incidence"))
-        # a grazing landing moves the landing point by delta |v|/|v_n| for an error delta normal to the sphere:
-        # the length is checked as |dL|/L |v_n|/|v|, the error of the flight itself
-        conditioned = dl * np.minimum(inc, 1.0)
-        worst = max(_stats(conditioned)[1], _stats(dh)[1])
-        n_cmp = int(dl.size)
-        raw_over = dl >= ACCEPTANCE
-        over_text = (f"; raw |dL|/L above {ACCEPTANCE:g} in {int(raw_over.sum())} of {n_cmp} jumps, at landings with "
-                     f"|v_n|/|v| <= {inc[raw_over].max():.3f}" if raw_over.any() else "")
-        section.checks.append(Check(
-            name=f"salt_core at its default rtol {default_rtol:g}: jump length and height against DOP853 1e-12",
-            value=f"max {worst:.2e} over {n_cmp} jumps (|dL|/L |v_n|/|v| {_stats(conditioned)[1]:.2e}, |dH|/H "
-                  f"{_stats(dh)[1]:.2e}; raw |dL|/L max {_stats(dl)[1]:.2e}, median {_stats(dl)[0]:.1e})",
-            tolerance=f"< {ACCEPTANCE:g} (every jump; the length weighted by the landing's |v_n|/|v|)",
-            passed=bool(n_cmp > 0 and worst < ACCEPTANCE),
-            detail=f"replay statuses: {sorted(set(d_salt['statuses']))}{over_text}"))
-        same_rtol = [p for p in ivp if p["rtol"] == default_rtol]
-        ratios = {p["method"]: p["time"] / d_salt["time"] for p in same_rtol}
-        best = min(ratios.values()) if ratios else math.nan
-        ratio_text = ", ".join(f"{m} {r:.1f}x" for m, r in ratios.items())
-        section.checks.append(Check(
-            name=f"salt_core faster than solve_ivp at the same rtol {default_rtol:g}",
-            value=f"{ratio_text} (time per jump: salt_core {d_salt['time'] * 1e6:.0f} µs)",
-            tolerance="ratio > 1 (against the faster solve_ivp method)", passed=bool(best > 1.0)))
-        section.checks.append(Check(
-            name="salt_core against solve_ivp: the project's speed target",
-            value=f"{best:.1f}x", tolerance=f">= {TARGET_RATIO:g}x", passed=bool(best >= TARGET_RATIO),
-            detail="solve_ivp drives every event (zone, apex, kinks, two per sphere) from Python; salt_core "
-                   "locates them inside one compiled loop"))
-        rate_text = (f"{rate:,.0f} jumps/s".replace(",", " ") + f" on one core ({rate_jumps} jumps in {len(seeds)} "
-                     f"runs of up to {size['rate_jumps']} at the default rtol, released at the fluid velocity)")
-        dem = _dem_costs(preset, workdir)
-        if dem is not None:
-            section.checks.append(Check(
-                name="salt_core per bed entry against YADE per entry, on the same exported beds",
-                value=f"{dem['ratio']:.0f}x (YADE {dem['yade_entry'] * 1e3:.0f} ms per entry, "
-                      f"{dem['yade_step'] * 1e6:.1f} µs per step; salt_core {dem['salt_entry'] * 1e3:.2f} ms)",
-                tolerance="ratio > 1 (measured in the report's DEM cross-check run)", passed=bool(dem["ratio"] > 1),
-                detail=f"{dem['n']} entries of the rebound and sequences parts, timed by the run that wrote "
-                       f"{dem['file']}; salt_core's time holds each run on the fixed bed to its end"))
-        finest = max(size["dt_fractions"])
-        sliding = sorted((r for r in yade_rows if r["regime"] == "sliding" and r["k"] == finest
-                          and r["angle"] is not None), key=lambda r: r["tc"])
-        if len(sliding) >= 2:
-            small, large = sliding[0], sliding[-1]
-            section.checks.append(Check(
-                name=f"YADE rebound-angle error falls with the contact time (sliding impact, dt = tc/{finest})",
-                value=f"{small['angle']:.3g}° at tc = {small['tc']:g} s, {large['angle']:.3g}° at tc = "
-                      f"{large['tc']:g} s",
-                tolerance="error at the smallest tc < error at the largest", passed=bool(small["angle"] <
-                                                                                         large["angle"])))
-        else:
-            section.checks.append(Check(
-                name="YADE rebound-angle error falls with the contact time", value="no YADE result",
-                tolerance="at least two contact times", passed=False, detail=yade_error or "scenes failed"))
+    return SimpleNamespace(size=size, base=base, default_rtol=default_rtol, ss=ss, seeds=seeds, salt=salt, ivp=ivp,
+                           yade_rows=yade_rows, yade_error=yade_error, startup=startup, wp_rows=wp_rows,
+                           landing_speed=landing_speed, rate=rate,
+                           rate_jumps=rate_jumps)
 
-        # ---- table, figures, summary ---------------------------------------------------------------------------
-        rows = []
-        for p in salt:
-            rows.append(["salt_core", f"rtol {p['rtol']:.0e}", int(p["diff"]["length"].size),
-                         f"{p['time'] * 1e6:.1f}"]
-                        + [f"{_fmt(_stats(p['diff'][k])[0])} / {_fmt(_stats(p['diff'][k])[1])}" for k, _ in MEASURES])
-        for p in ivp:
-            rows.append([f"solve_ivp {p['method']}", f"rtol {p['rtol']:.0e}", int(p["diff"]["length"].size),
-                         f"{p['time'] * 1e6:.1f}"]
-                        + [f"{_fmt(_stats(p['diff'][k])[0])} / {_fmt(_stats(p['diff'][k])[1])}" for k, _ in MEASURES])
+
+def _checks(section, m, preset, workdir) -> SimpleNamespace:
+    """The part's checks; what the summary reuses."""
+    size, salt, ivp, yade_rows, default_rtol = m.size, m.salt, m.ivp, m.yade_rows, m.default_rtol
+    seeds, rate, rate_jumps, yade_error = m.seeds, m.rate, m.rate_jumps, m.yade_error
+    d_salt = next(p for p in salt if p["rtol"] == default_rtol)
+    dl, dh, inc = (d_salt["diff"][k] for k in ("length", "height", "landing_incidence"))
+    # a grazing landing moves the landing point by delta |v|/|v_n| for an error delta normal to the sphere:
+    # the length is checked as |dL|/L |v_n|/|v|, the error of the flight itself
+    conditioned = dl * np.minimum(inc, 1.0)
+    worst = max(_stats(conditioned)[1], _stats(dh)[1])
+    n_cmp = int(dl.size)
+    raw_over = dl >= ACCEPTANCE
+    over_text = (f"; raw |dL|/L above {ACCEPTANCE:g} in {int(raw_over.sum())} of {n_cmp} jumps, at landings with "
+                 f"|v_n|/|v| <= {inc[raw_over].max():.3f}" if raw_over.any() else "")
+    section.checks.append(Check(
+        name=f"salt_core at its default rtol {default_rtol:g}: jump length and height against DOP853 1e-12",
+        value=f"max {worst:.2e} over {n_cmp} jumps (|dL|/L |v_n|/|v| {_stats(conditioned)[1]:.2e}, |dH|/H "
+              f"{_stats(dh)[1]:.2e}; raw |dL|/L max {_stats(dl)[1]:.2e}, median {_stats(dl)[0]:.1e})",
+        tolerance=f"< {ACCEPTANCE:g} (every jump; the length weighted by the landing's |v_n|/|v|)",
+        passed=bool(n_cmp > 0 and worst < ACCEPTANCE),
+        detail=f"replay statuses: {sorted(set(d_salt['statuses']))}{over_text}"))
+    same_rtol = [p for p in ivp if p["rtol"] == default_rtol]
+    ratios = {p["method"]: p["time"] / d_salt["time"] for p in same_rtol}
+    best = min(ratios.values()) if ratios else math.nan
+    ratio_text = ", ".join(f"{m} {r:.1f}x" for m, r in ratios.items())
+    section.checks.append(Check(
+        name=f"salt_core faster than solve_ivp at the same rtol {default_rtol:g}",
+        value=f"{ratio_text} (time per jump: salt_core {d_salt['time'] * 1e6:.0f} µs)",
+        tolerance="ratio > 1 (against the faster solve_ivp method)", passed=bool(best > 1.0)))
+    section.checks.append(Check(
+        name="salt_core against solve_ivp: the project's speed target",
+        value=f"{best:.1f}x", tolerance=f">= {TARGET_RATIO:g}x", passed=bool(best >= TARGET_RATIO),
+        detail="solve_ivp drives every event (zone, apex, kinks, two per sphere) from Python; salt_core "
+               "locates them inside one compiled loop"))
+    rate_text = (f"{rate:,.0f} jumps/s".replace(",", " ") + f" on one core ({rate_jumps} jumps in {len(seeds)} "
+                 f"runs of up to {size['rate_jumps']} at the default rtol, released at the fluid velocity)")
+    dem = _dem_costs(preset, workdir)
+    if dem is not None:
+        section.checks.append(Check(
+            name="salt_core per bed entry against YADE per entry, on the same exported beds",
+            value=f"{dem['ratio']:.0f}x (YADE {dem['yade_entry'] * 1e3:.0f} ms per entry, "
+                  f"{dem['yade_step'] * 1e6:.1f} µs per step; salt_core {dem['salt_entry'] * 1e3:.2f} ms)",
+            tolerance="ratio > 1 (measured in the report's DEM cross-check run)", passed=bool(dem["ratio"] > 1),
+            detail=f"{dem['n']} entries of the rebound and sequences parts, timed by the run that wrote "
+                   f"{dem['file']}; salt_core's time holds each run on the fixed bed to its end"))
+    finest = max(size["dt_fractions"])
+    sliding = sorted((r for r in yade_rows if r["regime"] == "sliding" and r["k"] == finest
+                      and r["angle"] is not None), key=lambda r: r["tc"])
+    if len(sliding) >= 2:
+        small, large = sliding[0], sliding[-1]
+        section.checks.append(Check(
+            name=f"YADE rebound-angle error falls with the contact time (sliding impact, dt = tc/{finest})",
+            value=f"{small['angle']:.3g}° at tc = {small['tc']:g} s, {large['angle']:.3g}° at tc = "
+                  f"{large['tc']:g} s",
+            tolerance="error at the smallest tc < error at the largest", passed=bool(small["angle"] <
+                                                                                     large["angle"])))
+    else:
+        section.checks.append(Check(
+            name="YADE rebound-angle error falls with the contact time", value="no YADE result",
+            tolerance="at least two contact times", passed=False, detail=yade_error or "scenes failed"))
+    return SimpleNamespace(d_salt=d_salt, worst=worst, ratio_text=ratio_text, rate_text=rate_text,
+                           sliding=sliding, finest=finest)
+
+
+def _tables_and_figures(section, m) -> None:
+    """The work-precision tables and figures."""
+    size, salt, ivp, yade_rows, wp_rows = m.size, m.salt, m.ivp, m.yade_rows, m.wp_rows
+    landing_speed, startup = m.landing_speed, m.startup
+    rows = []
+    for p in salt:
+        rows.append(["salt_core", f"rtol {p['rtol']:.0e}", int(p["diff"]["length"].size),
+                     f"{p['time'] * 1e6:.1f}"]
+                    + [f"{_fmt(_stats(p['diff'][k])[0])} / {_fmt(_stats(p['diff'][k])[1])}" for k, _ in MEASURES])
+    for p in ivp:
+        rows.append([f"solve_ivp {p['method']}", f"rtol {p['rtol']:.0e}", int(p["diff"]["length"].size),
+                     f"{p['time'] * 1e6:.1f}"]
+                    + [f"{_fmt(_stats(p['diff'][k])[0])} / {_fmt(_stats(p['diff'][k])[1])}" for k, _ in MEASURES])
+    section.tables.append(Table(
+        title="Work and precision of the flight integration",
+        columns=["code", "setting", "jumps compared", "CPU time per jump [µs]"]
+                + [f"{label}: median / max" for _, label in MEASURES],
+        rows=rows,
+        caption=f"Errors against DOP853 at rtol 1e-12 on the same beds, resynchronised at each collision; "
+                f"u* = {U_STAR} m/s, {size['seeds']} runs of up to {size['jumps']} jumps per setting."))
+    if yade_rows:
         section.tables.append(Table(
-            title="Work and precision of the flight integration",
-            columns=["code", "setting", "jumps compared", "CPU time per jump [µs]"]
-                    + [f"{label}: median / max" for _, label in MEASURES],
-            rows=rows,
-            caption=f"Errors against DOP853 at rtol 1e-12 on the same beds, resynchronised at each collision; "
-                    f"u* = {U_STAR} m/s, {size['seeds']} runs of up to {size['jumps']} jumps per setting."))
-        if yade_rows:
-            section.tables.append(Table(
-                title="YADE: one impact on one fixed sphere against Walton's impulse",
-                columns=["impact", "tc [s]", "dt", "steps", "wall time [ms]", "|Δ rebound angle| [deg]",
-                         "|Δ speed ratio| / ratio", "status"],
-                rows=[[r["regime"], f"{r['tc']:.0e}", f"tc/{r['k']}", r["steps"], f"{r['wall'] * 1e3:.1f}",
-                       _fmt(r["angle"], ".3g"), _fmt(r["ratio"], ".2e"), r["status"]] for r in yade_rows],
-                caption=f"Impact speed {landing_speed:.3f} m/s (median landing speed of the salt_core runs), "
-                        f"{IMPACT_ANGLES['sliding']:g}° (sliding) and {IMPACT_ANGLES['sticking']:g}° (sticking) "
-                        f"from the normal, no gravity, no fluid; one YADE process. Its start-up (and the launcher's "
-                        f"polling), excluded from the wall times: {startup:.2f} s."))
-        if wp_rows:
-            section.tables.append(Table(
-                title="YADE work and precision on bed entries: force refresh, free-flight step, tc and dt",
-                columns=["scheme", "tc [s]", "dt", "dt_free [s]", "force every k-th near step", "entries",
-                         "steps per entry", "µs per step", "ms per entry", "cheaper than every step",
-                         "|Δ rebound angle| vs Walton, median / p95 [deg]",
-                         "|Δ rebound speed| / speed vs Walton, median / p95"],
-                rows=[[r["label"], f"{r['tc']:.0e}", f"tc/{r['k']}", "= dt" if r["dt_free"] is None
-                       else f"{r['dt_free']:.0e}", r["near"], f"{r['compared']} of {r['entries']}",
-                       f"{r['steps']:.0f}", f"{r['step'] * 1e6:.1f}", f"{r['entry'] * 1e3:.1f}",
-                       f"{r['cheaper']:.1f}x", _median_p95(r["angle"], ".3f"), _median_p95(r["ratio"], ".2e")]
-                      for r in wp_rows],
-                caption=f"Measured in this run, one YADE process, side by side: the first collision of "
-                        f"{size['dem_entries']} bed entries of salt_core runs at the DEM cross-check's parameters "
-                        f"(u* = {dem_runs.U_STAR} m/s, dry impacts), exported as the cross-check exports them and "
-                        f"run from zone entry to the end of the first contact under each scheme. Costs are the "
-                        f"scenes' own wall time (start-up excluded; the machine may be shared, so compare within "
-                        f"the table). Errors: the DEM's rebound against Walton's impulse on the DEM's own incoming "
-                        f"state (the rigid-contact limit of the calibrated contact); 'compared': scenes whose first "
-                        f"contact closed. 'cross-check' is the scheme of the rebound and sequences parts."))
+            title="YADE: one impact on one fixed sphere against Walton's impulse",
+            columns=["impact", "tc [s]", "dt", "steps", "wall time [ms]", "|Δ rebound angle| [deg]",
+                     "|Δ speed ratio| / ratio", "status"],
+            rows=[[r["regime"], f"{r['tc']:.0e}", f"tc/{r['k']}", r["steps"], f"{r['wall'] * 1e3:.1f}",
+                   _fmt(r["angle"], ".3g"), _fmt(r["ratio"], ".2e"), r["status"]] for r in yade_rows],
+            caption=f"Impact speed {landing_speed:.3f} m/s (median landing speed of the salt_core runs), "
+                    f"{IMPACT_ANGLES['sliding']:g}° (sliding) and {IMPACT_ANGLES['sticking']:g}° (sticking) "
+                    f"from the normal, no gravity, no fluid; one YADE process. Its start-up (and the launcher's "
+                    f"polling), excluded from the wall times: {startup:.2f} s."))
+    if wp_rows:
+        section.tables.append(Table(
+            title="YADE work and precision on bed entries: force refresh, free-flight step, tc and dt",
+            columns=["scheme", "tc [s]", "dt", "dt_free [s]", "force every k-th near step", "entries",
+                     "steps per entry", "µs per step", "ms per entry", "cheaper than every step",
+                     "|Δ rebound angle| vs Walton, median / p95 [deg]",
+                     "|Δ rebound speed| / speed vs Walton, median / p95"],
+            rows=[[r["label"], f"{r['tc']:.0e}", f"tc/{r['k']}", "= dt" if r["dt_free"] is None
+                   else f"{r['dt_free']:.0e}", r["near"], f"{r['compared']} of {r['entries']}",
+                   f"{r['steps']:.0f}", f"{r['step'] * 1e6:.1f}", f"{r['entry'] * 1e3:.1f}",
+                   f"{r['cheaper']:.1f}x", _median_p95(r["angle"], ".3f"), _median_p95(r["ratio"], ".2e")]
+                  for r in wp_rows],
+            caption=f"Measured in this run, one YADE process, side by side: the first collision of "
+                    f"{size['dem_entries']} bed entries of salt_core runs at the DEM cross-check's parameters "
+                    f"(u* = {dem_runs.U_STAR} m/s, dry impacts), exported as the cross-check exports them and "
+                    f"run from zone entry to the end of the first contact under each scheme. Costs are the "
+                    f"scenes' own wall time (start-up excluded; the machine may be shared, so compare within "
+                    f"the table). Errors: the DEM's rebound against Walton's impulse on the DEM's own incoming "
+                    f"state (the rigid-contact limit of the calibrated contact); 'compared': scenes whose first "
+                    f"contact closed. 'cross-check' is the scheme of the rebound and sequences parts."))
+    section.figures.append(Figure(
+        title="Work–precision: salt_core and solve_ivp",
+        png=figure_png(_work_precision_figure(salt, ivp)),
+        caption="Median (solid) and largest (open circles, salt_core) relative error per jump against DOP853 rtol "
+                "1e-12, against the CPU time per jump on one core; labels: rtol. Dashed: the 1e-5 "
+                "acceptance."))
+    if yade_rows:
         section.figures.append(Figure(
-            title="Work–precision: salt_core and solve_ivp",
-            png=figure_png(_work_precision_figure(salt, ivp)),
-            caption="Median (solid) and largest (open circles, salt_core) relative error per jump against DOP853 rtol "
-                    "1e-12, against the CPU time per jump on one core; labels: rtol. Dashed: the 1e-5 "
-                    "acceptance."))
-        if yade_rows:
-            section.figures.append(Figure(
-                title="Work–precision: YADE over contact time and time step",
-                png=figure_png(_yade_figure(yade_rows)),
-                caption="One impact on one fixed sphere against Walton's impulse on the DEM's incoming state, "
-                        "against the contact time (top) and the wall time of the scene (bottom)."))
-        yade_text = (f" YADE (ViscElMat, one impact at {landing_speed:.2f} m/s) needs "
-                     f"{min(r['wall'] for r in yade_rows) * 1e3:.1f}–{max(r['wall'] for r in yade_rows) * 1e3:.1f}"
-                     f" ms per impact (inside YADE) plus {startup:.1f} s start-up; its sliding rebound-angle error "
-                     f"at dt = tc/{finest} goes from {sliding[-1]['angle']:.3g}° at tc = {sliding[-1]['tc']:g} s to "
-                     f"{sliding[0]['angle']:.3g}° at tc = {sliding[0]['tc']:g} s."
-                     if len(sliding) >= 2 else f" The YADE sweep gave no result ({yade_error or 'scenes failed'}).")
-        section.summary = (
-            f"salt_core's compiled loop integrates a jump in {d_salt['time'] * 1e6:.0f} µs at its default rtol "
-            f"{default_rtol:g}, with a median error of {_stats(d_salt['diff']['length'])[0]:.1e} in jump length "
-            f"and {_stats(d_salt['diff']['height'])[0]:.1e} in height (largest {worst:.1e}) against DOP853 at rtol "
-            f"1e-12 on the same beds; the solve_ivp path at the same rtol is {ratio_text} slower. The rebound angle "
-            f"at the landing is the most sensitive measure (median {_stats(d_salt['diff']['rebound_angle'])[0]:.1e}"
-            f", largest {_stats(d_salt['diff']['rebound_angle'])[1]:.1e} relative): a landing point off by δ turns "
-            f"the normal by δ/R_c. Steady rate: {rate_text}." + yade_text)
-        section.parameters = {
-            "u* [m/s]": U_STAR, "transport stage u*/u*c": round(base.transport_stage, 3),
-            "runs per setting": size["seeds"], "jumps per run (max)": size["jumps"],
-            "salt_core rtols": ", ".join(f"{r:.0e}" for r in size["salt_rtols"]),
-            "solve_ivp rtols": ", ".join(f"{r:.0e}" for r in size["ivp_rtols"]),
-            "reference": f"{REFERENCE[0]} rtol {REFERENCE[1]:g}, resynchronised at each collision",
-            "timing": f"CPU time of one core (one thread: the wall time on an idle core), fastest of "
-                      f"{TIMING_REPEATS} repeats per run (salt_core), one pass (solve_ivp); YADE: wall time of "
-                      f"each scene inside YADE",
-            "YADE contact times tc [s]": ", ".join(f"{t:.0e}" for t in size["tcs"]),
-            "YADE time steps": ", ".join(f"tc/{k}" for k in size["dt_fractions"]),
-            "YADE impact angles from the normal [deg]": str(IMPACT_ANGLES),
-        }
-        section.seeds = {"saltation runs (SeedSequence entropy, one child per run)": ss.entropy}
-    return section
+            title="Work–precision: YADE over contact time and time step",
+            png=figure_png(_yade_figure(yade_rows)),
+            caption="One impact on one fixed sphere against Walton's impulse on the DEM's incoming state, "
+                    "against the contact time (top) and the wall time of the scene (bottom)."))
+
+
+def _summary(section, m, v) -> None:
+    """The part's summary, parameters and seeds (``v``: what :func:`_checks` measured)."""
+    size, base, default_rtol, ss, yade_rows = m.size, m.base, m.default_rtol, m.ss, m.yade_rows
+    yade_error, landing_speed, startup = m.yade_error, m.landing_speed, m.startup
+    d_salt, worst, ratio_text, rate_text = v.d_salt, v.worst, v.ratio_text, v.rate_text
+    sliding, finest = v.sliding, v.finest
+    yade_text = (f" YADE (ViscElMat, one impact at {landing_speed:.2f} m/s) needs "
+                 f"{min(r['wall'] for r in yade_rows) * 1e3:.1f}–{max(r['wall'] for r in yade_rows) * 1e3:.1f}"
+                 f" ms per impact (inside YADE) plus {startup:.1f} s start-up; its sliding rebound-angle error "
+                 f"at dt = tc/{finest} goes from {sliding[-1]['angle']:.3g}° at tc = {sliding[-1]['tc']:g} s to "
+                 f"{sliding[0]['angle']:.3g}° at tc = {sliding[0]['tc']:g} s."
+                 if len(sliding) >= 2 else f" The YADE sweep gave no result ({yade_error or 'scenes failed'}).")
+    section.summary = (
+        f"salt_core's compiled loop integrates a jump in {d_salt['time'] * 1e6:.0f} µs at its default rtol "
+        f"{default_rtol:g}, with a median error of {_stats(d_salt['diff']['length'])[0]:.1e} in jump length "
+        f"and {_stats(d_salt['diff']['height'])[0]:.1e} in height (largest {worst:.1e}) against DOP853 at rtol "
+        f"1e-12 on the same beds; the solve_ivp path at the same rtol is {ratio_text} slower. The rebound angle "
+        f"at the landing is the most sensitive measure (median {_stats(d_salt['diff']['rebound_angle'])[0]:.1e}"
+        f", largest {_stats(d_salt['diff']['rebound_angle'])[1]:.1e} relative): a landing point off by δ turns "
+        f"the normal by δ/R_c. Steady rate: {rate_text}." + yade_text)
+    section.parameters = {
+        "u* [m/s]": U_STAR, "transport stage u*/u*c": round(base.transport_stage, 3),
+        "runs per setting": size["seeds"], "jumps per run (max)": size["jumps"],
+        "salt_core rtols": ", ".join(f"{r:.0e}" for r in size["salt_rtols"]),
+        "solve_ivp rtols": ", ".join(f"{r:.0e}" for r in size["ivp_rtols"]),
+        "reference": f"{REFERENCE[0]} rtol {REFERENCE[1]:g}, resynchronised at each collision",
+        "timing": f"CPU time of one core (one thread: the wall time on an idle core), fastest of "
+                  f"{TIMING_REPEATS} repeats per run (salt_core), one pass (solve_ivp); YADE: wall time of "
+                  f"each scene inside YADE",
+        "YADE contact times tc [s]": ", ".join(f"{t:.0e}" for t in size["tcs"]),
+        "YADE time steps": ", ".join(f"tc/{k}" for k in size["dt_fractions"]),
+        "YADE impact angles from the normal [deg]": str(IMPACT_ANGLES),
+    }
+    section.seeds = {"saltation runs (SeedSequence entropy, one child per run)": ss.entropy}

@@ -54,6 +54,23 @@ def test_no_function_is_over_150_lines_and_the_driver_is_short():
         assert driver.end_lineno - driver.lineno + 1 <= MAX_DRIVER_LINES, name
 
 
+#: the validation layer and the YADE side: every function a screen or two
+MAX_VALIDATION_FUNCTION_LINES = 120
+
+
+def test_no_function_of_the_validation_layer_or_the_yade_side_is_over_120_lines():
+    root = CORE.parent
+    long = []
+    for package in ("comparisons", "yade_scenes"):
+        for path in sorted((root / package).glob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                    n = node.end_lineno - node.lineno + 1
+                    if n > MAX_VALIDATION_FUNCTION_LINES:
+                        long.append((f"{package}/{path.name}", node.name, n))
+    assert long == []
+
+
 def test_nesting_is_at_most_five_blocks():
     deep = [(f, n.name, _depth(n)) for f, n in _functions() if _depth(n) > MAX_NESTING]
     assert deep == []

@@ -321,204 +321,273 @@ def run_scene(scene):
     capped by the next force evaluation and trajectory sample. Steps near the bed look for contacts after each
     step (a contact that begins or ends calls a check at once); steps far from it do nothing else.
     """
-    from yade import O
-
     if scene.get("crash") == "raise":
         raise RuntimeError("fault injected by the scene option crash='raise'")
     if scene.get("crash") == "abort":
         os.abort()
     while scene.get("crash") == "hang":
         time.sleep(1.0)
-    pid, bed_of, insert = build_scene(scene)
-    native = scene.get("flow_engine") == "native"
-    st = O.bodies[pid].state
-    dt_contact = scene["dt"]
-    dt_free = scene.get("dt_free") or dt_contact
-    interval_free = scene.get("force_interval") or 0.0
-    interval_near = (scene.get("near_force_steps") or 1) * dt_contact if interval_free else 0.0
-    near_gap = scene["derived"]["near_gap"]
-    t0 = scene["t0"]
-    g = scene["gravity"]
-    g_norm = math.sqrt(sum(c * c for c in g))
-    mass = scene["derived"]["yade_mass"]
-    inertia = scene["derived"]["inertia"]
-    inertia_contact = scene["derived"].get("inertia_contact", inertia)
-    zone = scene["zone"]
-    stop = scene["stop"]
-    n_stop = scene["stop_after_collisions"]
-    sample_dt = scene["sample_dt"]
-    centres = reach = None
-    if scene["bed"]:
-        import numpy
+    run = SceneRun(scene)
+    while True:
+        n = run.check()
+        if n is None:
+            break
+        run.advance(n)
+    return run.result()
 
-        centres = numpy.array([b["centre"] for b in scene["bed"]], dtype=float)
-        reach = numpy.array([0.5 * (b["d"] + scene["d_s"]) for b in scene["bed"]], dtype=float)
-    on_demand = None
-    if scene.get("bed_on_demand") and centres is not None:
-        d_b = max(b["d"] for b in scene["bed"])
-        on_demand = OnDemandBed(scene["bed"], centres, reach, d_b, insert)
-        on_demand.refresh(tuple(scene["state0"][0:3]))
-        max_travel = MAX_TRAVEL * d_b
 
-    def gap_to_bed(x):
-        return on_demand.gap(x) if on_demand is not None else bed_gap(x, centres, reach)
+class SceneRun:
+    """One scene's state between checks (see :func:`run_scene`)."""
 
-    fluid = None
-    if scene["model"] is not None:
-        import salt_core.dynamics as dynamics
+    def __init__(self, scene):
+        from yade import O
 
-        model = [float(m) for m in scene["model"]]  # plain floats: the pure-Python kernel runs 3x faster on a list
-        fluid = dynamics.dem_force_torque  # F + (m - m_f) g - M g, and T (same source as the analytic run)
-    impose = fluid is not None and not native  # native: HydroForceEngine applies the fluid force
+        self.O, self.scene = O, scene
+        self.pid, self.bed_of, insert = build_scene(scene)
+        self.native = scene.get("flow_engine") == "native"
+        self.st = O.bodies[self.pid].state
+        self.dt_contact = scene["dt"]
+        self.dt_free = scene.get("dt_free") or self.dt_contact
+        self.interval_free = scene.get("force_interval") or 0.0
+        self.interval_near = ((scene.get("near_force_steps") or 1) * self.dt_contact if self.interval_free
+                              else 0.0)
+        self.near_gap = scene["derived"]["near_gap"]
+        self.t0 = scene["t0"]
+        self.g = scene["gravity"]
+        self.g_norm = math.sqrt(sum(c * c for c in self.g))
+        self.mass = scene["derived"]["yade_mass"]
+        self.inertia = scene["derived"]["inertia"]
+        self.inertia_contact = scene["derived"].get("inertia_contact", self.inertia)
+        self.zone = scene["zone"]
+        self.stop = scene["stop"]
+        self.n_stop = scene["stop_after_collisions"]
+        self.sample_dt = scene["sample_dt"]
+        self.centres = self.reach = None
+        if scene["bed"]:
+            import numpy
 
-    def force_torque(x, v, w):
-        if fluid is None:
+            self.centres = numpy.array([b["centre"] for b in scene["bed"]], dtype=float)
+            self.reach = numpy.array([0.5 * (b["d"] + scene["d_s"]) for b in scene["bed"]], dtype=float)
+        self.on_demand = None
+        if scene.get("bed_on_demand") and self.centres is not None:
+            d_b = max(b["d"] for b in scene["bed"])
+            self.on_demand = OnDemandBed(scene["bed"], self.centres, self.reach, d_b, insert)
+            self.on_demand.refresh(tuple(scene["state0"][0:3]))
+            self.max_travel = MAX_TRAVEL * d_b
+        self.fluid = None
+        if scene["model"] is not None:
+            import salt_core.dynamics as dynamics
+
+            self.model = [float(m) for m in scene["model"]]  # plain floats: the pure-Python kernel runs 3x faster
+            self.fluid = dynamics.dem_force_torque  # F + (m - m_f) g - M g, and T (the analytic run's source)
+        self.impose = self.fluid is not None and not self.native  # native: HydroForceEngine applies the force
+        self.contacts = Contacts(self.pid, self.bed_of, self.t0)
+        self._start()
+
+    def gap_to_bed(self, x):
+        return self.on_demand.gap(x) if self.on_demand is not None else bed_gap(x, self.centres, self.reach)
+
+    def force_torque(self, x, v, w):
+        if self.fluid is None:
             return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
-        f = fluid(x[0], x[1], x[2], v[0], v[1], v[2], w[0], w[1], w[2], model)
+        f = self.fluid(x[0], x[1], x[2], v[0], v[1], v[2], w[0], w[1], w[2], self.model)
         return (float(f[0]), float(f[1]), float(f[2])), (float(f[3]), float(f[4]), float(f[5]))
 
-    contacts = Contacts(pid, bed_of, t0)
-    x = tuple(scene["state0"][0:3])
-    v = tuple(scene["state0"][3:6])
-    w = tuple(scene["state0"][6:9])
-    f, tq = force_torque(x, v, w)
-    far = dt_free > dt_contact and gap_to_bed(x)[0] > (near_gap + 2.0 * math.sqrt(
-        sum(c * c for c in v)) * dt_free)
-    dt = dt_free if far else dt_contact
-    inertia_now = inertia
-    acc = tuple(f[k] / mass + g[k] for k in range(3))
-    alpha = tuple(tq[k] / inertia_now for k in range(3))
-    # leap-frog start: the stored velocity is the one half a step before t = 0
-    O.dt = dt
-    st.vel = to_yade([v[k] - 0.5 * dt * acc[k] for k in range(3)], native)
-    st.angVel = to_yade([w[k] - 0.5 * dt * alpha[k] for k in range(3)], native)
-    if impose:
-        O.forces.setPermF(pid, to_yade(f, native))
-        O.forces.setPermT(pid, to_yade(tq, native))
-    counters = {"steps_free": 0, "steps_near": 0, "checks": 0, "force_evaluations": 1}
-    t_force = 0.0
-    samples = []
-    next_sample = 0.0
-    slow_since = None
-    status, message = None, ""
-    step = 0
-    t = 0.0
-    measured_from = None   # (step, vh, wh) of the last check, for a measured acceleration one step later
-    changed = False        # a contact began or ended since the last check
-    while True:
-        counters["checks"] += 1
-        x = from_yade(st.pos, native)
+    def _impose(self, f, tq) -> None:
+        self.O.forces.setPermF(self.pid, to_yade(f, self.native))
+        self.O.forces.setPermT(self.pid, to_yade(tq, self.native))
+
+    def _start(self) -> None:
+        scene, native, st, g = self.scene, self.native, self.st, self.g
+        self.x = x = tuple(scene["state0"][0:3])
+        self.v = v = tuple(scene["state0"][3:6])
+        self.w = w = tuple(scene["state0"][6:9])
+        self.f, self.tq = f, tq = self.force_torque(x, v, w)
+        self.far = self.dt_free > self.dt_contact and self.gap_to_bed(x)[0] > (self.near_gap + 2.0 * math.sqrt(
+            sum(c * c for c in v)) * self.dt_free)
+        self.dt = dt = self.dt_free if self.far else self.dt_contact
+        self.inertia_now = self.inertia
+        acc = tuple(f[k] / self.mass + g[k] for k in range(3))
+        alpha = tuple(tq[k] / self.inertia_now for k in range(3))
+        # leap-frog start: the stored velocity is the one half a step before t = 0
+        self.O.dt = dt
+        st.vel = to_yade([v[k] - 0.5 * dt * acc[k] for k in range(3)], native)
+        st.angVel = to_yade([w[k] - 0.5 * dt * alpha[k] for k in range(3)], native)
+        if self.impose:
+            self._impose(f, tq)
+        self.counters = {"steps_free": 0, "steps_near": 0, "checks": 0, "force_evaluations": 1}
+        self.t_force = 0.0
+        self.samples = []
+        self.next_sample = 0.0
+        self.slow_since = None
+        self.status, self.message = None, ""
+        self.step = 0
+        self.t = 0.0
+        self.measured_from = None   # (step, vh, wh) of the last check, for a measured acceleration one step later
+        self.changed = False        # a contact began or ended since the last check
+
+    def check(self):
+        """Read the state, test the endings, set the step and the force: the number of steps until the next check,
+        or None when the scene has ended (``status`` says how)."""
+        active = self._observe()
+        if self.status is not None or self._ended(active):
+            return None
+        gap, vel, near = self._gap(active)
+        if self.status is not None:
+            return None
+        switched = self._set_step(active, gap, near)
+        self._refresh_force()
+        return self._span(active, gap, vel, near, switched)
+
+    def _observe(self):
+        """The synchronised state of this step (and a trajectory sample); the active contacts."""
+        native, st, dt = self.native, self.st, self.dt
+        self.counters["checks"] += 1
+        self.x = x = from_yade(st.pos, native)
         vh = from_yade(st.vel, native)
         wh = from_yade(st.angVel, native)
-        if measured_from is not None and measured_from[0] == step - 1:
+        measured_from = self.measured_from
+        if measured_from is not None and measured_from[0] == self.step - 1:
             # one step since the last check: the acceleration of that step, as measured (contact included)
             acc = tuple((vh[k] - measured_from[1][k]) / dt for k in range(3))
             alpha = tuple((wh[k] - measured_from[2][k]) / dt for k in range(3))
         else:
-            acc = tuple(f[k] / mass + g[k] for k in range(3))
-            alpha = tuple(tq[k] / inertia_now for k in range(3))
-        v = tuple(vh[k] + 0.5 * dt * acc[k] for k in range(3))
-        w = tuple(wh[k] + 0.5 * dt * alpha[k] for k in range(3))
-        active = contacts.active
-        if sample_dt and t >= next_sample - 1e-12 * sample_dt:
-            samples.append([t0 + t, *x, *v, *w])
-            next_sample += sample_dt
+            acc = tuple(self.f[k] / self.mass + self.g[k] for k in range(3))
+            alpha = tuple(self.tq[k] / self.inertia_now for k in range(3))
+        self.vh, self.wh, self.acc, self.alpha = vh, wh, acc, alpha
+        self.v = v = tuple(vh[k] + 0.5 * dt * acc[k] for k in range(3))
+        self.w = w = tuple(wh[k] + 0.5 * dt * alpha[k] for k in range(3))
+        active = self.contacts.active
+        t, sample_dt = self.t, self.sample_dt
+        if sample_dt and t >= self.next_sample - 1e-12 * sample_dt:
+            self.samples.append([self.t0 + t, *x, *v, *w])
+            self.next_sample += sample_dt
         if not math.isfinite(sum(x) + sum(v) + sum(w)):   # a NaN or an infinity in any component
-            status, message = "failed", "non-finite particle state (time step too large for the contact?)"
-            break
-        # endings
+            self.status, self.message = "failed", "non-finite particle state (time step too large for the contact?)"
+        return active
+
+    def _ended(self, active) -> bool:
+        """The endings other than the bed's: stuck, the zone left, the collisions wanted, the time limit."""
+        x, v, t, stop, zone = self.x, self.v, self.t, self.stop, self.zone
         # at rest is the centre at rest, as in salt_core: a grain held in a pocket while the flow spins it only
         # grinds there
         speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
         if active and speed < stop["stuck_speed"]:
-            if slow_since is None:
-                slow_since = t
-            if t - slow_since >= stop["stuck_time"]:
-                status = "stuck"
-                message = f"in contact and slower than {stop['stuck_speed']} m/s for {stop['stuck_time']} s"
-                break
+            if self.slow_since is None:
+                self.slow_since = t
+            if t - self.slow_since >= stop["stuck_time"]:
+                self.status = "stuck"
+                self.message = f"in contact and slower than {stop['stuck_speed']} m/s for {stop['stuck_time']} s"
+                return True
         else:
-            slow_since = None
+            self.slow_since = None
         if zone is not None and not active:
             if x[1] > zone[1] and v[1] > 0.0:
-                status = "left_zone"
-                break
+                self.status = "left_zone"
+                return True
             if x[1] < zone[0]:
-                status, message = fell_below(x, scene)
-                break
-        if n_stop and not active and len(contacts.closed) >= n_stop:
-            status = "collisions"
-            break
-        if t >= scene["t_max"] - 0.5 * dt:
-            status = "time_limit"
-            break
-        # the time step: the contact's near the bed, the free-flight one elsewhere
-        if on_demand is not None:
-            on_demand.refresh(x)
+                self.status, self.message = fell_below(x, self.scene)
+                return True
+        if self.n_stop and not active and len(self.contacts.closed) >= self.n_stop:
+            self.status = "collisions"
+            return True
+        if t >= self.scene["t_max"] - 0.5 * self.dt:
+            self.status = "time_limit"
+            return True
+        return False
+
+    def _gap(self, active):
+        """(gap to the bed, speed, near-bed distance); ends the scene when it left the bed or reached it in a
+        free-flight step."""
+        x, v = self.x, self.v
+        if self.on_demand is not None:
+            self.on_demand.refresh(x)
         # in contact the step is the contact's and the scene cannot leave the bed: no gap needed
-        gap, off_edge = (0.0, False) if active else gap_to_bed(x)
-        if off_edge and not active:
-            status, message = "left_bed", "went over the edge of the exported bed (margin too small for this path)"
-            break
+        gap, off_edge = (0.0, False) if active else self.gap_to_bed(x)
         vel = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
-        near = near_gap + 2.0 * vel * dt_free
-        if far and gap < 0.0:
-            status, message = "failed", "the particle reached a bed sphere during a free-flight step"
-            break
-        want_far = dt_free > dt_contact and not active and gap > (near if far else 1.5 * near)
-        new_dt = dt_free if want_far else dt_contact
-        switched = new_dt != dt
+        near = self.near_gap + 2.0 * vel * self.dt_free
+        if off_edge and not active:
+            self.status, self.message = "left_bed", ("went over the edge of the exported bed (margin too small for "
+                                                     "this path)")
+        elif self.far and gap < 0.0:
+            self.status, self.message = "failed", "the particle reached a bed sphere during a free-flight step"
+        return gap, vel, near
+
+    def _set_step(self, active, gap, near) -> bool:
+        """The contact's step near the bed, the free-flight one elsewhere, and the inertia of the mode; True when
+        the step changed."""
+        st, native = self.st, self.native
+        want_far = self.dt_free > self.dt_contact and not active and gap > (near if self.far else 1.5 * near)
+        new_dt = self.dt_free if want_far else self.dt_contact
+        switched = new_dt != self.dt
         if switched:
             # re-start the leap-frog at the new step from the synchronised state
+            v, w, acc, alpha = self.v, self.w, self.acc, self.alpha
             st.vel = to_yade([v[k] - 0.5 * new_dt * acc[k] for k in range(3)], native)
             st.angVel = to_yade([w[k] - 0.5 * new_dt * alpha[k] for k in range(3)], native)
-            O.dt = dt = new_dt
-            far = want_far
-            changed = True
-        new_inertia = inertia_contact if active else inertia
-        if new_inertia != inertia_now:
+            self.O.dt = self.dt = new_dt
+            self.far = want_far
+            self.changed = True
+        new_inertia = self.inertia_contact if active else self.inertia
+        if new_inertia != self.inertia_now:
             st.inertia = (new_inertia,) * 3
-            inertia_now = new_inertia
-        interval = interval_free if far else interval_near
-        if impose and (changed or interval == 0.0 or t - t_force >= interval * (1.0 - 1e-9)):
-            f, tq = force_torque(x, v, w)
-            O.forces.setPermF(pid, to_yade(f, native))
-            O.forces.setPermT(pid, to_yade(tq, native))
-            t_force = t
-            counters["force_evaluations"] += 1
-        changed = False
+            self.inertia_now = new_inertia
+        return switched
+
+    def _refresh_force(self) -> None:
+        """The fluid force at this state, when it is due."""
+        interval = self.interval_free if self.far else self.interval_near
+        if self.impose and (self.changed or interval == 0.0 or self.t - self.t_force >= interval * (1.0 - 1e-9)):
+            self.f, self.tq = self.force_torque(self.x, self.v, self.w)
+            self._impose(self.f, self.tq)
+            self.t_force = self.t
+            self.counters["force_evaluations"] += 1
+        self.changed = False
+        self.interval = interval
+
+    def _span(self, active, gap, vel, near, switched) -> int:
+        """How many steps may follow before the next check."""
+        t, x, zone, dt_free, interval = self.t, self.x, self.zone, self.dt_free, self.interval
         # the acceleration without contact force: the contact log's states are taken at steps next to a contact's
         # start and end, where the contact force is zero or clipped to zero
         # (native: HydroForceEngine's force is known only as measured, at every step)
-        acc_free = acc if native else tuple(f[k] / mass + g[k] for k in range(3))
-        alpha_free = alpha if native else tuple(tq[k] / inertia_now for k in range(3))
-        # steps until the next check
-        span = scene["t_max"] - t
-        if impose or native:
-            span = min(span, t_force + interval - t if impose else 0.0)
-        if sample_dt:
-            span = min(span, next_sample - t)
+        self.acc_free = acc_free = self.acc if self.native else tuple(self.f[k] / self.mass + self.g[k]
+                                                                      for k in range(3))
+        self.alpha_free = self.alpha if self.native else tuple(self.tq[k] / self.inertia_now for k in range(3))
+        span = self.scene["t_max"] - t
+        if self.impose or self.native:
+            span = min(span, self.t_force + interval - t if self.impose else 0.0)
+        if self.sample_dt:
+            span = min(span, self.next_sample - t)
         if active:
-            span = min(span, 0.05 * stop["stuck_time"])
+            span = min(span, 0.05 * self.stop["stuck_time"])
         else:
-            a_max = math.sqrt(sum(c * c for c in acc_free)) + g_norm
+            a_max = math.sqrt(sum(c * c for c in acc_free)) + self.g_norm
             if zone is not None:
                 span = min(span, safe_time(0.5 * min(abs(x[1] - zone[0]), abs(zone[1] - x[1])), vel, a_max))
-            if far:
+            if self.far:
                 span = min(span, safe_time(0.5 * (gap - near), vel, a_max))
             else:
                 span = min(span, 0.5 * dt_free)
-        if on_demand is not None and vel > 0.0:
-            span = min(span, max_travel / vel)
-        n = max(1, int(span / dt + 1e-9))
-        measured_from = (step, vh, wh) if n == 1 and not switched else None
-        if far:
+        if self.on_demand is not None and vel > 0.0:
+            span = min(span, self.max_travel / vel)
+        n = max(1, int(span / self.dt + 1e-9))
+        self.measured_from = (self.step, self.vh, self.wh) if n == 1 and not switched else None
+        return n
+
+    def advance(self, n: int) -> None:
+        """``n`` steps: plain ones far from the bed, near it each followed by a look for contacts (a contact that
+        begins or ends stops the run of steps)."""
+        O, dt = self.O, self.dt
+        if self.far:
             for _ in range(n):
                 O.step()
-            step += n
-            t += n * dt
-            counters["steps_free"] += n
-            continue
+            self.step += n
+            self.t += n * dt
+            self.counters["steps_free"] += n
+            return
+        st, native, contacts = self.st, self.native, self.contacts
+        acc_free, alpha_free = self.acc_free, self.alpha_free
         for _ in range(n):
             xb, vb, wb = st.pos, st.vel * 1.0, st.angVel * 1.0  # vel and angVel are references: copy
 
@@ -528,44 +597,47 @@ def run_scene(scene):
                         tuple(ws[k] + 0.5 * dt * alpha_free[k] for k in range(3)))
 
             O.step()
-            step += 1
-            counters["steps_near"] += 1
+            self.step += 1
+            self.counters["steps_near"] += 1
             now = contacts.touching()
-            if (now or contacts.active) and contacts.update(now, t, state_before):
-                changed = True
-                t += dt
+            if (now or contacts.active) and contacts.update(now, self.t, state_before):
+                self.changed = True
+                self.t += dt
                 break
-            t += dt
+            self.t += dt
 
-    open_contacts = []
-    for rec in contacts.active.values():
-        rec.update(t_end=None, position_after=None, v_after=None, w_after=None)
-        open_contacts.append(rec)
-    bed_ids = set(bed_of)
-    potential = real = 0
-    for inter in O.interactions:
-        if inter.id1 in bed_ids and inter.id2 in bed_ids:
-            potential += 1
-            real += bool(inter.isReal)
-    bed_bodies = []
-    if scene.get("diagnostics"):
-        for bid, bed in bed_of.items():
-            b = O.bodies[bid]
-            bed_bodies.append({"index": bed["index"], "centre": list(from_yade(b.state.pos, native)),
-                               "mass": b.state.mass})
-    return {
-        "status": status,
-        "bed_bodies": bed_bodies,
-        "message": message,
-        "t_final": t0 + t,
-        "final_state": list(x) + list(v) + list(w),
-        "n_steps": step,
-        "counters": counters,
-        "collisions": contacts.closed,
-        "open_contacts": open_contacts,
-        "bed_bed_interactions": {"potential": potential, "real": real},
-        "samples": samples,
-    }
+    def result(self) -> dict:
+        """The scene's record."""
+        O, native, t = self.O, self.native, self.t
+        open_contacts = []
+        for rec in self.contacts.active.values():
+            rec.update(t_end=None, position_after=None, v_after=None, w_after=None)
+            open_contacts.append(rec)
+        bed_ids = set(self.bed_of)
+        potential = real = 0
+        for inter in O.interactions:
+            if inter.id1 in bed_ids and inter.id2 in bed_ids:
+                potential += 1
+                real += bool(inter.isReal)
+        bed_bodies = []
+        if self.scene.get("diagnostics"):
+            for bid, bed in self.bed_of.items():
+                b = O.bodies[bid]
+                bed_bodies.append({"index": bed["index"], "centre": list(from_yade(b.state.pos, native)),
+                                   "mass": b.state.mass})
+        return {
+            "status": self.status,
+            "bed_bodies": bed_bodies,
+            "message": self.message,
+            "t_final": self.t0 + t,
+            "final_state": list(self.x) + list(self.v) + list(self.w),
+            "n_steps": self.step,
+            "counters": self.counters,
+            "collisions": self.contacts.closed,
+            "open_contacts": open_contacts,
+            "bed_bed_interactions": {"potential": potential, "real": real},
+            "samples": self.samples,
+        }
 
 
 if __name__ == "__main__":
