@@ -26,7 +26,6 @@ What is run
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from concurrent.futures import ProcessPoolExecutor
@@ -44,6 +43,8 @@ from salt_core import portable
 
 KEY = "paper"
 TITLE = "The paper's own results: Fig. 4 and §2.4"
+#: the parts this one cites when they ran before it in this report
+USES = ("beds",)
 
 FIG4_U_STAR = 0.025          # m/s, the paper's Fig. 4
 TARGET_JUMPS = 13            # the paper's grain sticks at its 13th jump
@@ -101,20 +102,36 @@ def _apply(function, tasks):
 
 def parallel_map(function, tasks, processes: int) -> list:
     """``function(*task)`` of every task, in order. The first runs here (it compiles or loads the kernels, which
-    the forked workers inherit), the rest in chunks in ``processes`` processes."""
+    the forked workers inherit), the rest in chunks on the report's executor (:func:`salt_core.ensemble.
+    use_executor`), else in ``processes`` local processes."""
     tasks = list(tasks)
     if not tasks:
         return []
+    from salt_core.ensemble import current_executor
+
+    executor = current_executor()
     out = [function(*tasks[0])]
     rest = tasks[1:]
-    if processes == 1 or len(rest) < 2:
+    if executor is None and (processes == 1 or len(rest) < 2):
         return out + _apply(function, rest)
-    step = max(1, math.ceil(len(rest) / (4 * processes)))
+    workers = executor.workers if executor is not None else processes
+    step = max(1, math.ceil(len(rest) / (4 * workers)))
     chunks = [rest[a:a + step] for a in range(0, len(rest), step)]
+    if executor is not None:     # the report's executor (--dask-workers, --scheduler)
+        done = [None] * len(chunks)
+        for k, (state, value) in executor.map_unordered(_apply_chunk, [(function, c) for c in chunks]):
+            if state != "ok":
+                raise RuntimeError(f"a chunk of the paper part's runs failed: {value}")
+            done[k] = value
+        return out + [x for part in done for x in part]
     with ProcessPoolExecutor(max_workers=processes) as pool:
         for part in pool.map(_apply, [function] * len(chunks), chunks):
             out.extend(part)
     return out
+
+
+def _apply_chunk(task):
+    return _apply(*task)
 
 
 def run_outcomes(tasks, processes: int) -> list:
@@ -391,7 +408,7 @@ def numerics_sensitivity(near_onset, fig_params, seeds, processes):
     return out
 
 
-def run(preset, workdir) -> Section:
+def run(preset, workdir, uses=None) -> Section:
     """The 'paper' part of the report (see the module docstring)."""
     setup = setup_for(preset)
     section = Section(KEY, TITLE)
@@ -433,7 +450,7 @@ def run(preset, workdir) -> Section:
             section.figures.append(_fig4_figure(found[1], found[0], Path(workdir)))
     section.tables.extend(_tables(base, points, grid, region, u_quartz, q_stats, u_c, near_onset, fig_rho, sens))
     section.checks.extend(checks(region, by_start, setup, u13, u13_lo, u13_hi, failed13, u_quartz, onsets,
-                                 u_onset, sens, found, fig_params, Path(workdir)))
+                                 u_onset, sens, found, fig_params, uses))
     section.summary = _summary(region, fig_rho, grid, u13, u13_lo, u13_hi, onsets, sens, found, setup)
     section.parameters = {
         "case": f"d_s = d_b = 5 mm, sigma = d_b/3, hexagonal bed, u* = {FIG4_U_STAR} m/s (the defaults)",
@@ -530,24 +547,17 @@ def _sensitivity_rows(sens):
     return rows
 
 
-def cited_beds_check(workdir: Path):
-    """The ``beds`` part's sigma check as this report wrote it (sections/beds.json beside this part's work
-    directory), or None when that part did not run in this report (report.json lists the parts of this report
-    with their states, so an older report's beds.json in the same directory is not cited)."""
-    out = Path(workdir).parent.parent
-    try:
-        parts = json.loads((out / "report.json").read_text(encoding="utf-8")).get("parts", [])
-        if not any(p.get("key") == "beds" and p.get("state") in ("passed", "failed") for p in parts):
-            return None
-        data = json.loads((out / "sections" / "beds.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError, AttributeError):
+def cited_beds_check(uses: dict):
+    """The ``beds`` part's sigma check (a Check) when that part ran before this one in this report (``uses``: key ->
+    Section, :data:`USES`), else None."""
+    beds = (uses or {}).get("beds")
+    if beds is None:
         return None
-    return next((c for c in data.get("checks", []) if c.get("name", "").startswith("sticking per entry increases "
-                                                                                   "with sigma")), None)
+    return next((c for c in beds.checks if c.name.startswith("sticking per entry increases with sigma")), None)
 
 
 def checks(region, by_start, setup, u13, u13_lo, u13_hi, failed13, u_quartz, onsets, u_onset, sens, found,
-           fig_params, workdir) -> list[Check]:
+           fig_params, uses) -> list[Check]:
     """The part's checks: the paper's claims (Fig. 4, §2.4) and the numerics of the verdict."""
     out = []
     holders = {name: r["inside"] for name, r in region.items() if r["inside"]}
@@ -580,12 +590,12 @@ def checks(region, by_start, setup, u13, u13_lo, u13_hi, failed13, u_quartz, ons
     else:
         out.append(Check(name=f"Fig. 4 drawn: a run that sticks at its {TARGET_JUMPS}th jump",
                          value=f"none in {setup.search} seeds", tolerance="one found", passed=False))
-    beds = cited_beds_check(workdir)
+    beds = cited_beds_check(uses)
     if beds is not None:
         out.append(Check(
             name="§2.4: the smaller sigma, the harder to stick (the beds part's result, cited)",
-            value=beds["value"], tolerance=beds["tolerance"], passed=bool(beds["passed"]),
-            detail="from this report's beds part (sections/beds.json), not run again"))
+            value=beds.value, tolerance=beds.tolerance, passed=beds.passed,
+            detail="from this report's beds part, not run again"))
     (h, h_lo, h_hi, h_f), (c, c_lo, c_hi, c_f) = onsets["hexagonal"], onsets["cubic"]
     r, r_lo, r_hi = onsets["ratio"]
     out.append(Check(

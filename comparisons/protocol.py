@@ -54,6 +54,7 @@ class Part:
     KEY = ""
     TITLE = ""
     NEEDS: tuple = ()
+    USES: tuple = ()      # parts analyse() reads when they ran before it in this report (in ``needs`` then)
 
     def setup(self, preset):
         raise NotImplementedError

@@ -309,8 +309,9 @@ def _traceback_tail() -> str:
 def _run_part(part, entry, preset: Preset, workdir: Path, executor=None, finished=None) -> None:
     """Import and run one part, filling ``part`` (state, section, wall time); errors become an error section.
     A module with ``PART`` (a :class:`comparisons.protocol.Part`) runs through :func:`comparisons.protocol.run_part`
-    on ``executor`` with the Sections of its NEEDS from ``finished`` (key -> PartResult); a module with ``run``
-    is called as ``run(preset, workdir)``."""
+    on ``executor`` with the Sections of its NEEDS (and of its USES that ran) from ``finished`` (key ->
+    PartResult); a module with ``run`` is called as ``run(preset, workdir)``, or ``run(preset, workdir, uses)``
+    when it declares ``USES`` (the parts it reads when they ran before it in this report: key -> Section)."""
     t0 = time.perf_counter()
     try:
         module = _import_part(entry)
@@ -321,7 +322,10 @@ def _run_part(part, entry, preset: Preset, workdir: Path, executor=None, finishe
         part_dir.mkdir(parents=True, exist_ok=True)
         if protocol_part is not None:
             from .protocol import run_part
-            section = run_part(protocol_part, preset, part_dir, executor, _needed(protocol_part, finished or {}))
+            needs = {**_used(protocol_part, finished or {}), **_needed(protocol_part, finished or {})}
+            section = run_part(protocol_part, preset, part_dir, executor, needs)
+        elif getattr(module, "USES", ()):
+            section = module.run(preset, part_dir, _used(module, finished or {}))
         else:
             section = module.run(preset, part_dir)
         _validate(section, module.__name__)
@@ -336,6 +340,13 @@ def _run_part(part, entry, preset: Preset, workdir: Path, executor=None, finishe
         part.section = section
         part.state = part_state(section)
     part.wall_time = time.perf_counter() - t0
+
+
+def _used(owner, finished: dict) -> dict:
+    """key -> Section of each part in ``owner.USES`` (parts it reads when this report ran them before it, and does
+    without otherwise) that ran to its end in this report."""
+    return {key: finished[key].section for key in getattr(owner, "USES", ())
+            if key in finished and finished[key].state in FINISHED_STATES}
 
 
 def _needed(protocol_part, finished: dict) -> dict:

@@ -44,6 +44,8 @@ from yade_scenes.spec import BedSphere, ContactLaw, SceneSpec
 
 KEY = "speed"
 TITLE = "Speed against error"
+#: the part whose DEM run this one times against salt_core, when it ran before it in this report
+USES = ("rebound",)
 
 U_STAR = 0.1                           # m/s
 REFERENCE = ("DOP853", 1e-12)          # the exact reference of every error here
@@ -298,20 +300,24 @@ def _yade_figure(yade_rows):
     return fig
 
 
-def _dem_costs(preset, workdir):
-    """Costs of the report's DEM cross-check run (comparisons.dem_runs), if the rebound part made it: seconds per
-    entry and per step in YADE (inside the scenes), per entry in salt_core on the same exported beds."""
-    from comparisons import dem_runs
-
-    run = dem_runs.entry_run(preset, workdir, cached_only=True)
-    if run is None or not run.pairs:
+def _dem_costs(uses):
+    """Costs of the report's DEM cross-check run, when the rebound part ran before this one in this report
+    (``uses``: key -> Section): seconds per entry and per step in YADE (inside the scenes), per entry in salt_core
+    on the same exported beds; None otherwise."""
+    rebound = (uses or {}).get("rebound")
+    if rebound is None:
         return None
-    t = run.timings
-    n = len(run.pairs)
-    yade = t.get("YADE scene seconds", math.nan)
-    salt = t.get("salt_core on the exported beds", math.nan)
-    return {"n": n, "yade_entry": yade / n, "yade_step": yade / max(t.get("YADE scene steps", 0.0), 1.0),
-            "salt_entry": salt / n, "ratio": yade / salt, "file": run.path.name}
+
+    def timing(name):
+        return rebound.timings.get(name, rebound.timings.get(f"{name} (cached run)", math.nan))
+
+    n = rebound.parameters.get("entries", 0)
+    steps = rebound.parameters.get("YADE steps (entry run)", 0)
+    yade, salt = timing("YADE scene seconds"), timing("salt_core on the exported beds")
+    if not n or not (math.isfinite(yade) and math.isfinite(salt)):
+        return None
+    return {"n": n, "yade_entry": yade / n, "yade_step": yade / max(steps, 1.0), "salt_entry": salt / n,
+            "ratio": yade / salt}
 
 
 def yade_timing(impacts, wp_specs, workdir):
@@ -330,11 +336,11 @@ def _fmt(x, spec=".2e"):
     return "n/a" if x is None or not np.isfinite(x) else format(x, spec)
 
 
-def run(preset, workdir) -> Section:
+def run(preset, workdir, uses=None) -> Section:
     section = Section(key=KEY, title=TITLE)
     m = _measure(preset, workdir, section)
     with Timer(section.timings, "analysis and figures"):
-        verdicts = _checks(section, m, preset, workdir)
+        verdicts = _checks(section, m, uses)
         _tables_and_figures(section, m)
         _summary(section, m, verdicts)
     return section
@@ -410,7 +416,7 @@ def _measure(preset, workdir, section):
                            rate_jumps=rate_jumps)
 
 
-def _checks(section, m, preset, workdir) -> SimpleNamespace:
+def _checks(section, m, uses) -> SimpleNamespace:
     """The part's checks; what the summary reuses."""
     size, salt, ivp, yade_rows, default_rtol = m.size, m.salt, m.ivp, m.yade_rows, m.default_rtol
     seeds, rate, rate_jumps, yade_error = m.seeds, m.rate, m.rate_jumps, m.yade_error
@@ -446,15 +452,15 @@ def _checks(section, m, preset, workdir) -> SimpleNamespace:
                "locates them inside one compiled loop"))
     rate_text = (f"{rate:,.0f} jumps/s".replace(",", " ") + f" on one core ({rate_jumps} jumps in {len(seeds)} "
                  f"runs of up to {size['rate_jumps']} at the default rtol, released at the fluid velocity)")
-    dem = _dem_costs(preset, workdir)
+    dem = _dem_costs(uses)
     if dem is not None:
         section.checks.append(Check(
             name="salt_core per bed entry against YADE per entry, on the same exported beds",
             value=f"{dem['ratio']:.0f}x (YADE {dem['yade_entry'] * 1e3:.0f} ms per entry, "
                   f"{dem['yade_step'] * 1e6:.1f} µs per step; salt_core {dem['salt_entry'] * 1e3:.2f} ms)",
             tolerance="ratio > 1 (measured in the report's DEM cross-check run)", passed=bool(dem["ratio"] > 1),
-            detail=f"{dem['n']} entries of the rebound and sequences parts, timed by the run that wrote "
-                   f"{dem['file']}; salt_core's time holds each run on the fixed bed to its end"))
+            detail=f"{dem['n']} entries of the rebound and sequences parts, timed by this report's rebound part; "
+                   f"salt_core's time holds each run on the fixed bed to its end"))
     finest = max(size["dt_fractions"])
     sliding = sorted((r for r in yade_rows if r["regime"] == "sliding" and r["k"] == finest
                       and r["angle"] is not None), key=lambda r: r["tc"])

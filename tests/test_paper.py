@@ -115,17 +115,28 @@ def test_the_part_in_the_tiny_preset(tmp_path):
 
 
 def test_the_beds_result_is_cited_from_this_report_when_it_ran(tmp_path):
-    import json
-    work = tmp_path / "work" / "paper"
-    work.mkdir(parents=True)
-    assert paper.cited_beds_check(work) is None
-    (tmp_path / "sections").mkdir()
-    check = {"name": "sticking per entry increases with sigma (paper §2.4: ...)", "value": "v", "tolerance": "t",
-             "passed": True, "detail": ""}
-    (tmp_path / "sections" / "beds.json").write_text(json.dumps({"checks": [{"name": "other"}, check]}))
-    # an older report's beds.json is not cited: this report did not run the beds part
-    (tmp_path / "report.json").write_text(json.dumps({"parts": [{"key": "paper", "state": "pending"}]}))
-    assert paper.cited_beds_check(work) is None
-    (tmp_path / "report.json").write_text(json.dumps({"parts": [{"key": "beds", "state": "failed"},
-                                                                {"key": "paper", "state": "pending"}]}))
-    assert paper.cited_beds_check(work) == check
+    from comparisons.report import write_report
+    from comparisons.sections import Check, Preset, Section
+
+    check = Check("sticking per entry increases with sigma (paper §2.4: ...)", "v", "t", True)
+    assert paper.cited_beds_check(None) is None and paper.cited_beds_check({}) is None
+    beds = Section("beds", "Beds", checks=[Check("other", "1", "2", False), check])
+    assert paper.cited_beds_check({"beds": beds}) is check
+    # through the report: a part declaring USES gets the sections of those that ran before it, and only those
+    seen = []
+
+    def run_beds(preset, workdir):
+        return beds
+
+    def run_citer(preset, workdir, uses):
+        seen.append(sorted(uses))
+        return Section("citer", "Citer", checks=[Check("c", "1", "1", True)])
+
+    import types
+    fake_beds = types.ModuleType("fake_beds")
+    fake_beds.KEY, fake_beds.TITLE, fake_beds.run = "beds", "Beds", run_beds
+    citer = types.ModuleType("fake_citer")
+    citer.KEY, citer.TITLE, citer.USES, citer.run = "citer", "Citer", ("beds",), run_citer
+    write_report(Preset("tiny"), tmp_path / "a", parts=(fake_beds, citer), progress=lambda line: None)
+    write_report(Preset("tiny"), tmp_path / "b", parts=(citer,), progress=lambda line: None)
+    assert seen == [["beds"], []]
