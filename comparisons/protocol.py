@@ -20,6 +20,7 @@ every other task has finished and been stored. Timings, progress and the seed go
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import functools
 import hashlib
@@ -34,6 +35,8 @@ from .sections import Section
 __all__ = ["Task", "Part", "Results", "run_part", "code_digest", "RESULTS_DIR"]
 
 RESULTS_DIR = "results"
+#: results the plans of one run keep after reading them (a plan reads the same ones again and again)
+MEMO_SIZE = 64
 RESULT_FORMAT = "saltation-part-result/1"
 
 
@@ -74,8 +77,9 @@ class Results:
     """The stored results of a part's tasks, read from disk when asked for: ``results[name]``, ``name in results``,
     ``results.get(name)``, ``len(results)``; ``names`` in the plan's order. Holds nothing in memory but the names."""
 
-    def __init__(self, directory: Path, keys: dict):
+    def __init__(self, directory: Path, keys: dict, memo=None):
         self._dir, self._keys = Path(directory), dict(keys)     # task name -> key of its stored result
+        self._memo = memo      # an OrderedDict shared by the plans of one run: the last results read, kept
 
     @property
     def names(self) -> list:
@@ -88,9 +92,17 @@ class Results:
         return len(self._keys)
 
     def __getitem__(self, name):
-        found = _stored(self._dir / f"{name}.json", self._keys[name])
+        key = self._keys[name]
+        if self._memo is not None and (name, key) in self._memo:
+            self._memo.move_to_end((name, key))
+            return self._memo[(name, key)]
+        found = _stored(self._dir / f"{name}.json", key)
         if found is None:
             raise KeyError(f"the result of task {name!r} is not stored in {self._dir}")
+        if self._memo is not None:
+            self._memo[(name, key)] = found[0]
+            while len(self._memo) > MEMO_SIZE:
+                self._memo.popitem(last=False)
         return found[0]
 
     def get(self, name, default=None):
@@ -193,12 +205,14 @@ class _Work:
         self.order = {}
         self.computed = self.read_back = 0
         self.planned_at = -float("inf")
+        self.memo = collections.OrderedDict()
 
     def expand(self) -> None:
         """Plan until the plan lists nothing new, queueing what is not stored (stored results count as done)."""
         while True:
+            waiting = self._waiting()
             done = Results(self.directory, {n: k for n, k in self.keys.items()
-                                            if n not in self.failures and n not in self._waiting()})
+                                            if n not in self.failures and n not in waiting}, self.memo)
             tasks = _planned(self.part, self.setup, done)
             self.order = {t.name: i for i, t in enumerate(tasks)}
             new = [t for t in tasks if t.name not in self.keys]
