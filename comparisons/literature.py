@@ -12,7 +12,7 @@ convention, the validity range applied here and what it was checked against. Rel
 whose coefficients could not be checked against a reachable source are listed in :data:`LEFT_OUT` with the reason;
 they are not drawn.
 
-The runs go through :func:`salt_core.ensemble.run_ensembles` (per-run :class:`salt_core.ensemble.RunSummary`).
+The runs are the part's tasks: chunks of runs at one point, each a :class:`salt_core.ensemble.RunSummary`.
 """
 
 from __future__ import annotations
@@ -25,9 +25,10 @@ from typing import Callable
 
 import numpy as np
 
-from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png
-from comparisons.stats import CONFIDENCE, mean_ci, mean_interval, wilson_interval
-from salt_core.ensemble import DISCARD_JUMPS, RunSummary, run_ensembles
+from comparisons.protocol import Part, Task
+from comparisons.sections import Check, Figure, Preset, Section, Table, Timer, figure_png, part_seed_sequence
+from comparisons.stats import CONFIDENCE, mean_interval, wilson_interval
+from salt_core.ensemble import DISCARD_JUMPS, RunSummary, summarize_run
 
 KEY = "literature"
 TITLE = "Ensemble statistics against published experiments"
@@ -381,15 +382,68 @@ def _draw_ratios(ratio_rows, sizes):
     return figure_png(fig)
 
 
-def run(preset, workdir) -> Section:
+@dataclass(frozen=True)
+class LiteratureSetup:
+    """The part's sizes: ``n_runs`` runs of ``max_jumps`` jumps at each point of the preset's grain sizes and
+    stages, ``chunk`` runs per task; the report's preset name, seed and processes."""
+    preset: str
+    seed: int
+    processes: int
+    n_runs: int
+    max_jumps: int
+    chunk: int
+
+
+class LiteraturePart(Part):
     """The 'literature' part of the report (see the module docstring)."""
-    section = Section(key=KEY, title=TITLE)
+    KEY, TITLE = KEY, TITLE
+
+    def setup(self, preset) -> LiteratureSetup:
+        return LiteratureSetup(preset=preset.name, seed=preset.seed, processes=preset.processes,
+                               n_runs=preset.pick(tiny=6, quick=150, full=600),
+                               max_jumps=preset.pick(tiny=15, quick=50, full=150),
+                               chunk=preset.pick(tiny=3, quick=25, full=50))
+
+    def plan(self, setup: LiteratureSetup, done) -> list:
+        n_points = len(_points(setup))
+        return [Task(f"p{i:02d}-{k0:04d}", ("runs", setup, i, k0, min(k0 + setup.chunk, setup.n_runs)))
+                for i in range(n_points) for k0 in range(0, setup.n_runs, setup.chunk)]
+
+    @staticmethod
+    def compute(args) -> list:
+        """The RunSummaries (as dicts) of runs k0 <= k < k1 at point i."""
+        _, setup, i, k0, k1 = args
+        params = _points(setup)[i][0]
+        seeds = part_seed_sequence(setup.seed, KEY).spawn(setup.n_runs)[k0:k1]
+        return [dataclasses.asdict(summarize_run(params, seed)) for seed in seeds]
+
+    def analyse(self, setup: LiteratureSetup, results, needs) -> Section:
+        points = _points(setup)
+        chunks = range(0, setup.n_runs, setup.chunk)
+        ensembles = [[RunSummary(**r) for k0 in chunks for r in results[f"p{i:02d}-{k0:04d}"]]
+                     for i in range(len(points))]
+        return _analyse(Section(key=KEY, title=TITLE), Preset(setup.preset, seed=setup.seed,
+                                                              processes=setup.processes),
+                        setup, points, ensembles)
+
+
+PART = LiteraturePart()
+
+
+def run(preset, workdir) -> Section:
+    """The part run on its own (as the report runs it without an executor)."""
+    from comparisons.protocol import run_part
+    return run_part(PART, preset, workdir)
+
+
+def _points(setup: LiteratureSetup):
+    sizes, stages = _sizes_and_stages(Preset(setup.preset))
+    return build_points(sizes, stages, setup.max_jumps)
+
+
+def _analyse(section, preset, setup: LiteratureSetup, points, ensembles) -> Section:
     sizes, stages = _sizes_and_stages(preset)
-    n_runs = preset.pick(tiny=6, quick=150, full=600)
-    max_jumps = preset.pick(tiny=15, quick=50, full=150)
-    points = build_points(sizes, stages, max_jumps)
-    seeds = preset.seed_sequence(KEY).spawn(n_runs)
-    ensembles = run_ensembles([p for p, _ in points], seeds, preset.processes, timings=section.timings)
+    n_runs, max_jumps = setup.n_runs, setup.max_jumps
     stats = [point_statistics(runs) for runs in ensembles]
 
     with Timer(section.timings, "statistics and figures"):

@@ -196,19 +196,21 @@ class _Work:
     """The tasks of one part run: those planned so far (``keys``), those waiting to be computed (``queue``, in the
     plan's order: a part lists first what the rest waits for) and those that failed."""
 
-    #: wall seconds between two plans while tasks run (so that a task a finished one unlocks is queued soon)
-    REPLAN = 1.0
+    #: wall seconds between two plans while tasks run (so that a task a finished one unlocks is queued soon), and
+    #: at least this many times what the last plan took (so that planning never starves the workers)
+    REPLAN, REPLAN_SHARE = 1.0, 20.0
 
     def __init__(self, part: Part, setup, directory: Path):
         self.part, self.setup, self.directory = part, setup, directory
         self.keys, self.failures, self.queue, self.running = {}, {}, [], set()
         self.order = {}
         self.computed = self.read_back = 0
-        self.planned_at = -float("inf")
+        self.planned_at, self.replan_after = -float("inf"), self.REPLAN
         self.memo = collections.OrderedDict()
 
     def expand(self) -> None:
         """Plan until the plan lists nothing new, queueing what is not stored (stored results count as done)."""
+        started = time.monotonic()
         while True:
             waiting = self._waiting()
             done = Results(self.directory, {n: k for n, k in self.keys.items()
@@ -224,13 +226,15 @@ class _Work:
             if len(todo) == len(new):     # nothing read back that could unlock more
                 break
         self.queue.sort(key=lambda t: self.order.get(t.name, len(self.order)))
-        self.planned_at = time.monotonic()
+        now = time.monotonic()
+        self.replan_after = max(self.REPLAN, self.REPLAN_SHARE * (now - started))
+        self.planned_at = now
 
     def _waiting(self) -> set:
         return {t.name for t in self.queue} | self.running
 
     def pull(self):
-        if not self.queue or time.monotonic() - self.planned_at >= self.REPLAN:
+        if not self.queue or time.monotonic() - self.planned_at >= self.replan_after:
             self.expand()
         if not self.queue:
             return None
