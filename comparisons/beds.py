@@ -22,8 +22,8 @@ import math
 import numpy as np
 
 from comparisons.literature import MAX_FAILED, fmt_interval, point_statistics
-from salt_core.ensemble import DISCARD_JUMPS, RunSummary, summarize_run
-from comparisons.protocol import Part, Task
+from salt_core.ensemble import DISCARD_JUMPS, RunSummary
+from comparisons.protocol import Part, Task, gathered_runs, run_chunk, run_chunk_tasks
 from comparisons.sections import Check, Figure, Section, Table, Timer, figure_png, part_seed_sequence
 from comparisons.stats import CONFIDENCE, mean_interval, welch
 
@@ -174,24 +174,20 @@ class BedsPart(Part):
 
     def plan(self, setup: BedsSetup, done) -> list:
         """One task per chunk of runs of each condition, and the reproducibility re-run of the first base runs."""
-        tasks = [Task(f"c{i:02d}-{k0:04d}", ("runs", setup, i, k0, min(k0 + setup.chunk, setup.n_runs)))
-                 for i in range(len(conditions(setup.max_jumps))) for k0 in range(0, setup.n_runs, setup.chunk)]
-        return tasks + [Task("repeat", ("runs", setup, 0, 0, setup.n_repeat))]
+        tasks = run_chunk_tasks(len(conditions(setup.max_jumps)), setup.n_runs, setup.chunk,
+                                lambda i, k0, k1: (setup, i, k0, k1))
+        return tasks + [Task("repeat", (setup, 0, 0, setup.n_repeat))]
 
     @staticmethod
     def compute(args) -> list:
         """The RunSummaries (as dicts) of runs k0 <= k < k1 of condition i."""
-        _, setup, i, k0, k1 = args
-        params = conditions(setup.max_jumps)[i][2]
-        seeds = part_seed_sequence(setup.seed, KEY).spawn(setup.n_runs)[k0:k1]
-        return [dataclasses.asdict(summarize_run(params, seed)) for seed in seeds]
+        setup, i, k0, k1 = args
+        return run_chunk(conditions(setup.max_jumps)[i][2], setup.seed, KEY, setup.n_runs, k0, k1)
 
     def analyse(self, setup: BedsSetup, results, needs) -> Section:
         section = Section(key=KEY, title=TITLE)
         conds = conditions(setup.max_jumps)
-        chunks = range(0, setup.n_runs, setup.chunk)
-        ensembles = [[RunSummary(**r) for k0 in chunks for r in results[f"c{i:02d}-{k0:04d}"]]
-                     for i in range(len(conds))]
+        ensembles = gathered_runs(results, len(conds), setup.n_runs, setup.chunk)
         repeat = [RunSummary(**r) for r in results["repeat"]]
         return _analyse(section, setup, conds, ensembles, repeat)
 

@@ -25,10 +25,10 @@ from typing import Callable
 
 import numpy as np
 
-from comparisons.protocol import Part, Task
-from comparisons.sections import Check, Figure, Preset, Section, Table, Timer, figure_png, part_seed_sequence
+from comparisons.protocol import Part, gathered_runs, run_chunk, run_chunk_tasks
+from comparisons.sections import Check, Figure, Preset, Section, Table, Timer, figure_png
 from comparisons.stats import CONFIDENCE, mean_interval, wilson_interval
-from salt_core.ensemble import DISCARD_JUMPS, RunSummary, summarize_run
+from salt_core.ensemble import DISCARD_JUMPS, RunSummary
 
 KEY = "literature"
 TITLE = "Ensemble statistics against published experiments"
@@ -405,23 +405,17 @@ class LiteraturePart(Part):
                                chunk=preset.pick(tiny=3, quick=25, full=50))
 
     def plan(self, setup: LiteratureSetup, done) -> list:
-        n_points = len(_points(setup))
-        return [Task(f"p{i:02d}-{k0:04d}", ("runs", setup, i, k0, min(k0 + setup.chunk, setup.n_runs)))
-                for i in range(n_points) for k0 in range(0, setup.n_runs, setup.chunk)]
+        return run_chunk_tasks(len(_points(setup)), setup.n_runs, setup.chunk, lambda i, k0, k1: (setup, i, k0, k1))
 
     @staticmethod
     def compute(args) -> list:
         """The RunSummaries (as dicts) of runs k0 <= k < k1 at point i."""
-        _, setup, i, k0, k1 = args
-        params = _points(setup)[i][0]
-        seeds = part_seed_sequence(setup.seed, KEY).spawn(setup.n_runs)[k0:k1]
-        return [dataclasses.asdict(summarize_run(params, seed)) for seed in seeds]
+        setup, i, k0, k1 = args
+        return run_chunk(_points(setup)[i][0], setup.seed, KEY, setup.n_runs, k0, k1)
 
     def analyse(self, setup: LiteratureSetup, results, needs) -> Section:
         points = _points(setup)
-        chunks = range(0, setup.n_runs, setup.chunk)
-        ensembles = [[RunSummary(**r) for k0 in chunks for r in results[f"p{i:02d}-{k0:04d}"]]
-                     for i in range(len(points))]
+        ensembles = gathered_runs(results, len(points), setup.n_runs, setup.chunk)
         return _analyse(Section(key=KEY, title=TITLE), Preset(setup.preset, seed=setup.seed,
                                                               processes=setup.processes),
                         setup, points, ensembles)

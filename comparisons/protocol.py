@@ -32,7 +32,8 @@ from salt_core.io import write_atomically
 
 from .sections import Section
 
-__all__ = ["Task", "Part", "Results", "run_part", "code_digest", "RESULTS_DIR"]
+__all__ = ["Task", "Part", "Results", "run_part", "code_digest", "RESULTS_DIR", "run_chunk_tasks", "run_chunk",
+           "gathered_runs"]
 
 RESULTS_DIR = "results"
 #: results the plans of one run keep after reading them (a plan reads the same ones again and again)
@@ -263,6 +264,32 @@ class _Work:
         else:
             self.failures[task.name] = value
         self.computed += 1
+
+
+# -- ensembles: runs of salt_core at a few parameter sets, in chunks ---------------------------------------------
+
+def run_chunk_tasks(n_points: int, n_runs: int, chunk: int, args) -> list:
+    """Tasks ``p<i>-<k0>``: runs k0 <= k < k1 (``chunk`` of them) at parameter set i; ``args(i, k0, k1)`` is what
+    the part's ``compute`` takes for them."""
+    return [Task(f"p{i:02d}-{k0:04d}", args(i, k0, min(k0 + chunk, n_runs)))
+            for i in range(n_points) for k0 in range(0, n_runs, chunk)]
+
+
+def run_chunk(params, seed: int, key: str, n_runs: int, k0: int, k1: int) -> list:
+    """The RunSummaries (as dicts) of runs k0 <= k < k1 of ``params``, run k seeded by child k of
+    ``spawn(n_runs)`` of the part's stream (so that run k is the same at every parameter set)."""
+    from salt_core.ensemble import summarize_run
+
+    from .sections import part_seed_sequence
+    seeds = part_seed_sequence(seed, key).spawn(n_runs)[k0:k1]
+    return [dataclasses.asdict(summarize_run(params, s)) for s in seeds]
+
+
+def gathered_runs(results, n_points: int, n_runs: int, chunk: int) -> list:
+    """``out[i][k]``: the RunSummary of run k at parameter set i, from the results of :func:`run_chunk_tasks`."""
+    from salt_core.ensemble import RunSummary
+    return [[RunSummary(**r) for k0 in range(0, n_runs, chunk) for r in results[f"p{i:02d}-{k0:04d}"]]
+            for i in range(n_points)]
 
 
 def _planned(part: Part, setup, done: Results) -> list:
