@@ -46,7 +46,7 @@ def main() -> None:
     args = parser.parse_args()
     work = Path(args.workdir or tempfile.mkdtemp(prefix="sticking-memory-"))
 
-    from comparisons import dem_runs, sticking
+    from comparisons import sticking
     from comparisons.protocol import run_part
     from comparisons.sections import Preset
 
@@ -54,16 +54,9 @@ def main() -> None:
     size = len(json.dumps(template))
 
     def scene_without_yade(setup, gi, n_points, u_star, entry, again):
-        fixed = sticking._Fixed(setup)
-        params = fixed.base.replace(flow={"u_star": u_star})
-        sizes = setup.sizes if again is None else sticking.replace(setup.sizes, tc=setup.sizes.tc_check)
-        _, margin_seed = sticking._entry_seeds(fixed, gi, n_points)
-        margin = margin_seed.spawn(entry.index + 1)[entry.index]
-        path, widenings = ((), 0) if again is None else again
-        spec, record = dem_runs.identical_bed_pair(sticking.dem_setup(sizes, u_star), params, entry, margin,
-                                                   sticking._scene_name(gi, entry), path, widenings)
-        return {"record": asdict(record), "scene": {**template, "name": spec.name},
-                "stop": [spec.stop.stuck_speed, spec.stop.stuck_time]}
+        specs, records, _ = sticking.exported_entry(setup, gi, n_points, u_star, entry, again)
+        return {"record": asdict(records[0]), "scene": {**template, "name": specs[0].name},
+                "stop": [specs[0].stop.stuck_speed, specs[0].stop.stuck_time]}
 
     sticking._scene_task = scene_without_yade     # read at each call by sticking._compute (forked workers too)
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

@@ -18,7 +18,7 @@ import json
 import sys
 from pathlib import Path
 
-from comparisons.sections import needed_text
+from comparisons.sections import needed_clause
 
 __all__ = ["DEM_PARTS", "read_sections", "format_table", "format_section", "register", "compare_command"]
 
@@ -80,7 +80,7 @@ def format_section(section, state: str, wall_time) -> str:
     for c in section.checks:
         lines.append(f"{c.verdict.upper()}  {c.name}: {c.value} (tolerance: {c.tolerance})")
         if c.passed is None:
-            lines.append(f"      {needed_text(c).rsplit('undecided: ', 1)[-1]}")
+            lines.append(f"      {needed_clause(c)}")
     for t in section.tables:
         lines += ["", format_table(t)]
     return "\n".join(lines)

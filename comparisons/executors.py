@@ -216,7 +216,7 @@ class DaskExecutor(Executor):
                 try:
                     yield i, future.result()
                 except Exception as exc:   # the worker died (KilledWorker) or could not unpickle the task
-                    yield i, ("failed", f"{type(exc).__name__} on the Dask cluster: {' '.join(str(exc).split())}")
+                    yield i, _lost_on_the_cluster(exc)
         finally:
             for future in futures:
                 future.cancel()
@@ -241,7 +241,7 @@ class DaskExecutor(Executor):
                 try:
                     outcome = future.result()
                 except Exception as exc:   # the worker died (KilledWorker) or could not unpickle the task
-                    outcome = ("failed", f"{type(exc).__name__} on the Dask cluster: {' '.join(str(exc).split())}")
+                    outcome = _lost_on_the_cluster(exc)
                 yield token, outcome
                 fill()
         finally:
@@ -252,6 +252,11 @@ class DaskExecutor(Executor):
         self._client.close()
         if self._cluster is not None:
             self._cluster.close()
+
+
+def _lost_on_the_cluster(exc) -> tuple:
+    """The failed outcome of a task whose worker died or could not unpickle it."""
+    return "failed", f"{type(exc).__name__} on the Dask cluster: {' '.join(str(exc).split())}"
 
 
 def scheduler_host_port(address: str):

@@ -191,8 +191,7 @@ def _part_section(number: int, part, complete: bool) -> str:
     for k, table in enumerate(section.tables, start=1):
         out.append(_table(table, f"{number}.{k}"))
     if section.checks:
-        counted = checks_text(part.n_passed, part.n_checks, part.n_undecided).replace(" checks", "", 1)
-        out.append(f"<h3>Checks ({counted})</h3>"
+        out.append(f"<h3>Checks ({checks_text(part.n_passed, part.n_checks, part.n_undecided, noun='')})</h3>"
                    f"{_checks_table(section.checks)}")
     elif not section.error:
         out.append('<p class="note">This part states no checks.</p>')

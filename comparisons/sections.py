@@ -119,17 +119,26 @@ class Section:
         return bool(self.error) or any(c.passed is False for c in self.checks)
 
 
-def checks_text(n_passed: int, n_checks: int, n_undecided: int) -> str:
-    """"3 of 4 checks passed" and, when some are, ", 1 undecided"."""
-    return f"{n_passed} of {n_checks} checks passed" + (f", {n_undecided} undecided" if n_undecided else "")
+def checks_text(n_passed: int, n_checks: int, n_undecided: int, noun: str = "checks") -> str:
+    """"3 of 4 checks passed" and, when some are, ", 1 undecided" (``noun`` "": "3 of 4 passed")."""
+    return (f"{n_passed} of {n_checks}{' ' + noun if noun else ''} passed"
+            + (f", {n_undecided} undecided" if n_undecided else ""))
+
+
+def needed_clause(check: Check) -> str:
+    """How many entries would decide an undecided check ("" for a decided one)."""
+    if check.passed is not None:
+        return ""
+    if check.needed is None:
+        return "no sample size would decide it at the observed values"
+    return f"about {check.needed} entries would decide it at the observed proportion or spread"
 
 
 def needed_text(check: Check) -> str:
     """The check's detail and, when undecided, how many entries would decide it."""
     if check.passed is not None:
         return check.detail
-    more = (f"undecided: about {check.needed} entries would decide it at the observed proportion or spread"
-            if check.needed is not None else "undecided: no sample size would decide it at the observed values")
+    more = f"undecided: {needed_clause(check)}"
     return f"{check.detail}; {more}" if check.detail else more
 
 

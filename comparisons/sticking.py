@@ -606,15 +606,21 @@ class PartSetup:
     case: dict
 
 
+def is_fig4_case(params) -> bool:
+    """Whether ``params`` is the default case at some u*: the paper's Fig. 4 point and check belong to it only (the
+    part sets u* itself)."""
+    from salt_core.params import SaltationParams
+    return params.replace(flow={"u_star": FIG4_U_STAR}) == SaltationParams()
+
+
 class _Fixed:
     """What the setup fixes before any task: the case, the packings, the u* grid and the seed streams."""
 
     def __init__(self, setup: PartSetup):
-        from salt_core.params import SaltationParams, params_from_dict
+        from salt_core.params import params_from_dict
 
         self.base = params_from_dict(setup.case)
-        # the paper's Fig. 4 point and check belong to the default case only (the part sets u* itself)
-        self.fig4_case = self.base.replace(flow={"u_star": FIG4_U_STAR}) == SaltationParams()
+        self.fig4_case = is_fig4_case(self.base)
         self.sigma_rels = (self.base.bed.sigma_rel,) + tuple(s for s in SIGMA_RELS[1:]
                                                              if not math.isclose(s, self.base.bed.sigma_rel))
         self.u_c = self.base.critical_shear_velocity
@@ -671,13 +677,10 @@ def _entries_from(text: str) -> list:
     return pickle.loads(base64.b64decode(text))
 
 
-def _scene_task(setup: PartSetup, gi: int, n_points: int, u_star: float, entry, again) -> dict:
-    """Entry ``entry`` of YADE point ``gi`` on its exported bed in both models, run in YADE (in this worker's YADE
-    process) and exported again, wider, while its grain goes over the edge; ``again`` = (path, widenings) of the
-    main scene runs it at the tc-check contact time on the bed that scene ended on. The entry's record, the
-    scene's result and its stuck criterion."""
-    from yade_scenes.runner import SceneResult, run_scene_task
-
+def exported_entry(setup: PartSetup, gi: int, n_points: int, u_star: float, entry, again):
+    """(specs, records, follow) of entry ``entry`` of YADE point ``gi`` on its exported bed in both models: one-item
+    lists that ``follow`` (:func:`comparisons.dem_runs.widening`) updates when it exports the entry again, wider;
+    ``again`` = (path, widenings) of the main scene gives the tc-check scene on the bed that scene ended on."""
     fixed = _Fixed(setup)
     params = fixed.base.replace(flow={"u_star": u_star})
     dem = dem_setup(setup.sizes if again is None else replace(setup.sizes, tc=setup.sizes.tc_check), u_star)
@@ -689,11 +692,20 @@ def _scene_task(setup: PartSetup, gi: int, n_points: int, u_star: float, entry, 
     specs, records = [first_spec], [first_record]
     follow = dem_runs.widening(specs, records, lambda k, nm, pth, n: dem_runs.identical_bed_pair(
         dem, params, entry, margin, nm, pth, n))
+    return specs, records, follow
+
+
+def _scene_task(setup: PartSetup, gi: int, n_points: int, u_star: float, entry, again) -> dict:
+    """:func:`exported_entry`, run in YADE (in this worker's YADE process) and exported again, wider, while its
+    grain goes over the edge. The entry's record, the scene's result and its stuck criterion."""
+    from yade_scenes.runner import SceneResult, run_scene_task
+
+    specs, records, follow = exported_entry(setup, gi, n_points, u_star, entry, again)
     stop = [specs[0].stop.stuck_speed, specs[0].stop.stuck_time]
     spec = specs[0]
     while spec is not None:
         record = run_scene_task((spec, None, SCENE_TIMEOUT))
-        if record.get("status") == "failed" and "YADE executable" in record.get("message", ""):
+        if record.get("yade_missing"):
             raise RuntimeError(record["message"])       # a worker without YADE: this task fails, not the entry
         result = SceneResult.from_record({**record, "name": spec.name, "index": 0})
         spec = follow(0, result) if result.status != "failed" else None
@@ -835,8 +847,7 @@ class StickingPart(Part):
         base = dem_runs.case_params(preset)
         if base.contact.wet:
             raise ValueError("the sticking part needs `contact.wet` = false (the DEM contact has one restitution)")
-        fig4_case = base.replace(flow={"u_star": FIG4_U_STAR}) == type(base)()
-        if fig4_case and base.numerics.max_jumps < JUMPS_WITHIN:
+        if is_fig4_case(base) and base.numerics.max_jumps < JUMPS_WITHIN:
             raise ValueError(f"`numerics.max_jumps` must be >= {JUMPS_WITHIN} for the Fig. 4 check "
                              f"(got {base.numerics.max_jumps})")
         return PartSetup(sizes=sizes, seed=preset.seed, processes=preset.processes, case=base.to_dict())

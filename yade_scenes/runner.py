@@ -505,7 +505,7 @@ def _run_on_executor(specs, workdir, executor, *, timeout, yade, reuse, follow):
     return [SceneResult.from_record(records[i]) for i in range(len(specs))]
 
 
-_WORKER_PROCESSES = {}      # (executable, timeout, thread) -> _Yade of this worker process
+_WORKER_PROCESSES = {}      # (process id, executable, timeout, thread) -> _Yade of that worker thread
 _WORKER_LOCK = threading.Lock()
 
 
@@ -513,7 +513,7 @@ def run_scene_task(task) -> dict:
     """Run one scene where an executor put it: ``task`` = (SceneSpec, YADE executable or None, timeout [s]).
     Returns the scene's record. Each worker thread keeps one YADE process for the scenes it is given (YADE's start
     costs a second or two), in a temporary directory of its own; a worker without YADE returns a failed record
-    saying so."""
+    saying so (with ``yade_missing``)."""
     import socket
     import tempfile
 
@@ -522,7 +522,7 @@ def run_scene_task(task) -> dict:
     try:
         exe = find_yade(yade)
     except YadeNotFoundError as exc:
-        return {"status": "failed", "message": f"on {where}: {exc}"}
+        return {"status": "failed", "message": f"on {where}: {exc}", "yade_missing": True}
     # the process id too: a forked worker inherits its parent's table, whose YADE processes are not its own
     slot = (os.getpid(), exe, float(timeout), threading.get_ident())
     with _WORKER_LOCK:
