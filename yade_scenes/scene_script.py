@@ -191,18 +191,23 @@ class Contacts:
     """The open contacts of the particle and the closed ones, with their log records (see the module docstring)."""
 
     def __init__(self, pid, bed_of, t0):
+        from yade import O
+
         self.pid, self.bed_of, self.t0 = pid, bed_of, t0
+        self.interactions = O.interactions
         self.active = {}      # bed body id -> open collision record
         self.closed = []
 
     def touching(self):
-        """{bed body id: interaction} of the contacts whose geometry shows an overlap after the last step."""
-        from yade import O
-
+        """{bed body id: (interaction, penetration depth)} of the contacts whose geometry shows an overlap after
+        the last step."""
         now = {}
-        for inter in O.interactions.withBody(self.pid):
-            if inter.isReal and inter.geom.penetrationDepth > 0.0:
-                now[inter.id1 if inter.id2 == self.pid else inter.id2] = inter
+        pid = self.pid
+        for inter in self.interactions.withBody(pid):
+            if inter.isReal:
+                depth = inter.geom.penetrationDepth
+                if depth > 0.0:
+                    now[inter.id1 if inter.id2 == pid else inter.id2] = (inter, depth)
         return now
 
     def update(self, now, t, state):
@@ -210,7 +215,7 @@ class Contacts:
         True when a contact began or ended."""
         changed = False
         x = v = w = None
-        for other, inter in now.items():
+        for other, (inter, depth) in now.items():
             rec = self.active.get(other)
             if rec is None:
                 if x is None:
@@ -224,7 +229,8 @@ class Contacts:
                        "max_penetration": 0.0, "t_force_end": self.t0 + t}
                 self.active[other] = rec
                 changed = True
-            rec["max_penetration"] = max(rec["max_penetration"], inter.geom.penetrationDepth)
+            if depth > rec["max_penetration"]:
+                rec["max_penetration"] = depth
             if inter.phys.normalForce.norm() > 0.0:
                 rec["t_force_end"] = self.t0 + t
         for other in [o for o in self.active if o not in now]:
@@ -241,15 +247,60 @@ def bed_gap(x, centres, reach, top=None):
     """Smallest surface gap [m] between the particle at ``x`` and the bed spheres, and whether the particle is off
     the bed's edge: no sphere centre within contact reach horizontally, at a level where the lattice would hold it
     (below the highest contact level ``top``, default that of ``centres``). (inf, False) without a bed."""
+    return bed_distances(x, centres, reach, top)[:2]
+
+
+def bed_distances(x, centres, reach, top=None):
+    """:func:`bed_gap`'s (gap, off) and the edge margin [m]: the least horizontal distance from ``x`` to a sphere
+    centre less that sphere's contact reach (> 0 off the edge; -inf without a bed)."""
     if centres is None or not len(centres):
-        return math.inf, False
+        return math.inf, False, -math.inf
     import numpy
 
     d = centres - numpy.array(x)
     horizontal = d[:, 0] * d[:, 0] + d[:, 2] * d[:, 2]
     top = float((centres[:, 1] + reach).max()) if top is None else top
     off = bool((horizontal > reach * reach).all() and x[1] < top)
-    return float((numpy.sqrt(horizontal + d[:, 1] * d[:, 1]) - reach).min()), off
+    edge = float((numpy.sqrt(horizontal) - reach).min())
+    return float((numpy.sqrt(horizontal + d[:, 1] * d[:, 1]) - reach).min()), off, edge
+
+
+class GapBound:
+    """The gap to the bed, evaluated exactly only where a decision needs it.
+
+    The gap to a fixed set of spheres is 1-Lipschitz in the particle's position and the edge margin in its
+    horizontal position, so one exact evaluation at x_ref bounds both near it: gap(x) >= gap_ref - |x - x_ref|,
+    and the particle is on the bed while edge_ref + |x - x_ref|_h < 0. A test the bound decides has the exact
+    test's answer; ``invalidate()`` when the set of spheres changes."""
+
+    def __init__(self, distances, top):
+        self.distances, self.top = distances, top   # distances(x) -> (gap, off, edge margin)
+        self.ref = None
+
+    def invalidate(self) -> None:
+        self.ref = None
+
+    def exact(self, x):
+        """(gap, off) at ``x``, the new reference."""
+        if self.ref is None or self.ref[0] != x:
+            gap, off, edge = self.distances(x)
+            self.ref = (x, gap, off, edge)
+        return self.ref[1], self.ref[2]
+
+    def lower(self, x):
+        """(a lower bound of the gap at ``x``, True if it is the exact gap); None where the particle may be off the
+        edge (then only :meth:`exact` decides)."""
+        if self.ref is None:
+            return None
+        xr, gap, _, edge = self.ref
+        if xr == x:
+            return gap, True
+        dx, dy, dz = x[0] - xr[0], x[1] - xr[1], x[2] - xr[2]
+        h = math.sqrt(dx * dx + dz * dz)
+        # the margins cover the round-off of the exact evaluations (far below any gap a decision compares)
+        if x[1] < self.top and edge + h * (1.0 + 1e-9) + 1e-15 >= 0.0:
+            return None
+        return gap - math.sqrt(dx * dx + dy * dy + dz * dz) * (1.0 + 1e-9) - 1e-15, False
 
 
 #: With ``bed_on_demand``, a bed sphere enters the scene once the particle's centre comes within its contact reach
@@ -295,8 +346,12 @@ class OnDemandBed:
         return bool(new.size)
 
     def gap(self, x):
-        gap, off = bed_gap(x, self.centres[self.inside], self.reach[self.inside], self.top)
-        return min(gap, self.cap), off
+        return self.distances(x)[:2]
+
+    def distances(self, x):
+        """:func:`bed_distances` over the spheres in the scene, the gap capped (see the class docstring)."""
+        gap, off, edge = bed_distances(x, self.centres[self.inside], self.reach[self.inside], self.top)
+        return min(gap, self.cap), off, edge
 
 
 def safe_time(distance, speed, acc):
@@ -374,6 +429,13 @@ class SceneRun:
             self.on_demand = OnDemandBed(scene["bed"], self.centres, self.reach, d_b, insert)
             self.on_demand.refresh(tuple(scene["state0"][0:3]))
             self.max_travel = MAX_TRAVEL * d_b
+        if self.on_demand is not None:
+            self.gaps = GapBound(self.on_demand.distances, self.on_demand.top)
+        elif self.centres is not None and len(self.centres):
+            self.gaps = GapBound(lambda x: bed_distances(x, self.centres, self.reach),
+                                 float((self.centres[:, 1] + self.reach).max()))
+        else:
+            self.gaps = GapBound(lambda x: bed_distances(x, None, None), -math.inf)
         self.fluid = None
         if scene["model"] is not None:
             import salt_core.dynamics as dynamics
@@ -385,7 +447,7 @@ class SceneRun:
         self._start()
 
     def gap_to_bed(self, x):
-        return self.on_demand.gap(x) if self.on_demand is not None else bed_gap(x, self.centres, self.reach)
+        return self.gaps.exact(x)
 
     def force_torque(self, x, v, w):
         if self.fluid is None:
@@ -437,7 +499,7 @@ class SceneRun:
             return None
         switched = self._set_step(active, gap, near)
         self._refresh_force()
-        return self._span(active, gap, vel, near, switched)
+        return self._span(active, vel, near, switched)
 
     def _observe(self):
         """The synchronised state of this step (and a trajectory sample); the active contacts."""
@@ -447,16 +509,18 @@ class SceneRun:
         vh = from_yade(st.vel, native)
         wh = from_yade(st.angVel, native)
         measured_from = self.measured_from
+        # (the per-component expressions written out: this runs once a step in free flight)
         if measured_from is not None and measured_from[0] == self.step - 1:
             # one step since the last check: the acceleration of that step, as measured (contact included)
-            acc = tuple((vh[k] - measured_from[1][k]) / dt for k in range(3))
-            alpha = tuple((wh[k] - measured_from[2][k]) / dt for k in range(3))
+            v0, w0 = measured_from[1], measured_from[2]
+            acc = ((vh[0] - v0[0]) / dt, (vh[1] - v0[1]) / dt, (vh[2] - v0[2]) / dt)
+            alpha = ((wh[0] - w0[0]) / dt, (wh[1] - w0[1]) / dt, (wh[2] - w0[2]) / dt)
         else:
-            acc = tuple(self.f[k] / self.mass + self.g[k] for k in range(3))
-            alpha = tuple(self.tq[k] / self.inertia_now for k in range(3))
+            acc, alpha = self._free_accelerations()
         self.vh, self.wh, self.acc, self.alpha = vh, wh, acc, alpha
-        self.v = v = tuple(vh[k] + 0.5 * dt * acc[k] for k in range(3))
-        self.w = w = tuple(wh[k] + 0.5 * dt * alpha[k] for k in range(3))
+        h = 0.5 * dt
+        self.v = v = (vh[0] + h * acc[0], vh[1] + h * acc[1], vh[2] + h * acc[2])
+        self.w = w = (wh[0] + h * alpha[0], wh[1] + h * alpha[1], wh[2] + h * alpha[2])
         active = self.contacts.active
         t, sample_dt = self.t, self.sample_dt
         if sample_dt and t >= self.next_sample - 1e-12 * sample_dt:
@@ -465,6 +529,11 @@ class SceneRun:
         if not math.isfinite(sum(x) + sum(v) + sum(w)):   # a NaN or an infinity in any component
             self.status, self.message = "failed", "non-finite particle state (time step too large for the contact?)"
         return active
+
+    def _free_accelerations(self):
+        """(linear, angular) acceleration the imposed force, torque and gravity give."""
+        f, tq, m, g, i = self.f, self.tq, self.mass, self.g, self.inertia_now
+        return (f[0] / m + g[0], f[1] / m + g[1], f[2] / m + g[2]), (tq[0] / i, tq[1] / i, tq[2] / i)
 
     def _ended(self, active) -> bool:
         """The endings other than the bed's: stuck, the zone left, the collisions wanted, the time limit."""
@@ -497,13 +566,22 @@ class SceneRun:
         return False
 
     def _gap(self, active):
-        """(gap to the bed, speed, near-bed distance); ends the scene when it left the bed or reached it in a
-        free-flight step."""
+        """(gap to the bed or a lower bound of it, speed, near-bed distance); ends the scene when it left the bed
+        or reached it in a free-flight step. ``gap_exact`` says which the gap is (:class:`GapBound`)."""
         x, v = self.x, self.v
-        if self.on_demand is not None:
-            self.on_demand.refresh(x)
+        if self.on_demand is not None and self.on_demand.refresh(x):
+            self.gaps.invalidate()
         # in contact the step is the contact's and the scene cannot leave the bed: no gap needed
-        gap, off_edge = (0.0, False) if active else self.gap_to_bed(x)
+        off_edge = False
+        if active:
+            gap, self.gap_exact = 0.0, True
+        else:
+            bound = self.gaps.lower(x)
+            if bound is None or (self.far and bound[0] < 0.0):
+                (gap, off_edge), self.gap_exact = self.gaps.exact(x), True
+            else:
+                gap, self.gap_exact = bound
+        self.gap_now = gap
         vel = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
         near = self.near_gap + 2.0 * vel * self.dt_free
         if off_edge and not active:
@@ -517,7 +595,8 @@ class SceneRun:
         """The contact's step near the bed, the free-flight one elsewhere, and the inertia of the mode; True when
         the step changed."""
         st, native = self.st, self.native
-        want_far = self.dt_free > self.dt_contact and not active and gap > (near if self.far else 1.5 * near)
+        want_far = self.dt_free > self.dt_contact and not active and self._gap_above(gap, near if self.far
+                                                                                     else 1.5 * near)
         new_dt = self.dt_free if want_far else self.dt_contact
         switched = new_dt != self.dt
         if switched:
@@ -534,6 +613,14 @@ class SceneRun:
             self.inertia_now = new_inertia
         return switched
 
+    def _gap_above(self, gap, threshold) -> bool:
+        """Whether the exact gap exceeds ``threshold``, from ``gap`` (:meth:`_gap`'s) when its bound decides."""
+        if gap > threshold or self.gap_exact:
+            return gap > threshold
+        self.gap_now = self.gaps.exact(self.x)[0]
+        self.gap_exact = True
+        return self.gap_now > threshold
+
     def _refresh_force(self) -> None:
         """The fluid force at this state, when it is due."""
         interval = self.interval_free if self.far else self.interval_near
@@ -545,15 +632,15 @@ class SceneRun:
         self.changed = False
         self.interval = interval
 
-    def _span(self, active, gap, vel, near, switched) -> int:
-        """How many steps may follow before the next check."""
+    def _span(self, active, vel, near, switched) -> int:
+        """How many steps may follow before the next check, and (``quiet``) how many of the first of them cannot
+        begin a contact (no look for contacts needed after them)."""
         t, x, zone, dt_free, interval = self.t, self.x, self.zone, self.dt_free, self.interval
         # the acceleration without contact force: the contact log's states are taken at steps next to a contact's
         # start and end, where the contact force is zero or clipped to zero
         # (native: HydroForceEngine's force is known only as measured, at every step)
-        self.acc_free = acc_free = self.acc if self.native else tuple(self.f[k] / self.mass + self.g[k]
-                                                                      for k in range(3))
-        self.alpha_free = self.alpha if self.native else tuple(self.tq[k] / self.inertia_now for k in range(3))
+        self.acc_free, self.alpha_free = acc_free, _ = ((self.acc, self.alpha) if self.native
+                                                        else self._free_accelerations())
         span = self.scene["t_max"] - t
         if self.impose or self.native:
             span = min(span, self.t_force + interval - t if self.impose else 0.0)
@@ -562,16 +649,24 @@ class SceneRun:
         if active:
             span = min(span, 0.05 * self.stop["stuck_time"])
         else:
-            a_max = math.sqrt(sum(c * c for c in acc_free)) + self.g_norm
+            a_max = math.sqrt(acc_free[0] * acc_free[0] + acc_free[1] * acc_free[1]
+                              + acc_free[2] * acc_free[2]) + self.g_norm
             if zone is not None:
                 span = min(span, safe_time(0.5 * min(abs(x[1] - zone[0]), abs(zone[1] - x[1])), vel, a_max))
-            if self.far:
-                span = min(span, safe_time(0.5 * (gap - near), vel, a_max))
-            else:
+            if not self.far:
                 span = min(span, 0.5 * dt_free)
         if self.on_demand is not None and vel > 0.0:
             span = min(span, self.max_travel / vel)
+        if self.far and not active:
+            reach = safe_time(0.5 * (self.gap_now - near), vel, a_max)
+            if reach < span and not self.gap_exact:     # the bound would shorten the span: the exact gap decides
+                self.gap_now, self.gap_exact = self.gaps.exact(x)[0], True
+                reach = safe_time(0.5 * (self.gap_now - near), vel, a_max)
+            span = min(span, reach)
         n = max(1, int(span / self.dt + 1e-9))
+        # half the gap (or its bound) at the speed and acceleration bound: no sphere reached in these steps
+        self.quiet = (0 if active or self.far or self.native or self.gap_now <= 0.0 else
+                      int(safe_time(0.5 * self.gap_now, vel, a_max) / self.dt))
         self.measured_from = (self.step, self.vh, self.wh) if n == 1 and not switched else None
         return n
 
@@ -588,7 +683,13 @@ class SceneRun:
             return
         st, native, contacts = self.st, self.native, self.contacts
         acc_free, alpha_free = self.acc_free, self.alpha_free
-        for _ in range(n):
+        quiet = min(n, self.quiet)
+        for _ in range(quiet):
+            O.step()
+            self.t += dt
+        self.step += quiet
+        self.counters["steps_near"] += quiet
+        for _ in range(n - quiet):
             xb, vb, wb = st.pos, st.vel * 1.0, st.angVel * 1.0  # vel and angVel are references: copy
 
             def state_before():
