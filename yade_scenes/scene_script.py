@@ -665,8 +665,10 @@ class SceneRun:
             span = min(span, reach)
         n = max(1, int(span / self.dt + 1e-9))
         # half the gap (or its bound) at the speed and acceleration bound: no sphere reached in these steps
-        self.quiet = (0 if active or self.far or self.native or self.gap_now <= 0.0 else
-                      int(safe_time(0.5 * self.gap_now, vel, a_max) / self.dt))
+        self.quiet = 0
+        if not (active or self.far or self.native or self.gap_now <= 0.0):
+            quiet = safe_time(0.5 * self.gap_now, vel, a_max)
+            self.quiet = n if quiet >= n * self.dt else int(quiet / self.dt)   # (inf without a bed)
         self.measured_from = (self.step, self.vh, self.wh) if n == 1 and not switched else None
         return n
 
