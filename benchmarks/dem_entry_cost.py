@@ -19,7 +19,6 @@ Run: .venv/bin/python benchmarks/dem_entry_cost.py [entries [rounds [tc]]] [--re
 --reference adds the new loop with the old numerics, which reproduces the old script's results to the bit)
 """
 
-import math
 import subprocess
 import sys
 import tempfile

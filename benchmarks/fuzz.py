@@ -2,7 +2,8 @@
 and failure reason counted, the failing cases listed with the parameters that reproduce them.
 
 Run: .venv/bin/python benchmarks/fuzz.py [runs [seed [max_jumps [processes]]]]   (defaults 1000, 0, 200, 2)
-Case i is reproduced alone by salt_core.fuzz._one((i, seed, max_jumps, 30.0, SUPPORT_SHARE)) (salt_core.fuzz).
+Case i is reproduced alone by salt_core.fuzz._one((i, seed, max_jumps, 30.0, SUPPORT_SHARE, True,
+TURBULENCE_SHARE)) (salt_core.fuzz; a third of the cases with eddy fluctuations).
 """
 
 import json

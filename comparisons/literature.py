@@ -441,7 +441,7 @@ def _analyse(section, preset, setup: LiteratureSetup, points, ensembles) -> Sect
     stats = [point_statistics(runs) for runs in ensembles]
 
     with Timer(section.timings, "statistics and figures"):
-        point_rows, ratio_rows = [], []
+        point_rows = []
         for (p, caught), st in zip(points, stats):
             c = Conditions.from_params(p)
             point_rows.append([p.particle.diameter * 1e3, round(c.stage, 4), round(c.excess_stage, 4), c.u_star,
@@ -449,12 +449,7 @@ def _analyse(section, preset, setup: LiteratureSetup, points, ensembles) -> Sect
                                st["failed"], st["kept_jumps"],
                                *[fmt_interval(*st[name][:3]) for name in QUANTITIES],
                                "; ".join(m.split(":")[0] for m in caught) if caught else "—"])
-            for rel in RELATIONS:
-                model = st[rel.quantity][0]
-                predicted = rel.value(c)
-                ratio = model / predicted if (math.isfinite(predicted) and predicted > 0) else math.nan
-                ratio_rows.append(dict(d=p.particle.diameter, stage=c.stage, relation=rel, model=model,
-                                       predicted=predicted, ratio=ratio, in_range=rel.applies(c)))
+        ratio_rows = relation_ratios(points, stats)
         section.figures.append(Figure(
             title="L/d_s, H/d_s and U/u* against transport stage: model and published relations",
             png=_draw_panels(points, stats, sizes, stages),
@@ -512,6 +507,22 @@ def _analyse(section, preset, setup: LiteratureSetup, points, ensembles) -> Sect
     section.seeds = {"runs": f"SeedSequence(entropy={ss.entropy}); child k of spawn({n_runs}) seeds run k at "
                              "every point"}
     return section
+
+
+def relation_ratios(points, stats) -> list[dict]:
+    """Model / relation at every point and relation: dicts of ``d`` [m], ``stage``, ``relation``, ``model``,
+    ``predicted``, ``ratio`` and ``in_range`` (``points`` as :func:`build_points`, ``stats`` as
+    :func:`point_statistics`)."""
+    rows = []
+    for (p, _), st in zip(points, stats):
+        c = Conditions.from_params(p)
+        for rel in RELATIONS:
+            model = st[rel.quantity][0]
+            predicted = rel.value(c)
+            ratio = model / predicted if (math.isfinite(predicted) and predicted > 0) else math.nan
+            rows.append(dict(d=p.particle.diameter, stage=c.stage, relation=rel, model=model, predicted=predicted,
+                             ratio=ratio, in_range=rel.applies(c)))
+    return rows
 
 
 def checks(ratio_rows, stats, preset) -> list[Check]:

@@ -41,7 +41,7 @@ __all__ = ["PARTS", "PartResult", "ReportResult", "write_report", "collect_envir
            "git_commit", "section_to_dict", "section_from_dict", "register",
            "report_command"]
 
-PARTS = ("rebound", "sequences", "sticking", "speed", "literature", "beds", "paper")
+PARTS = ("rebound", "sequences", "sticking", "speed", "literature", "beds", "paper", "turbulence")
 TRACEBACK_LINES = 40        # lines of a failed part's traceback kept in the report (its tail)
 SUBPROCESS_TIMEOUT = 60.0   # wall seconds allowed to `yade --version` and git
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent

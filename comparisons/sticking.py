@@ -639,12 +639,16 @@ def _sweep_task(setup: PartSetup, j: int, kind: str, i: int, u_star: float) -> d
     runs = setup.sizes.runs if j == 0 else setup.sizes.sigma_runs
     coarse, fine = fixed.sigma_seeds[j].spawn(2)
     seeds = coarse.spawn(len(fixed.grid)) if kind == "grid" else fine.spawn(setup.sizes.n_refine)
-    point = sweep_point(fixed.packing(j), u_star, runs, seeds[i])
+    return sweep_doc(sweep_point(fixed.packing(j), u_star, runs, seeds[i]))
+
+
+def sweep_doc(point: SweepPoint) -> dict:
+    """A :class:`SweepPoint` as a JSON-able task result (:func:`sweep_from` reads it back)."""
     return {"sigma_rel": point.sigma_rel, "u_star": point.u_star, "stage": point.stage,
             "counts": [list(c) for c in point.counts], "statuses": point.statuses, "jumps": point.jumps}
 
 
-def _sweep_from(doc) -> SweepPoint:
+def sweep_from(doc) -> SweepPoint:
     return SweepPoint(doc["sigma_rel"], doc["u_star"], doc["stage"], [EntryCounts(*c) for c in doc["counts"]],
                       list(doc["statuses"]), list(doc["jumps"]))
 
@@ -744,7 +748,8 @@ class Onset:
     failed_interp: int
 
 
-def _onset(points, rng, n_boot) -> Onset:
+def sweep_onset(points, rng, n_boot) -> Onset:
+    """The :class:`Onset` of a sweep (its points in increasing u*), ``n_boot`` bootstrap replicates from ``rng``."""
     x = portable.log([pt.u_star for pt in points])
     k, n = [pt.k for pt in points], [pt.n for pt in points]
     per_run = [pt.per_run() for pt in points]
@@ -868,7 +873,7 @@ class StickingPart(Part):
         sweeps = {}
         for j, s_rel in enumerate(fixed.sigma_rels):
             names = [n for n in results.names if n.startswith(f"sweep-s{j}-")]
-            sweeps[s_rel] = sorted((_sweep_from(results[n]) for n in names), key=lambda pt: pt.u_star)
+            sweeps[s_rel] = sorted((sweep_from(results[n]) for n in names), key=lambda pt: pt.u_star)
         main = sweeps[fixed.sigma_rels[0]]
         yade_u, chosen, tc_index = _yade_choice(setup, fixed, main)
         scenes = {gi: _scene_outcomes(results, "scene", gi) for gi in chosen}
@@ -881,7 +886,7 @@ class StickingPart(Part):
                 sum(o.wall_time for o in tc_check)
         with Timer(section.timings, "fits and bootstrap [s]"):
             boot_rngs = [np.random.default_rng(s) for s in fixed.boot_seed.spawn(len(fixed.sigma_rels))]
-            onsets = {s: _onset(sweeps[s], rng, setup.sizes.n_boot) for s, rng in zip(fixed.sigma_rels, boot_rngs)}
+            onsets = {s: sweep_onset(sweeps[s], rng, setup.sizes.n_boot) for s, rng in zip(fixed.sigma_rels, boot_rngs)}
         yade_points = [yade_point(float(yade_u[gi]), fixed.u_c, [(o, o) for o in scenes[gi]]) for gi in chosen]
         tc_point = None if tc_index is None else float(yade_u[tc_index])
         return _section(section, setup.sizes, fixed, sweeps, onsets, yade_points, scenes, tc_point, tc_check, stop)
@@ -901,12 +906,12 @@ def _sweep_tasks(setup: PartSetup, fixed: _Fixed, j: int, done):
     grid = [Task(f"sweep-s{j}-g{i}", ("sweep", setup, j, "grid", i, float(u))) for i, u in enumerate(fixed.grid)]
     if not all(t.name in done for t in grid):
         return grid, None
-    points = [_sweep_from(done[t.name]) for t in grid]
+    points = [sweep_from(done[t.name]) for t in grid]
     fine = [Task(f"sweep-s{j}-f{i}", ("sweep", setup, j, "fine", i, u))
             for i, u in enumerate(refinement(points, setup.sizes.n_refine))]
     if not all(t.name in done for t in fine):
         return grid + fine, None
-    return grid + fine, sorted(points + [_sweep_from(done[t.name]) for t in fine], key=lambda pt: pt.u_star)
+    return grid + fine, sorted(points + [sweep_from(done[t.name]) for t in fine], key=lambda pt: pt.u_star)
 
 
 def _yade_choice(setup: PartSetup, fixed: _Fixed, main):

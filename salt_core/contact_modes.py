@@ -415,8 +415,9 @@ def follow_contact(st, y, model, ctx, mu, v_rest, a, slip):
 
 
 @kernel
-def at_rest_in_contact(st, y, model, cfg, rc, mu, fixed, grid, sites, centres, cand, normals, tmp, lin, idx):
-    """Whether the particle in enduring contact, slower than the rest speed, is held by the spheres it touches."""
+def touching_spheres(st, y, cfg, rc, fixed, grid, sites, centres, cand, touch, normals):
+    """The spheres the particle touches at ``y`` (within 1e-6 rc of contact, or its enduring contact's), at most 8:
+    their ids into ``touch``, their normals into ``normals``; returns how many."""
     n_t = 0
     if fixed.shape[0] > 0:
         n_c2 = fixed_candidates(centres, st.n_sites, y[0], y[2], rc * 1.01, cand)
@@ -430,5 +431,15 @@ def at_rest_in_contact(st, y, model, cfg, rc, mu, fixed, grid, sites, centres, c
         g, r = gap_and_rate(y, centres[k, 0], centres[k, 1], centres[k, 2], rc)
         if (g <= 1e-6 * rc or k == st.contact_k or k == st.contact_k2) and n_t < 8:
             store_normal(normals, n_t, y, centres, k)
+            touch[n_t] = k
             n_t += 1
+    return n_t
+
+
+@kernel
+def at_rest_in_contact(st, y, model, cfg, rc, mu, fixed, grid, sites, centres, cand, touch, normals, tmp, lin,
+                       idx):
+    """Whether the particle in enduring contact, slower than the rest speed, is held by the spheres it touches
+    (:func:`touching_spheres`, into ``touch`` and ``normals``)."""
+    n_t = touching_spheres(st, y, cfg, rc, fixed, grid, sites, centres, cand, touch, normals)
     return held(y, model, normals, n_t, mu, tmp, lin, idx)

@@ -59,7 +59,9 @@ from salt_core._jit import kernel
 from salt_core.flow import log_branch_gradient, log_branch_velocity, log_law_velocity
 from salt_core.layouts import (M_ADDED_MASS_ON, M_C_L, M_C_M, M_D, M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE,
                                M_FLUID_ACCEL_ON, M_GX, M_GY, M_GZ, M_KAPPA, M_MAGNUS_ON, M_NU, M_RHO_F, M_RHO_S,
-                               M_SHEAR_LIFT_ON, M_SPIN_TORQUE_ON, M_U_STAR, M_Y_R, M_Y_REF, MODEL, N_MODEL)
+                               M_SHEAR_LIFT_ON, M_SPIN_TORQUE_ON, M_TURB_U, M_TURB_V, M_TURB_W, M_TURBULENCE_ON,
+                               M_EDDY_KEY, M_EDDY_LIFE, M_EDDY_SIZE, M_FLOW_DEPTH, M_INTENSITY_U, M_INTENSITY_V,
+                               M_INTENSITY_W, M_U_STAR, M_Y_R, M_Y_REF, MODEL, N_MODEL)
 from salt_core.forces import (DRAG_LAWS, drag_force, magnus_force, relative_speed_and_reynolds, shear_lift_force,
                               spin_and_rotational_reynolds, spin_torque)
 
@@ -144,6 +146,30 @@ def pack_model(*, d, rho_s, rho_f, nu, gravity=(0.0, -9.81, 0.0), u_star, y_ref,
     model[M_FLUID_ACCEL_ON] = 1.0 if fluid_accel else 0.0
     model[M_SPIN_TORQUE_ON] = 1.0 if spin_torque else 0.0
     model[M_FLOW_SIDE] = 0.0
+    # no fluctuations (with_turbulence switches them on)
+    model[M_TURBULENCE_ON] = 0.0
+    model[M_FLOW_DEPTH] = 1.0
+    model[M_INTENSITY_U] = model[M_INTENSITY_V] = model[M_INTENSITY_W] = 0.0
+    model[M_EDDY_SIZE] = model[M_EDDY_LIFE] = 1.0
+    model[M_EDDY_KEY] = 0.0
+    model[M_TURB_U] = model[M_TURB_V] = model[M_TURB_W] = 0.0
+    return model
+
+
+def with_turbulence(model, *, depth, intensities, eddy_size=1.0, eddy_life=1.0, key=0):
+    """A copy of ``model`` with the eddy fluctuations on (salt_core.turbulence): flow depth [m], the intensities
+    (sigma_u, sigma_v, sigma_w)/u* at the bed, the eddy size and lifetime coefficients, and the run's eddy key (an
+    integer in [0, 2**53)); the current eddy's fluctuation zero until the loop draws the first."""
+    if not (isinstance(key, (int, np.integer)) and 0 <= key < 2 ** 53):
+        raise ValueError(f"`key` must be an integer in [0, 2**53) (got {key!r})")
+    model = np.array(model, dtype=np.float64)
+    model[M_TURBULENCE_ON] = 1.0
+    model[M_FLOW_DEPTH] = depth
+    model[M_INTENSITY_U], model[M_INTENSITY_V], model[M_INTENSITY_W] = (float(c) for c in intensities)
+    model[M_EDDY_SIZE] = eddy_size
+    model[M_EDDY_LIFE] = eddy_life
+    model[M_EDDY_KEY] = float(key)
+    model[M_TURB_U] = model[M_TURB_V] = model[M_TURB_W] = 0.0
     return model
 
 
@@ -230,29 +256,43 @@ def hydro_force_torque(x, y, z, vx, vy, vz, wx, wy, wz, model):
     kappa = model[M_KAPPA]
 
     ux, dudy = centre_flow(y, model)
-    # Ω_r = ω − ½∇×u with ∇×u = (0, 0, −du_x/dy)
+    # Ω_r = ω − ½∇×u with ∇×u = (0, 0, −du_x/dy) (an eddy's uniform fluctuation has no curl)
     orx = wx
     ory = wy
     orz = wz + 0.5 * dudy
+    up = 0.0
+    urx = ux - vx
+    ury = -vy
+    urz = -vz
+    if model[M_TURBULENCE_ON] != 0.0:
+        up = model[M_TURB_U]
+        urx = (ux + up) - vx
+        ury = model[M_TURB_V] - vy
+        urz = model[M_TURB_W] - vz
 
     fx = 0.0
     fy = 0.0
     fz = 0.0
     if model[M_SHEAR_LIFT_ON] != 0.0:
         half = 0.5 * d
-        dut = log_law_velocity(y + half, u_star, y_ref, y_r, kappa) - vx
-        dub = log_law_velocity(y - half, u_star, y_ref, y_r, kappa) - vx
+        ut = log_law_velocity(y + half, u_star, y_ref, y_r, kappa)
+        ub = log_law_velocity(y - half, u_star, y_ref, y_r, kappa)
+        if up != 0.0:
+            ut = ut + up
+            ub = ub + up
+        dut = ut - vx
+        dub = ub - vx
         # the v_y² + v_z² parts of |u_r,top|² and |u_r,bottom|² are equal; leave them out so they cannot round
         fy += shear_lift_force(dut * dut, dub * dub, d, rho_f, model[M_C_L])
     if model[M_MAGNUS_ON] != 0.0:
-        mx, my, mz = magnus_force(orx, ory, orz, vx - ux, vy, vz, d, rho_f)
+        mx, my, mz = magnus_force(orx, ory, orz, -urx, -ury, -urz, d, rho_f)
         fx += mx
         fy += my
         fz += mz
     # the drag last: its chain (log law, |u_r|, Re^0.687) is the longest, and each stage of a step waits for it;
     # added last, no other term's addition waits behind it
     if model[M_DRAG_ON] != 0.0:
-        dx, dy, dz = drag_force(ux - vx, -vy, -vz, d, rho_f, nu, model[M_DRAG_LAW])
+        dx, dy, dz = drag_force(urx, ury, urz, d, rho_f, nu, model[M_DRAG_LAW])
         fx += dx
         fy += dy
         fz += dz
@@ -347,6 +387,10 @@ def derivatives(state, model, out):
 @kernel
 def particle_reynolds(state, model):
     """Particle Reynolds number |u(y) - v| d / nu [-] of the state (the one the drag law reads)."""
+    if model[M_TURBULENCE_ON] != 0.0:
+        urx = (centre_flow(state[1], model)[0] + model[M_TURB_U]) - state[3]
+        return relative_speed_and_reynolds(urx, model[M_TURB_V] - state[4], model[M_TURB_W] - state[5], model[M_D],
+                                           model[M_NU])[1]
     urx = centre_flow(state[1], model)[0] - state[3]
     return relative_speed_and_reynolds(urx, -state[4], -state[5], model[M_D], model[M_NU])[1]
 

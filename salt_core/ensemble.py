@@ -43,6 +43,8 @@ class RunSummary:
     rolling_share: float = math.nan
     sliding_share: float = math.nan
     groove_share: float = math.nan
+    rest_share: float = math.nan     # at rest (with eddies: rests that an eddy may end; 0 without)
+    reentrainments: int = 0          # rests that an eddy ended (salt_core.saltation counters)
 
     @property
     def saltates(self) -> bool:
@@ -55,8 +57,13 @@ class RunSummary:
 
 def summarize_run(params, seed, discard: int = DISCARD_JUMPS) -> RunSummary:
     """Run one trajectory with ``numpy.random.default_rng(seed)`` and summarise it (see :class:`RunSummary`)."""
-    from salt_core.saltation import entry_outcomes, simulate
-    run = simulate(params, np.random.default_rng(seed), record_path=False)
+    from salt_core.saltation import simulate
+    return summarize(simulate(params, np.random.default_rng(seed), record_path=False), params, discard)
+
+
+def summarize(run, params, discard: int = DISCARD_JUMPS) -> RunSummary:
+    """The :class:`RunSummary` of a trajectory ``run`` of ``params``."""
+    from salt_core.saltation import entry_outcomes
     kept = run.jumps[discard:]
     d_s, u_star = params.particle.diameter, params.flow.u_star
 
@@ -71,7 +78,8 @@ def summarize_run(params, seed, discard: int = DISCARD_JUMPS) -> RunSummary:
                       length=mean("length", d_s), height=mean("height", d_s),
                       velocity=mean("mean_velocity", u_star) if u_star > 0 else math.nan,
                       entries=len(counted), stuck_entries=sum(outcomes[i] == "stuck" for i in counted),
-                      collisions=int(sum(collisions[i] for i in counted)), **shares)
+                      collisions=int(sum(collisions[i] for i in counted)),
+                      reentrainments=run.counters["reentrainments"], **shares)
 
 
 def _run_chunk(params, seeds, discard):

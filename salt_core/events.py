@@ -28,6 +28,7 @@ EV_NONE, EV_ENTRY, EV_EXIT, EV_BOTTOM, EV_APEX, EV_CONTACT, EV_LIFT, EV_SLIP, EV
 EV_KINK = 9          # 9, 10, 11: the centre crosses a level where the forces break (see kink_level; at 9 a jump)
 EV_DRAG_BREAK = 12   # the particle Reynolds number crosses the drag law's jump
 EV_SPIN_BREAK = 13   # the rotational Reynolds number crosses SPIN_RE_CROSSING, the kink of the spin torque
+EV_EDDY = 14         # the eddy the grain is in ends (salt_core.turbulence): the flow's fluctuation changes
 #: event -> (name, modes in which it is watched, direction: -1 fires where g falls through zero, 0 either way)
 EVENT_TABLE = {
     EV_ENTRY: ("zone entry", "free, outside the zone", -1),
@@ -43,6 +44,7 @@ EVENT_TABLE = {
     EV_KINK + 2: ("shear lift's upper sample point crosses the roughness level (a kink)", "every mode", 0),
     EV_DRAG_BREAK: ("particle Reynolds number crosses the drag law's jump", "free", 0),
     EV_SPIN_BREAK: ("rotational Reynolds number crosses the spin torque's kink", "free", 0),
+    EV_EDDY: ("the eddy the grain is in ends (a jump of the fluctuation in time; with eddies)", "every mode", 0),
 }
 
 # a scalar event of free flight is located to a bracket of this fraction of the step, below the round-off

@@ -59,12 +59,22 @@ WET_SHARE, BASSET_SHARE, FLUID_ACCEL_SHARE, CUBIC_SHARE, ON_SHARE = 0.3, 0.15, 0
 #: share of the harness's runs on a bed with a support layer (drawn from a stream of its own, so that a case's
 #: other parameters and its run's random draws do not depend on it)
 SUPPORT_SHARE = 0.5
+#: share of the harness's runs with eddy fluctuations (flow.turbulence = "eddies"; their coefficients drawn from
+#: a third stream, TURBULENCE_RANGES)
+TURBULENCE_SHARE = 1.0 / 3.0
+TURBULENCE_RANGES = {
+    "depth_rel": (10.0, 1000.0, "log"),          # h / d_b (at most the field's 100 m)
+    "intensity_rel": (0.5, 2.0, "log"),          # each intensity / its default
+    "eddy_size": (0.3, 3.0, "log"),
+    "eddy_lifetime": (0.3, 3.0, "log"),
+    "stuck_time": (0.0, 2.0, "lin"),             # [s]
+}
 #: the largest grain, in d_b, that passes between the touching spheres of a regular layer
 PORE = {"hexagonal": 2.0 / math.sqrt(3.0) - 1.0, "cubic": math.sqrt(2.0) - 1.0}
 
 
-def _draw(rng, name):
-    lo, hi, scale = RANGES[name]
+def _draw(rng, name, ranges=RANGES):
+    lo, hi, scale = ranges[name]
     if scale == "log":
         return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
     return float(rng.uniform(lo, hi))
@@ -142,17 +152,34 @@ class FuzzCase:
     error: str = ""      # an exception's text (a bug: a run never raises)
 
 
+def with_random_turbulence(rng, p) -> SaltationParams:
+    """``p`` with eddy fluctuations, their coefficients drawn from ``rng`` (:data:`TURBULENCE_RANGES`)."""
+    f = SaltationParams().flow
+    scale = {c: _draw(rng, "intensity_rel", TURBULENCE_RANGES) for c in "uvw"}
+    return p.replace(flow={
+        "turbulence": "eddies", "depth": min(100.0, _draw(rng, "depth_rel", TURBULENCE_RANGES) * p.bed.diameter),
+        "intensity_u": f.intensity_u * scale["u"], "intensity_v": f.intensity_v * scale["v"],
+        "intensity_w": f.intensity_w * scale["w"], "eddy_size": _draw(rng, "eddy_size", TURBULENCE_RANGES),
+        "eddy_lifetime": _draw(rng, "eddy_lifetime", TURBULENCE_RANGES),
+        "stuck_time": _draw(rng, "stuck_time", TURBULENCE_RANGES)})
+
+
 def _one(args):
-    """Case ``index`` of harness seed ``entropy``: (index, entropy, max_jumps, t_max [s], support_share[, widened]);
-    ``widened`` (default True) as in :func:`random_params`."""
+    """Case ``index`` of harness seed ``entropy``: (index, entropy, max_jumps, t_max [s], support_share[, widened[,
+    turbulence_share]]); ``widened`` (default True) as in :func:`random_params`, ``turbulence_share`` (default 0)
+    the chance of eddies (drawn from a stream of its own, so the case's other draws do not depend on it)."""
     index, entropy, max_jumps, t_max, support_share, *rest = args
     widened = rest[0] if rest else True
+    turbulence_share = rest[1] if len(rest) > 1 else 0.0
     from salt_core.saltation import simulate
     rng = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(index,)))   # = spawn(n)[index]
     support = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(index, 1))).random() < support_share
+    eddies = np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(index, 2)))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         p = random_params(rng, max_jumps=max_jumps, t_max=t_max, support_layer=support, widened=widened)
+        if eddies.random() < turbulence_share:
+            p = with_random_turbulence(eddies, p)
         t0 = time.perf_counter()
         try:
             run = simulate(p, rng, record_path=False)
@@ -170,11 +197,11 @@ def _one(args):
 
 
 def fuzz(n, seed=0, *, max_jumps=200, t_max=30.0, processes=1, progress=None,
-         support_share=SUPPORT_SHARE) -> list[FuzzCase]:
+         support_share=SUPPORT_SHARE, turbulence_share=TURBULENCE_SHARE) -> list[FuzzCase]:
     """Run ``n`` random parameter sets (case i from child i of ``SeedSequence(seed)``, so a case does not depend
     on ``n``, the order or the number of processes), a share ``support_share`` of them on a bed with a support
-    layer."""
-    tasks = [(i, seed, max_jumps, t_max, support_share) for i in range(n)]
+    layer and a share ``turbulence_share`` with eddy fluctuations."""
+    tasks = [(i, seed, max_jumps, t_max, support_share, True, turbulence_share) for i in range(n)]
     if processes <= 1:
         cases = []
         for task in tasks:

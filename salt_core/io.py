@@ -44,7 +44,8 @@ SECTOR_UNITS = _csv_units(_layouts.SECTOR)
 # integer-valued columns (written without a decimal point)
 _JUMP_INTS = ("takeoff_collisions", "sector")
 _COLLISION_INTS = ("sector", "sphere", "simultaneous", "mode")
-_SECTOR_INTS = ("first_sphere", "n_spheres", "extensions", "collisions", "outcome", "footprint_i", "footprint_j")
+_SECTOR_INTS = ("first_sphere", "n_spheres", "extensions", "collisions", "outcome", "footprint_i", "footprint_j",
+                "eddy")
 SPHERE_COLUMNS = ("sector", "sphere", "i", "j", "x_m", "y_m", "z_m", "layer")
 # the files of a run directory, in the order they are written
 RUN_FILES = ("jumps.csv", "collisions.csv", "sectors.csv", "spheres.csv", "params.toml", "summary.json",

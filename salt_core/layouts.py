@@ -137,7 +137,14 @@ SECTOR = Layout("bed-entry record", "SECT", (
     ("footprint_i", "", "lattice index of the last extension's footprint"),
     ("footprint_j", "", "lattice index of the last extension's footprint"),
 ) + _suffixed(_STATE, "", "at the zone entry") + (("t_exit", "s", "time of the zone exit (NaN if none)"),)
-    + _suffixed(_STATE, "_exit", "at the zone exit (NaN if none)"))
+    + _suffixed(_STATE, "_exit", "at the zone exit (NaN if none)") + (
+    ("eddy", "", "the eddy the grain is in at the entry (its index; -1 without eddies)"),
+    ("eddy_end", "s", "when that eddy ends (inf without eddies)"),
+    ("eddy_u", "m/s", "that eddy's fluctuation, streamwise"),
+    ("eddy_v", "m/s", "that eddy's fluctuation, vertical"),
+    ("eddy_w", "m/s", "that eddy's fluctuation, lateral")))
+#: the bed-entry columns before the eddy state was added (tests/run_digest.py hashes these)
+SECTOR_COLUMNS_BEFORE_EDDIES = 35
 
 #: One row per bed sphere of an entry: the spheres of its random sector in the order drawn (with a support layer,
 #: each followed by its support sphere), or the whole fixed bed.
@@ -178,6 +185,17 @@ MODEL = Layout("force model", "M", (
     ("fluid_accel_on", "", "switch: along-path fluid acceleration"),
     ("spin_torque_on", "", "switch: spin torque"),
     ("flow_side", "", "log-law branch at the centre: 0.0 the law; -1.0 / +1.0 a branch continued across y_r"),
+    ("turbulence_on", "", "switch: eddy fluctuations of the flow (salt_core.turbulence)"),
+    ("flow_depth", "m", "flow depth h (the intensity profile's scale)"),
+    ("intensity_u", "1", "streamwise turbulence intensity at the bed, sigma_u / u*"),
+    ("intensity_v", "1", "vertical turbulence intensity at the bed, sigma_v / u*"),
+    ("intensity_w", "1", "lateral turbulence intensity at the bed, sigma_w / u*"),
+    ("eddy_size", "1", "eddy size / mixing length kappa eta"),
+    ("eddy_life", "1", "eddy lifetime / (size / rms fluctuation)"),
+    ("eddy_key", "", "the run's key of the eddy draws (an integer below 2**53)"),
+    ("turb_u", "m/s", "fluctuation of the current eddy, streamwise"),
+    ("turb_v", "m/s", "fluctuation of the current eddy, vertical"),
+    ("turb_w", "m/s", "fluctuation of the current eddy, lateral"),
 ), count="N_MODEL")
 
 #: The run's configuration, packed by :func:`salt_core.saltation.config_vector`.
@@ -208,6 +226,7 @@ CONFIG = Layout("run configuration", "P", (
     ("keep_all", "", "keep every record (1.0), or the jump records alone (0.0: bounded memory)"),
     ("jump_flight", "m", "least horizontal flight between impacts that is a jump (0: a jump leaves the bed zone)"),
     ("support", "m", "depth of the support layer's centres below the sector level y0 (0: no support layer)"),
+    ("stuck_time", "s", "with eddies: a rest this long ends the run stuck"),
 ), count="N_CFG")
 
 #: The contact context of the enduring-contact modes (:mod:`salt_core.motion`).
@@ -228,7 +247,8 @@ CONTEXT = Layout("contact context", "C", (
 #: and the three enduring-contact modes.
 REGIMES = (("hops", "in free flight inside the bed zone"), ("flight", "in free flight above the bed zone"),
            ("rolling", "rolling on one sphere"), ("sliding", "sliding on one sphere"),
-           ("groove", "sliding along the groove of two spheres"))
+           ("groove", "sliding along the groove of two spheres"),
+           ("rest", "at rest, held by the spheres it touches (with eddies: until an eddy moves it again)"))
 _REGIME_FIELDS = (tuple((f"t_{name}", "f8", "s", f"time {doc}") for name, doc in REGIMES)
                   + tuple((f"x_{name}", "f8", "m", f"streamwise distance {doc}") for name, doc in REGIMES))
 
@@ -297,6 +317,14 @@ RUN = Layout("loop state", "R", (
     ("n_rhs", "i8", "", "right-hand-side evaluations"),
     ("n_ext", "i8", "", "sector extensions, all entries"),
     ("n_dropped", "i8", "", "spheres dropped from the sector windows, all entries"),
+    ("n_eddies", "i8", "", "eddies drawn (the current one's index is one less)"),
+    ("t_eddy", "f8", "s", "when the current eddy ends"),
+    ("resting", "?", "", "at rest, held by the spheres it touches, until an eddy change moves it"),
+    ("rest_since", "f8", "s", "when the present rest began"),
+    ("n_reentrained", "i8", "", "rests that an eddy ended (the grain moved again)"),
+    ("turb_u", "f8", "m/s", "the current eddy's fluctuation, streamwise"),
+    ("turb_v", "f8", "m/s", "the current eddy's fluctuation, vertical"),
+    ("turb_w", "f8", "m/s", "the current eddy's fluctuation, lateral"),
     ("t_acc", "f8", "s", "time up to which the motion is accounted to its regimes"),
     ("x_acc", "f8", "m", "streamwise position up to which the motion is accounted to its regimes"),
 ) + _REGIME_FIELDS, count="N_RUN")

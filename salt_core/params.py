@@ -161,6 +161,22 @@ class Flow(_Group):
     shields_curve: str = _p("soulsby-whitehouse", "", "curve for the critical Shields number",
                             choices=("soulsby-whitehouse", "brownlie"),
                             source="Soulsby & Whitehouse 1997; Brownlie 1981")
+    turbulence: str = _p("none", "", "velocity fluctuations: none (the mean log law) or eddies (frozen eddies "
+                                     "drawn at the grain, an eddy-interaction model)", choices=("none", "eddies"),
+                         source="Gosman & Ioannides 1983; docs/model.md §2.1")
+    depth: float = _p(0.1, "m", "flow depth h (eddies: the intensity profile's scale)", (1e-3, 100.0, True, True))
+    intensity_u: float = _p(2.30, "1", "eddies: streamwise intensity at the bed, sigma_u/u* = c_u exp(-eta/h)",
+                            (0.0, 5.0, True, True), source="Nezu 1977; Nezu & Nakagawa 1993")
+    intensity_v: float = _p(1.27, "1", "eddies: vertical intensity at the bed, sigma_v/u* = c_v exp(-eta/h)",
+                            (0.0, 5.0, True, True), source="Nezu 1977; Nezu & Nakagawa 1993")
+    intensity_w: float = _p(1.63, "1", "eddies: lateral intensity at the bed, sigma_w/u* = c_w exp(-eta/h)",
+                            (0.0, 5.0, True, True), source="Nezu 1977; Nezu & Nakagawa 1993")
+    eddy_size: float = _p(1.0, "1", "eddies: size l_e / (kappa eta), Prandtl's mixing length",
+                          (0.01, 10.0, True, True), source="Gosman & Ioannides 1983; docs/model.md §2.1")
+    eddy_lifetime: float = _p(1.0, "1", "eddies: lifetime / (l_e / rms fluctuation)", (0.01, 10.0, True, True),
+                              source="Gosman & Ioannides 1983; docs/model.md §2.1")
+    stuck_time: float = _p(0.5, "s", "eddies: a grain at rest this long is stuck (rest is tested again at every "
+                                     "eddy change)", (0.0, 1e4, True, True), source="docs/model.md §2.1")
 
 
 @dataclass(frozen=True)

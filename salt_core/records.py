@@ -129,7 +129,10 @@ def account(st, t, x):
     of the present mode and zone (:data:`salt_core.layouts.REGIMES`)."""
     dt = t - st.t_acc
     dx = x - st.x_acc
-    if st.mode == MODE_FREE:
+    if st.resting:
+        st.t_rest += dt
+        st.x_rest += dx
+    elif st.mode == MODE_FREE:
         if st.in_zone:
             st.t_hops += dt
             st.x_hops += dx

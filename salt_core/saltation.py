@@ -15,7 +15,7 @@ import numpy as np
 from salt_core import bed as _bed
 from salt_core import layouts as _lay
 from salt_core import trajectory as _tr
-from salt_core.dynamics import history_size, pack_model, with_basset
+from salt_core.dynamics import history_size, pack_model, with_basset, with_turbulence
 from salt_core.forces import DRAG_LAWS
 from salt_core.params import SaltationParams
 
@@ -48,7 +48,8 @@ ENTRY_OUTCOMES = dict(enumerate(_lay.ENTRY_NAMES))
 #: Trajectory.counters: name -> field of the loop state (salt_core.layouts.RUN)
 RUN_COUNTERS = {"collisions": "n_coll", "jumps": "n_jumps", "sectors": "n_sect", "spheres": "n_drawn",
                 "steps": "n_steps", "rejected_steps": "n_rej", "rhs_evaluations": "n_rhs", "extensions": "n_ext",
-                "dropped_spheres": "n_dropped"}
+                "dropped_spheres": "n_dropped", "eddies": "n_eddies",
+                "reentrainments": "n_reentrained"}
 
 
 def entry_outcomes(sectors) -> tuple[list, np.ndarray]:
@@ -67,6 +68,10 @@ def model_vector(params: SaltationParams) -> np.ndarray:
                        c_l=f.lift_coefficient, c_m=f.added_mass_coefficient, drag=f.drag, shear_lift=f.shear_lift,
                        magnus=f.magnus, added_mass=f.added_mass, fluid_accel=f.fluid_accel,
                        spin_torque=f.spin_torque)
+    fl = params.flow
+    if fl.turbulence == "eddies":
+        model = with_turbulence(model, depth=fl.depth, intensities=(fl.intensity_u, fl.intensity_v, fl.intensity_w),
+                                eddy_size=fl.eddy_size, eddy_life=fl.eddy_lifetime)
     return with_basset(model, f.basset_window, f.basset_history) if f.basset else model
 
 
@@ -115,6 +120,7 @@ def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=ma
     cfg[_lay.P_MAX_STEPS] = params.numerics.max_steps
     cfg[_lay.P_KEEP_ALL] = float(keep_all)
     cfg[_lay.P_SUPPORT] = support_depth(params)
+    cfg[_lay.P_STUCK_TIME] = params.flow.stuck_time
     if params.jumps.definition == "flight":
         cfg[_lay.P_JUMP_FLIGHT] = params.jumps.flight_min_rel * d_s
     return cfg
@@ -202,6 +208,7 @@ class Trajectory:
     params: SaltationParams | None = None
     state0: np.ndarray | None = None   # the release state (9,)
     fixed_bed: bool = False            # True when run on simulate(bed=...): every sector is that bed
+    eddy_key: int = 0                  # the key of the run's eddy draws (flow.turbulence = "eddies")
 
     @property
     def message(self) -> str:
@@ -342,6 +349,11 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
         cap_coll, cap_sect, cap_sph = 0, 1, 0
     final = np.empty(1 + _lay.N_STATE)
     model, atol = model_vector(params), absolute_tolerances(params)
+    eddy_key = 0
+    if params.flow.turbulence == "eddies":
+        # the run's eddy key: eddy k's draws are a function of it and k alone (salt_core.turbulence)
+        eddy_key = int(rng.integers(0, 2 ** 53))
+        model[_lay.M_EDDY_KEY] = float(eddy_key)
     start = rng.bit_generator.state
     # a full record buffer is no physics: run again from the same random state with larger buffers
     for grow in (1, 8, 64):
@@ -361,7 +373,7 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
                       jumps=jumps[:out["n_jumps"]], collisions=coll[:out["n_coll"] if keep else 0],
                       sectors=sects[:out["n_sect"] if keep else 0], spheres=sph[:out["n_sph"]],
                       path=path[:out["n_path"]], counters=counters, regimes=regimes, params=params, state0=y0,
-                      fixed_bed=bed is not None)
+                      fixed_bed=bed is not None, eddy_key=eddy_key)
 
 
 @dataclass(frozen=True)
@@ -375,6 +387,18 @@ class BedEntry:
     collisions: np.ndarray     # the analytic collisions of this entry (rows of COLLISION_COLUMNS)
     t_exit: float = math.nan   # when it left the zone [s] (NaN unless outcome is left_zone)
     exit_state: np.ndarray = field(default_factory=lambda: np.full(9, math.nan))
+    #: with eddies: (the run's eddy key, the index of the eddy the grain is in at the entry, when that eddy ends
+    #: [s], its fluctuation (u', v', w') [m/s]); None without
+    eddy: tuple | None = None
+
+
+def _entry_eddy(run, i):
+    """BedEntry.eddy of entry ``i`` of ``run`` (None without eddies)."""
+    row = run.sectors[i]
+    if row[_lay.SECT_EDDY] < 0:
+        return None
+    return (run.eddy_key, int(row[_lay.SECT_EDDY]), float(row[_lay.SECT_EDDY_END]),
+            (float(row[_lay.SECT_EDDY_U]), float(row[_lay.SECT_EDDY_V]), float(row[_lay.SECT_EDDY_W])))
 
 
 def bed_entries(params: SaltationParams, rng, n: int, *, with_collision_only=True) -> list[BedEntry]:
@@ -393,7 +417,8 @@ def bed_entries(params: SaltationParams, rng, n: int, *, with_collision_only=Tru
                 continue
             out.append(BedEntry(index=len(out), sector=run.sector(i), t0=float(run.sectors[i, _lay.SECT_T_ENTRY]),
                                 state0=run.entry_state(i), outcome=outcome, collisions=coll.copy(),
-                                t_exit=float(run.sectors[i, _lay.SECT_T_EXIT]), exit_state=run.exit_state(i)))
+                                t_exit=float(run.sectors[i, _lay.SECT_T_EXIT]), exit_state=run.exit_state(i),
+                                eddy=_entry_eddy(run, i)))
             if len(out) == n:
                 return out
     return out

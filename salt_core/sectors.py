@@ -23,7 +23,8 @@ from salt_core.layouts import (ENTRY_LEFT, ENTRY_OPEN, FAIL_BUFFER, FAIL_EXTENSI
                                P_KEEP_ALL, P_SIGMA, P_SUPPORT, P_Y0H, SECT_CENTRE_X, SECT_CENTRE_Z, SECT_COLLISIONS,
                                SECT_EXTENSIONS, SECT_FIRST_SPHERE, SECT_FOOTPRINT_I, SECT_FOOTPRINT_J,
                                SECT_N_SPHERES, SECT_ORIGIN_X, SECT_ORIGIN_Z, SECT_OUTCOME, SECT_SHIFT_X,
-                               SECT_SHIFT_Z, SECT_T_ENTRY, SECT_T_EXIT, SECT_THETA, SECT_X, SECT_X_EXIT, SECT_Y0,
+                               SECT_SHIFT_Z, SECT_T_ENTRY, SECT_EDDY, SECT_EDDY_END, SECT_EDDY_U, SECT_EDDY_V,
+                               SECT_EDDY_W, SECT_T_EXIT, SECT_THETA, SECT_X, SECT_X_EXIT, SECT_Y0,
                                SPH_I, SPH_J, SPH_LAYER, SPH_SECTOR, SPH_X, SPH_Y, SPH_Z)
 
 # extensions one search may need at most: a safety limit far above the reach of any step (a few dozen)
@@ -183,6 +184,11 @@ def open_sector(st, y, f0, rc, rng, cfg, fixed, base, sites, centres, ids, grid,
         row[SECT_X + i] = y[i]
         row[SECT_X_EXIT + i] = math.nan
     row[SECT_T_EXIT] = math.nan
+    row[SECT_EDDY] = st.n_eddies - 1
+    row[SECT_EDDY_END] = st.t_eddy
+    row[SECT_EDDY_U] = st.turb_u
+    row[SECT_EDDY_V] = st.turb_v
+    row[SECT_EDDY_W] = st.turb_w
     st.sector = sector
     st.entry_spheres = 0
     record_spheres(st, sph, sites, centres, ids, 0, n_sites)

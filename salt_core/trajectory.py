@@ -25,12 +25,13 @@ import numpy as np
 from salt_core import lattice as _lattice
 from salt_core._jit import kernel
 from salt_core.collision import impact_restitution, resolve_contacts_into
-from salt_core.contact_modes import after_collision, at_rest_in_contact, follow_contact, groove_lets_go
+from salt_core.contact_modes import (after_collision, at_rest_in_contact, follow_contact, groove_lets_go, held,
+                                     touching_spheres)
 from salt_core.detect import (MAX_CANDIDATES, MAX_TOUCHING, STEP_REACH, TOUCH_TOL, TRAVEL_FRACTION,
                               first_gap_root, gather_touching, lift_clear, path_misses, path_speed_bound)
-from salt_core.dynamics import history_size
+from salt_core.dynamics import centre_flow, history_size
 from salt_core.events import (DRAG_BY_SIDE, DRAG_HELD, DRAG_OWN, EV_APEX, EV_BOTTOM, EV_CONTACT, EV_DRAG_BREAK,
-                              EV_ENTRY, EV_EXIT, EV_GRIP, EV_KINK, EV_LIFT, EV_NONE, EV_SLIP, EXCURSION_BAND,
+                              EV_EDDY, EV_ENTRY, EV_EXIT, EV_GRIP, EV_KINK, EV_LIFT, EV_NONE, EV_SLIP, EXCURSION_BAND,
                               KINK_AIM, KINK_REDO, MAX_STALLED, SINGULAR_ROOM, dense_ready, excursion_across,
                               finite_state, flow_has_kinks, in_hold_band, kink_level, locate_scalar, no_progress,
                               on_flow_branch_above, restart, scalar_event, time_to_level)
@@ -39,7 +40,7 @@ from salt_core.integrate import dense_eval, dp5_step, next_step_size
 from salt_core.layouts import (C_MU, C_RC, C_UREG, ENTRY_PASSED, ENTRY_STUCK, FAIL_BUFFER, FAIL_COLLISION_CAP,
                                FAIL_NONE, FAIL_NONFINITE, FAIL_STEP_BUDGET, FAIL_STEP_UNDERFLOW, FAILED, M_D,
                                M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE, M_RHO_S, M_SHEAR_LIFT_ON, M_SPIN_TORQUE_ON,
-                               M_Y_R, MAX_JUMPS, MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE, N_CTX, P_BETA0,
+                               M_TURB_U, M_TURB_V, M_TURB_W, M_TURBULENCE_ON, M_Y_R, P_STUCK_TIME, MAX_JUMPS, MODE_FREE, MODE_GROOVE, MODE_ROLL, MODE_SLIDE, N_CTX, P_BETA0,
                                P_COLLAPSE_DT, P_DB, P_E, P_H_MAX, P_JUMP_FLIGHT, P_KIND, P_MAX_COLL, P_MAX_EXT,
                                P_MAX_JUMPS, P_MAX_STEPS, P_MU, P_MU_F, P_RECORD_PATH, P_RINGS, P_RTOL, P_SUPPORT, P_T0,
                                P_T_MAX, P_V_REST, P_WET, P_Y_HIGH, P_Y_LOW, PASSED_THROUGH, RUNNING, SECT_COLLISIONS,
@@ -48,6 +49,7 @@ from salt_core.motion import contact_forces, project_onto_contact
 from salt_core.records import (MAX_RATTLE, account, bouncing_in_place, finish_run, rattles, record_collisions,
                                record_jump, record_path_point, record_takeoff)
 from salt_core.sectors import close_entry, extend_to_hold, leave_zone, open_sector, step_candidates
+from salt_core.turbulence import begin_eddy
 
 
 # ---- buffers, allocated once per run -------------------------------------------------------------------------
@@ -123,7 +125,7 @@ def _break_buffers(model):
 
 
 @kernel
-def _begin(st, y, model, cfg, break_on):
+def _begin(st, y, model, flight, cfg, break_on):
     """The loop state at the release: free flight, no sector yet, a first step size."""
     st.t = cfg[P_T0]
     st.mode = MODE_FREE
@@ -145,6 +147,27 @@ def _begin(st, y, model, cfg, break_on):
     st.t_acc = st.t
     st.x_acc = y[0]
     st.h = min(1e-3 * math.sqrt(model[M_D] / 9.81), cfg[P_H_MAX])
+    st.n_eddies = 0
+    st.t_eddy = math.inf
+    st.turb_u = st.turb_v = st.turb_w = 0.0
+    st.resting = False
+    if model[M_TURBULENCE_ON] != 0.0:
+        next_eddy(st, y, model, flight)
+
+
+@kernel
+def next_eddy(st, y, model, flight):
+    """The next eddy, born at the state ``y`` at ``st.t``: its fluctuation into ``model`` and ``flight`` (the
+    stepper's copy), the time it ends into ``st.t_eddy``."""
+    life = begin_eddy(st.n_eddies, y, centre_flow(y[1], model)[0], model)
+    flight[M_TURB_U] = model[M_TURB_U]
+    flight[M_TURB_V] = model[M_TURB_V]
+    flight[M_TURB_W] = model[M_TURB_W]
+    st.n_eddies += 1
+    st.t_eddy = st.t + life
+    st.turb_u = model[M_TURB_U]
+    st.turb_v = model[M_TURB_V]
+    st.turb_w = model[M_TURB_W]
 
 
 # ---- one pass of the loop --------------------------------------------------------------------------------------
@@ -174,6 +197,10 @@ def plan_step(st, y, f0, model, cfg, rng, fixed, flight, ctx, base, sites, centr
         speed = math.sqrt(y[3] * y[3] + y[4] * y[4] + y[5] * y[5])
         if speed * h > travel:
             h = travel / speed
+    # (a remainder too short to be a step is taken as an event at the start of the next)
+    rem = st.t_eddy - st.t
+    if rem < h and rem > 1e-9 * h:
+        h = rem * (1.0 + KINK_AIM)
     y_r = model[M_Y_R]
     for q in range(n_kinks):
         g0 = y[1] - kink_at[q]
@@ -310,6 +337,16 @@ def _break_events(st, y, y_new, K, Q, model, flight, ctx, cfg, slip, ev9, break_
 
 
 @kernel(inline=True)
+def _eddy_event(st, s_ev, ev):
+    """The end of the eddy inside the step, if before ``s_ev`` (never without eddies: t_eddy is inf)."""
+    if st.t + st.h >= st.t_eddy:
+        s = max((st.t_eddy - st.t) / st.h, 0.0)
+        if s < s_ev:
+            return s, EV_EDDY
+    return s_ev, ev
+
+
+@kernel(inline=True)
 def _sphere_events(st, y, Q, rc, travel, rng, cfg, fixed, base, sites, centres, ids, grid, cand, sph, sects, ev6,
                    s_ev, ev):
     """The first contact with a candidate sphere inside a zone step, if before ``s_ev``: (s_ev, ev, ev_k, redo),
@@ -433,8 +470,75 @@ def impact(st, y, model, cfg, ctx, centres, ids, cand, ev_k, coll, jumps, sects,
         after_collision(st, y, model, ctx, centres, touch, normals, n_t, cfg[P_MU], cfg[P_V_REST],
                         cfg[P_COLLAPSE_DT], dt_prev, a, slip, tmp, work, lin, idx)
     if st.status == STUCK:
-        close_entry(st, sects, ENTRY_STUCK)
+        settle(st, y, cfg, model, sects)
     return True
+
+
+@kernel
+def settle(st, y, cfg, model, sects):
+    """The particle is at rest, held by the spheres it touches (``st.status`` STUCK): without eddies the run ends
+    stuck. With them it rests (:func:`rest_until_eddy`) and is stuck once it has rested ``stuck_time``."""
+    if model[M_TURBULENCE_ON] != 0.0:
+        st.status = RUNNING
+        if not st.resting:
+            account(st, st.t, y[0])
+            st.resting = True
+            st.rest_since = st.t
+            for i in range(3, 9):
+                y[i] = 0.0
+        if st.t - st.rest_since >= cfg[P_STUCK_TIME]:
+            st.status = STUCK
+    if st.status == STUCK:
+        close_entry(st, sects, ENTRY_STUCK)
+
+
+@kernel
+def rest_until_eddy(st, y, f0, model, flight, cfg, rc, fixed, grid, sites, centres, cand, sects, contact, tmp,
+                    work):
+    """At rest until the eddy ends (or the run's time limit): then the next eddy, and the rest test again with its
+    force; held, the rest goes on (stuck once it lasted ``stuck_time``); moved, the motion from rest is chosen as
+    after an impact (:func:`salt_core.contact_modes.after_collision`), a free flight being a take-off."""
+    ctx, slip, normals, touch, v_in, w_in, v_out, w_out, rwork, lin, idx = contact
+    t_next = min(st.t_eddy, cfg[P_T_MAX])
+    account(st, t_next, y[0])
+    st.t = t_next
+    st.t_last_bed = t_next
+    if t_next < st.t_eddy:
+        return
+    next_eddy(st, y, model, flight)
+    mu = cfg[P_MU]
+    n_t = touching_spheres(st, y, cfg, rc, fixed, grid, sites, centres, cand, touch, normals)
+    if held(y, model, normals, n_t, mu, tmp, lin, idx):
+        settle(st, y, cfg, model, sects)
+        return
+    st.resting = False
+    st.n_reentrained += 1
+    st.stalled = 0
+    after_collision(st, y, model, ctx, centres, touch, normals, n_t, mu, cfg[P_V_REST], cfg[P_COLLAPSE_DT],
+                    st.t - st.last_coll_t, 0.5 * model[M_D], slip, tmp, work, lin, idx)
+    if st.status == STUCK:
+        settle(st, y, cfg, model, sects)
+        return
+    if st.mode == MODE_FREE:
+        record_takeoff(st, y)
+    restart(st.mode, y, model, flight, ctx, f0, st.drag_rule)
+    st.n_rhs += 1
+
+
+@kernel(inline=True)
+def eddy_turns(st, y, model, ctx, cfg, slip):
+    """The contact event the new eddy's force has already passed at ``y`` (lift-off, slip, grip: its event
+    function <= 0), taken at once; EV_NONE in free flight or if none."""
+    mode = st.mode
+    if mode == MODE_FREE:
+        return EV_NONE
+    if scalar_event(EV_LIFT, mode, y, model, ctx, cfg, slip) <= 0.0:
+        return EV_LIFT
+    if mode == MODE_ROLL and scalar_event(EV_SLIP, mode, y, model, ctx, cfg, slip) <= 0.0:
+        return EV_SLIP
+    if mode == MODE_SLIDE and scalar_event(EV_GRIP, mode, y, model, ctx, cfg, slip) <= 0.0:
+        return EV_GRIP
+    return EV_NONE
 
 
 @kernel(inline=True)
@@ -450,17 +554,24 @@ def take_event(st, y, f0, K, Q, tmp, model, flight, cfg, err, s_ev, ev, ev_k, q_
     # events that follow each other while nothing happens: the contact modes are cycling (measured from the last
     # event, not from the step's start: the steps between such events are as short as they); so do collisions
     # closer in time than an inelastic collapse's bounces (between two spheres whose groove the modes refuse)
-    quick = ev == EV_CONTACT and (st.t - st.last_coll_t < cfg[P_COLLAPSE_DT] or st.rattle_n >= MAX_RATTLE)
-    st.stalled = st.stalled + 1 if quick or no_progress(tmp, st.x_event, st.y_event, st.z_event, model[M_D]) else 0
+    if ev != EV_EDDY:   # (an eddy's end is the flow's event, not a sign of the contact modes cycling)
+        quick = ev == EV_CONTACT and (st.t - st.last_coll_t < cfg[P_COLLAPSE_DT] or st.rattle_n >= MAX_RATTLE)
+        st.stalled = (st.stalled + 1 if quick or no_progress(tmp, st.x_event, st.y_event, st.z_event, model[M_D])
+                      else 0)
+        st.x_event = tmp[0]
+        st.y_event = tmp[1]
+        st.z_event = tmp[2]
     if ev == EV_DRAG_BREAK and st.stalled >= MAX_STALLED:
         st.drag_rule = DRAG_HELD
     for b in range(2):
         break_prev[b] = np.nan   # the state changes here (and a contact mode may follow)
-    st.x_event = tmp[0]
-    st.y_event = tmp[1]
-    st.z_event = tmp[2]
     for i in range(y.shape[0]):
         y[i] = tmp[i]
+    if ev == EV_EDDY:
+        next_eddy(st, y, model, flight)
+        ev = eddy_turns(st, y, model, ctx, cfg, slip)
+        if ev == EV_NONE and st.mode != MODE_FREE:
+            project_onto_contact(st.mode, y, model, ctx)   # as at a kink: the contact goes on from its surface
     st.h = min(max(next_step_size(st.h, err), 1e-6 * st.h), cfg[P_H_MAX])
     if y[1] > st.max_y:
         st.max_y = y[1]
@@ -508,6 +619,8 @@ def run_trajectory(state0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph
     (a scene of known geometry); with n = 0 the random sectors of :mod:`salt_core.bed`. The buffers are allocated
     here, once; the loop itself (:func:`_loop`) allocates nothing, so it runs without reference counting.
     """
+    if model[M_TURBULENCE_ON] != 0.0:
+        model = model.copy()   # the loop writes each eddy's fluctuation into its model
     rc = 0.5 * (model[M_D] + cfg[P_DB])
     travel = TRAVEL_FRACTION * rc   # the most a zone step may travel at its start speed [m]
     state = _state_buffers(state0, 9 + history_size(model))
@@ -533,7 +646,7 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
     n_kinks = 0
     if flow_has_kinks(model):
         n_kinks = 3 if model[M_SHEAR_LIFT_ON] != 0.0 else 1
-    _begin(st, y, model, cfg, break_on)
+    _begin(st, y, model, flight, cfg, break_on)
     restart(st.mode, y, model, flight, ctx, f0, st.drag_rule)
     st.n_rhs += 1
     while st.status == RUNNING:
@@ -550,6 +663,10 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
         if st.t >= t_max:
             st.status = SUSPENDED if st.t_last_bed < 0.5 * (t_max + cfg[P_T0]) else TIME_LIMIT
             break
+        if st.resting:
+            rest_until_eddy(st, y, f0, model, flight, cfg, rc, fixed, grid, sites, centres, cand, sects, contact,
+                            tmp, work)
+            continue
         if not plan_step(st, y, f0, model, cfg, rng, fixed, flight, ctx, base, sites, centres, ids, grid, cand,
                          sph, sects, kink_at, n_kinks, rc, travel):
             break
@@ -579,6 +696,7 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
                                          rc, s_ev, ev, q_ready)
         s_ev, ev, q_ready = _break_events(st, y, y_new, K, Q, model, flight, ctx, cfg, slip, ev9, break_on,
                                           break_prev, break_end, s_ev, ev, q_ready)
+        s_ev, ev = _eddy_event(st, s_ev, ev)
         ev_k = -1
         if st.in_zone:
             q_ready = dense_ready(q_ready, st.h, K, Q)
@@ -590,7 +708,8 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
                 st.n_steps -= 1
                 st.n_rej += 1
                 continue
-        switched = ev == EV_DRAG_BREAK or (ev == EV_KINK and st.mode == MODE_FREE)   # a jump: the branch switches
+        # a jump: the branch switches (an eddy's end: the frozen law of the step holds up to it)
+        switched = ev == EV_DRAG_BREAK or ev == EV_EDDY or (ev == EV_KINK and st.mode == MODE_FREE)
         if ev >= EV_KINK and not switched and s_ev < KINK_REDO and s_ev * st.h > 1e-12 * max(1.0, abs(st.t)):
             # the step's stages straddle a kink the parabola did not foresee: take it again, ending at the kink
             st.h *= s_ev * (1.0 + KINK_AIM)
@@ -617,7 +736,7 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
         if (st.status == RUNNING and st.mode != MODE_FREE
                 and math.sqrt(y[3] ** 2 + y[4] ** 2 + y[5] ** 2) < cfg[P_V_REST]
                 and at_rest_in_contact(st, y, model, cfg, rc, cfg[P_MU], fixed, grid, sites, centres, cand,
-                                       normals, tmp, lin, idx)):
+                                       touch, normals, tmp, lin, idx)):
             st.status = STUCK
-            close_entry(st, sects, ENTRY_STUCK)
+            settle(st, y, cfg, model, sects)
     finish_run(st, sects, jumps, y, final)

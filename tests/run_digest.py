@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+from salt_core.layouts import SECTOR_COLUMNS_BEFORE_EDDIES
 from salt_core.params import SaltationParams
 from salt_core.saltation import simulate
 
@@ -44,8 +45,10 @@ def run_digest(run):
     h = hashlib.sha256()
     h.update(run.status.encode())
     h.update(run.reason.encode())
-    # the sphere columns the digests were stored with (the layer column, added later, has its own tests)
-    for a in (run.final_state, run.jumps, run.collisions, run.sectors, run.spheres[:, :6], run.path):
+    # the sphere and bed-entry columns the digests were stored with (the layer column and the entry's eddy state,
+    # added later, have their own tests)
+    for a in (run.final_state, run.jumps, run.collisions, run.sectors[:, :SECTOR_COLUMNS_BEFORE_EDDIES],
+              run.spheres[:, :6], run.path):
         h.update(np.ascontiguousarray(a, dtype=np.float64).tobytes())
     for k in sorted(COUNTERS):
         h.update(f"{k}={run.counters[k]}".encode())

@@ -56,7 +56,9 @@ def rhs(state, mdl):
 def test_model_vector_layout():
     names = ["M_D", "M_RHO_S", "M_RHO_F", "M_NU", "M_GX", "M_GY", "M_GZ", "M_U_STAR", "M_Y_REF", "M_Y_R", "M_KAPPA",
              "M_DRAG_LAW", "M_C_L", "M_C_M", "M_DRAG_ON", "M_SHEAR_LIFT_ON", "M_MAGNUS_ON", "M_ADDED_MASS_ON",
-             "M_FLUID_ACCEL_ON", "M_SPIN_TORQUE_ON", "M_FLOW_SIDE"]
+             "M_FLUID_ACCEL_ON", "M_SPIN_TORQUE_ON", "M_FLOW_SIDE", "M_TURBULENCE_ON", "M_FLOW_DEPTH",
+             "M_INTENSITY_U", "M_INTENSITY_V", "M_INTENSITY_W", "M_EDDY_SIZE", "M_EDDY_LIFE", "M_EDDY_KEY", "M_TURB_U",
+             "M_TURB_V", "M_TURB_W"]
     assert [getattr(dy, n) for n in names] == list(range(len(names)))
     assert dy.N_MODEL == len(names) == len(dy.MODEL_FIELDS)
 
@@ -66,8 +68,14 @@ def test_pack_model_places_every_value():
                       y_r=10.0, kappa=11.0, drag_law="yade-hydro", c_l=13.0, c_m=14.0, drag=True, shear_lift=False,
                       magnus=True, added_mass=False, fluid_accel=True, spin_torque=False)
     assert m.dtype == np.float64 and m.shape == (dy.N_MODEL,)
-    expected = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, DRAG_LAWS["yade-hydro"], 13, 14, 1, 0, 1, 0, 1, 0, 0]
+    expected = [1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, DRAG_LAWS["yade-hydro"], 13, 14, 1, 0, 1, 0, 1, 0, 0,
+                0, 1, 0, 0, 0, 1, 1, 0, 0, 0, 0]      # no fluctuations
     assert m.tolist() == [float(v) for v in expected]
+    t = dy.with_turbulence(m, depth=0.3, intensities=(2.0, 1.0, 1.5), eddy_size=0.5, eddy_life=2.0, key=7)
+    assert t[dy.N_MODEL - 11:].tolist() == [1.0, 0.3, 2.0, 1.0, 1.5, 0.5, 2.0, 7.0, 0.0, 0.0, 0.0]
+    assert t[:dy.N_MODEL - 11].tolist() == m[:dy.N_MODEL - 11].tolist() and m[dy.M_TURBULENCE_ON] == 0.0
+    with pytest.raises(ValueError, match=r"`key` must be an integer in \[0, 2\*\*53\) \(got -1\)"):
+        dy.with_turbulence(m, depth=0.3, intensities=(2.0, 1.0, 1.5), key=-1)
     u = dy.unpack_model(m)
     assert u["drag_law"] == 2 and u["shear_lift_on"] is False and u["fluid_accel_on"] is True and u["gy"] == 6.0
 

@@ -225,7 +225,8 @@ def test_unknown_key_suggests_the_nearest(tmp_path):
     with pytest.raises(ValueError, match=re.escape("unknown key in [flow] 'ustar'; did you mean 'u_star'?")):
         load_toml(path)
     path = _write(tmp_path, "bad2.toml", "[flow]\nzzzz = 1\n")   # nothing close: the valid keys are listed
-    with pytest.raises(ValueError, match=re.escape("unknown key in [flow] 'zzzz'; valid: gravity, kappa, ks_rel")):
+    valid = "valid: depth, eddy_lifetime, eddy_size, gravity, intensity_u"
+    with pytest.raises(ValueError, match=re.escape(f"unknown key in [flow] 'zzzz'; {valid}")):
         load_toml(path)
 
 

@@ -398,7 +398,7 @@ def saltation(*args):
     (["--seed", "-3"], ["`--seed` must be a non-negative integer (got -3)"]),
     (["--colour"], ["unrecognized arguments: --colour"]),
     (["--parts", "rebound,speeed"], ["`--parts` must be a comma-separated list of rebound, sequences, sticking, "
-                                     "speed, literature, beds, paper (got 'rebound,speeed')"]),
+                                     "speed, literature, beds, paper, turbulence (got 'rebound,speeed')"]),
 ])
 def test_report_command_bad_arguments_are_one_line(args, fragments, tmp_path):
     proc = saltation("report", "--out", tmp_path / "r", *args)

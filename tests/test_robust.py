@@ -175,7 +175,7 @@ def test_the_jump_definition_is_validated():
 
 
 def test_the_regimes_are_declared_once():
-    assert [name for name, _ in L.REGIMES] == ["hops", "flight", "rolling", "sliding", "groove"]
+    assert [name for name, _ in L.REGIMES] == ["hops", "flight", "rolling", "sliding", "groove", "rest"]
     assert all(f"t_{name}" in L.RUN.names and f"x_{name}" in L.RUN.names for name, _ in L.REGIMES)
 
 

@@ -52,7 +52,7 @@ def test_the_tiny_reports_numbers_do_not_depend_on_the_cpus_vector_set(tmp_path)
              "PYTHONPATH": os.pathsep.join([str(HERE / "numpy_ulp_off"), str(HERE), str(HERE.parent)])}
     there = report(tmp_path / "there", other)
     assert sorted(here) == sorted(there) == ["beds", "literature", "paper", "rebound", "sequences", "speed",
-                                             "sticking"]
+                                             "sticking", "turbulence"]
     for key in here:
         assert numbers(here[key]) == numbers(there[key]), key
 

@@ -107,7 +107,8 @@ def bed_spheres(sector, *, margin_rings: int = 1, margin_seed=0, path=(), path_w
 def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, t0=0.0, tc=DEFAULT_TC,
                      dt=None, t_max=0.5, margin_rings=1, margin_seed=0, law="viscel", stop=None,
                      sample_dt=0.0, contact_inertia="m", dt_free=None, force_interval=0.0,
-                     near_force_steps=1, margin_path=(), support=0.0, bed_on_demand=False) -> SceneSpec:
+                     near_force_steps=1, margin_path=(), support=0.0, bed_on_demand=False,
+                     eddies=None) -> SceneSpec:
     """A SceneSpec from the fields of a bed entry.
 
     Parameters
@@ -126,6 +127,7 @@ def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, 
     margin_path : (x, z) points [m] along which the margin is widened (:func:`bed_spheres`).
     support : depth of the bed's support layer below the sector level [m] (0: none), see :func:`bed_spheres`.
     bed_on_demand : bed spheres enter the YADE scene as the particle comes near them (SceneSpec).
+    eddies : the eddy the grain is in at the start, with eddy fluctuations on (SceneSpec; BedEntry.eddy).
     """
     from salt_core import dynamics as dy
 
@@ -143,13 +145,14 @@ def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, 
         t_max=float(t_max), t0=float(t0), zone=tuple(float(z) for z in zone),
         stop=stop if stop is not None else StopRules(), sample_dt=sample_dt, contact_inertia=contact_inertia,
         dt_free=dt_free, force_interval=force_interval, near_force_steps=near_force_steps,
-        bed_on_demand=bool(bed_on_demand),
+        bed_on_demand=bool(bed_on_demand), eddies=eddies,
     )
 
 
 def scene_from_bed_entry(entry, params, *, name, margin_seed=0, **options) -> SceneSpec:
-    """:func:`scene_from_entry` for a ``salt_core.saltation.BedEntry`` (its ``sector``, ``t0``, ``state0``) of a
-    run with ``params`` (salt_core.params.SaltationParams: model vector, contact, particle, bed zone)."""
+    """:func:`scene_from_entry` for a ``salt_core.saltation.BedEntry`` (its ``sector``, ``t0``, ``state0`` and, with
+    eddies, ``eddy``) of a run with ``params`` (salt_core.params.SaltationParams: model vector, contact, particle,
+    bed zone)."""
     from salt_core import saltation
 
     if params.forces.basset:
@@ -158,8 +161,16 @@ def scene_from_bed_entry(entry, params, *, name, margin_seed=0, **options) -> Sc
     if params.contact.wet:
         raise ValueError("yade-export cannot reproduce `contact.wet` = true (e depending on the impact Stokes "
                          "number): the DEM contact has one restitution; export a run with wet = false")
+    model = saltation.model_vector(params)
+    eddy = getattr(entry, "eddy", None)
+    if eddy is not None:
+        from salt_core.layouts import M_EDDY_KEY
+        model[M_EDDY_KEY] = float(eddy[0])
+        # with eddies, salt_core's stuck is a rest of flow.stuck_time: so is the scene's
+        stop = StopRules(stuck_time=params.flow.stuck_time or StopRules().stuck_time)
+        options = {"eddies": eddy, "stop": stop, **options}
     return scene_from_entry(
-        name=name, sector=entry.sector, state0=entry.state0, model=saltation.model_vector(params),
+        name=name, sector=entry.sector, state0=entry.state0, model=model,
         contact=(params.contact.restitution, params.contact.friction, params.contact.beta0),
         d_s=params.particle.diameter, rho_s=params.particle.density, zone=saltation.bed_zone(params),
         t0=entry.t0, margin_seed=margin_seed, support=saltation.support_depth(params), **options)

@@ -269,7 +269,7 @@ class GapBound:
     """The gap to the bed, evaluated exactly only where a decision needs it.
 
     The gap to a fixed set of spheres is 1-Lipschitz in the particle's position and the edge margin in its
-    horizontal position, so one exact evaluation at x_ref bounds both near it: gap(x) >= gap_ref - |x - x_ref|,
+    horizontal position, so one exact evaluation at x_ref bounds both near it: |gap(x) - gap_ref| <= |x - x_ref|,
     and the particle is on the bed while edge_ref + |x - x_ref|_h < 0. A test the bound decides has the exact
     test's answer; ``invalidate()`` when the set of spheres changes."""
 
@@ -287,20 +287,21 @@ class GapBound:
             self.ref = (x, gap, off, edge)
         return self.ref[1], self.ref[2]
 
-    def lower(self, x):
-        """(a lower bound of the gap at ``x``, True if it is the exact gap); None where the particle may be off the
-        edge (then only :meth:`exact` decides)."""
+    def bounds(self, x):
+        """(lower bound, upper bound) of the gap at ``x`` (both the exact gap at the reference); None where the
+        particle may be off the edge (then only :meth:`exact` decides)."""
         if self.ref is None:
             return None
         xr, gap, _, edge = self.ref
         if xr == x:
-            return gap, True
+            return gap, gap
         dx, dy, dz = x[0] - xr[0], x[1] - xr[1], x[2] - xr[2]
         h = math.sqrt(dx * dx + dz * dz)
         # the margins cover the round-off of the exact evaluations (far below any gap a decision compares)
         if x[1] < self.top and edge + h * (1.0 + 1e-9) + 1e-15 >= 0.0:
             return None
-        return gap - math.sqrt(dx * dx + dy * dy + dz * dz) * (1.0 + 1e-9) - 1e-15, False
+        travel = math.sqrt(dx * dx + dy * dy + dz * dz) * (1.0 + 1e-9) + 1e-15
+        return gap - travel, gap + travel
 
 
 #: With ``bed_on_demand``, a bed sphere enters the scene once the particle's centre comes within its contact reach
@@ -443,6 +444,13 @@ class SceneRun:
             self.model = [float(m) for m in scene["model"]]  # plain floats: the pure-Python kernel runs 3x faster
             self.fluid = dynamics.dem_force_torque  # F + (m - m_f) g - M g, and T (the analytic run's source)
         self.impose = self.fluid is not None and not self.native  # native: HydroForceEngine applies the force
+        self.eddy_end = math.inf
+        if scene.get("eddies"):
+            from salt_core.layouts import M_TURB_U
+
+            _, self.eddy_index, end, fluct = scene["eddies"]
+            self.model[M_TURB_U:M_TURB_U + 3] = [float(c) for c in fluct]
+            self.eddy_end = end - self.t0
         self.contacts = Contacts(self.pid, self.bed_of, self.t0)
         self._start()
 
@@ -494,6 +502,8 @@ class SceneRun:
         active = self._observe()
         if self.status is not None or self._ended(active):
             return None
+        if self.t >= self.eddy_end - 1e-9 * self.dt:
+            self._next_eddy()
         gap, vel, near = self._gap(active)
         if self.status is not None:
             return None
@@ -529,6 +539,19 @@ class SceneRun:
         if not math.isfinite(sum(x) + sum(v) + sum(w)):   # a NaN or an infinity in any component
             self.status, self.message = "failed", "non-finite particle state (time step too large for the contact?)"
         return active
+
+    def _next_eddy(self) -> None:
+        """The next eddy, drawn by salt_core's rule (salt_core.turbulence) from this scene's state: the same draws
+        by index as the analytic run; its force is imposed at once."""
+        from salt_core.dynamics import centre_flow
+        from salt_core.turbulence import begin_eddy
+
+        self.eddy_index += 1
+        state = list(self.x) + list(self.v) + list(self.w)
+        life = begin_eddy(self.eddy_index, state, centre_flow(self.x[1], self.model)[0], self.model)
+        self.eddy_end = self.t + life
+        self.changed = True
+        self.counters["eddies"] = self.counters.get("eddies", 0) + 1
 
     def _free_accelerations(self):
         """(linear, angular) acceleration the imposed force, torque and gravity give."""
@@ -576,12 +599,13 @@ class SceneRun:
         if active:
             gap, self.gap_exact = 0.0, True
         else:
-            bound = self.gaps.lower(x)
+            bound = self.gaps.bounds(x)
             if bound is None or (self.far and bound[0] < 0.0):
                 (gap, off_edge), self.gap_exact = self.gaps.exact(x), True
             else:
-                gap, self.gap_exact = bound
+                gap, self.gap_exact = bound[0], bound[0] == bound[1]
         self.gap_now = gap
+        self.gap_high = gap if self.gap_exact else bound[1]
         vel = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
         near = self.near_gap + 2.0 * vel * self.dt_free
         if off_edge and not active:
@@ -614,9 +638,12 @@ class SceneRun:
         return switched
 
     def _gap_above(self, gap, threshold) -> bool:
-        """Whether the exact gap exceeds ``threshold``, from ``gap`` (:meth:`_gap`'s) when its bound decides."""
+        """Whether the exact gap exceeds ``threshold``, from ``gap`` (:meth:`_gap`'s) or the upper bound when one
+        of them decides."""
         if gap > threshold or self.gap_exact:
             return gap > threshold
+        if self.gap_high <= threshold:
+            return False
         self.gap_now = self.gaps.exact(self.x)[0]
         self.gap_exact = True
         return self.gap_now > threshold
@@ -641,7 +668,7 @@ class SceneRun:
         # (native: HydroForceEngine's force is known only as measured, at every step)
         self.acc_free, self.alpha_free = acc_free, _ = ((self.acc, self.alpha) if self.native
                                                         else self._free_accelerations())
-        span = self.scene["t_max"] - t
+        span = min(self.scene["t_max"], self.eddy_end) - t
         if self.impose or self.native:
             span = min(span, self.t_force + interval - t if self.impose else 0.0)
         if self.sample_dt:

@@ -200,6 +200,10 @@ class SceneSpec:
         diameters (horizontally, beyond contact reach) of it, and stays. Spheres it never comes near cost YADE
         nothing, so that an export can reach far ahead of the grain; the contacts are those of the whole bed (a
         sphere is in the scene before the particle can reach it). Not with ``flow_engine`` = 'native'.
+    eddies : with the model's eddy fluctuations on (salt_core.turbulence): (key, index, end, (u', v', w')), the run's
+        eddy key, the eddy the grain is in at the start, the salt_core time [s] it ends and its fluctuation [m/s].
+        The scene imposes that fluctuation until then, and draws each next eddy by the same rule from the DEM's
+        own state (the same draws by index). None: no fluctuations (the model's must be off).
     """
 
     name: str
@@ -228,6 +232,7 @@ class SceneSpec:
     near_force_steps: int = 1
     near_gap: float | None = None
     bed_on_demand: bool = False
+    eddies: tuple | None = None
 
     def __post_init__(self):
         if not isinstance(self.name, str) or not self.name:
@@ -267,6 +272,7 @@ class SceneSpec:
         if self.flow_engine == "native":
             self._check_native()
         self._check_schedule()
+        self._check_eddies()
         if self.stop_after_collisions < 0 or self.sample_dt < 0:
             raise ValueError("`stop_after_collisions` and `sample_dt` must be >= 0")
         idx = [b.index for b in self.bed]
@@ -288,6 +294,28 @@ class SceneSpec:
         if self.flow_engine == "native" and (self.dt_free is not None or self.force_interval > 0):
             raise ValueError("`flow_engine` = 'native' steps at `dt` with its own force every step: give neither "
                              f"`dt_free` (got {self.dt_free!r}) nor `force_interval` (got {self.force_interval!r})")
+
+    def _check_eddies(self):
+        from salt_core import dynamics as dy
+
+        on = self.model is not None and self.model[dy.M_TURBULENCE_ON] != 0.0
+        if self.eddies is None:
+            if on:
+                raise ValueError("the model has eddy fluctuations on: give `eddies` = (key, index, end [s], "
+                                 "(u', v', w') [m/s]), the eddy the grain is in at the start")
+            return
+        if not on:
+            raise ValueError("`eddies` needs a model with eddy fluctuations on (salt_core.saltation.model_vector "
+                             "of flow.turbulence = 'eddies')")
+        if self.flow_engine == "native":
+            raise ValueError("`eddies` needs `flow_engine` = 'python' (HydroForceEngine has no fluctuations)")
+        key, index, end, fluct = self.eddies
+        if not (isinstance(key, int) and 0 <= key < 2 ** 53 and isinstance(index, int) and index >= 0):
+            raise ValueError(f"`eddies` key must be an integer in [0, 2**53) and index an integer >= 0 (got "
+                             f"{key!r}, {index!r})")
+        if not (float(end) > self.t0):
+            raise ValueError(f"`eddies` end = {end!r} s must be after the start t0 = {self.t0} s")
+        object.__setattr__(self, "eddies", (key, index, float(end), _vector("eddies fluctuation", fluct, 3)))
 
     def _check_native(self):
         from salt_core import dynamics as dy
@@ -411,6 +439,7 @@ class SceneSpec:
             "near_force_steps": self.near_force_steps,
             "near_gap": self.near_gap,
             "bed_on_demand": self.bed_on_demand,
+            "eddies": None if self.eddies is None else list(self.eddies[:3]) + [list(self.eddies[3])],
             "derived": {"mass": self.mass, "yade_mass": self.yade_mass, "inertia": self.inertia,
                         "inertia_contact": self.inertia if self.contact_inertia == "m" else
                         self.yade_mass * self.d_s**2 / 10.0,

@@ -1,0 +1,108 @@
+"""YADE's cost per step in the project's scenes against the bare step of the same scenes, side by side in one run.
+
+Two sets of real scenes: the DEM cross-check's bed entries (comparisons.dem_runs: u* = 0.07 m/s, tc = 3e-5 s,
+dt = tc/50, dt_free = 1e-5 s, the force every free step) and the sticking part's near the onset (rolling and
+resting grains: tc = 2e-4 s, dt = tc/25, dt_free = 5e-5 s, the force every 4th near step). In one YADE process,
+alternating round by round: each scene run by the scene script (``run_scene``: the checks, the contact log, the
+fluid force in Python), and the same scene built again and stepped bare for as many steps (``O.step()`` in a Python
+loop at its contact dt: the cost of YADE's own engines, the floor of any script that steps from Python). Prints
+µs per step of each, their ratio, and ms per entry.
+
+Run: .venv/bin/python benchmarks/yade_step_cost.py [entries [rounds]]   (defaults 12, 2)
+"""
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _specs(n):
+    import numpy as np
+
+    from comparisons import dem_runs, sticking
+    from comparisons.sections import Preset
+    from salt_core.saltation import bed_entries
+    from yade_scenes.export import scene_from_bed_entry
+
+    params = dem_runs.dem_params()
+    ss = np.random.SeedSequence(20261225).spawn(n + 1)
+    cross = [scene_from_bed_entry(e, params, name=f"cross{k}", margin_seed=ss[k + 1], tc=3e-5, dt=3e-5 / 50,
+                                  t_max=0.25, contact_inertia="M", sample_dt=1e-4, dt_free=1e-5,
+                                  force_interval=1e-5)
+             for k, e in enumerate(bed_entries(params, np.random.default_rng(ss[0]), n))]
+    part = sticking.PART
+    setup = part.setup(Preset("quick"))
+    fixed = sticking._Fixed(setup)
+    u_star = 0.62 * fixed.base.critical_shear_velocity          # near the onset: grains roll, rest and hop
+    entries = sticking._entries_from(sticking._entries_task(setup, 0, 1, u_star))[:n]
+    stick = [sticking.exported_entry(setup, 0, 1, u_star, e, None)[0][0] for e in entries]
+    return {"cross-check entries": [s.to_json() for s in cross], "sticking entries": [s.to_json() for s in stick]}
+
+
+def _inside_yade(path, rounds):
+    """Runs under YADE's Python: the timings of both ways for each set."""
+    sys.path.insert(0, str(ROOT))
+    sys.path.insert(0, str(ROOT / "yade_scenes"))
+    import scene_script as ss
+    ss.load_yade("/usr/bin/yade")
+    from yade import O
+
+    sets = json.loads(Path(path).read_text())
+    out = {}
+    for name, scenes in sets.items():
+        t = {"script": 0.0, "bare": 0.0}
+        steps = 0
+        for r in range(rounds):
+            for sc in scenes:
+                for way in (("script", "bare") if r % 2 == 0 else ("bare", "script")):
+                    if way == "script":
+                        t0 = time.perf_counter()
+                        rec = ss.run_scene(sc)
+                        t[way] += time.perf_counter() - t0
+                        n = rec["n_steps"]
+                    else:
+                        ss.build_scene(sc)
+                        O.dt = sc["dt"]
+                        t0 = time.perf_counter()
+                        for _ in range(n):
+                            O.step()
+                        t[way] += time.perf_counter() - t0
+                steps += n if r == 0 else 0
+        out[name] = {"entries": len(scenes), "steps": steps, "rounds": rounds, **t}
+    print(json.dumps(out))
+
+
+def main():
+    if sys.argv[1:2] == ["--inside"]:
+        return _inside_yade(sys.argv[2], int(sys.argv[3]))
+    from yade_scenes.runner import clean_environment, find_yade
+
+    argv = [a for a in sys.argv[1:]]
+    n = int(argv[0]) if argv else 12
+    rounds = int(argv[1]) if len(argv) > 1 else 2
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "scenes.json"
+        path.write_text(json.dumps(_specs(n)))
+        yade = find_yade()
+        python = open(yade, "rb").readline()[2:].decode().strip()
+        proc = subprocess.run([python, __file__, "--inside", str(path), str(rounds)], env=clean_environment(),
+                              capture_output=True, text=True, timeout=3600)
+    if proc.returncode:
+        raise SystemExit(proc.stderr[-3000:])
+    res = json.loads(proc.stdout.strip().splitlines()[-1])
+    print(f"{rounds} rounds, alternating; the bare step: O.step() in a Python loop on the same scene at its dt")
+    for name, r in res.items():
+        per = {w: 1e6 * r[w] / (r["steps"] * r["rounds"]) for w in ("script", "bare")}
+        entry = 1e3 * r["script"] / (r["entries"] * r["rounds"])
+        print(f"  {name:20s} {r['entries']:3d} entries, {r['steps'] / r['entries']:8.0f} steps each: scene script "
+              f"{per['script']:6.1f} µs/step, bare {per['bare']:5.1f} µs/step, ratio {per['script'] / per['bare']:5.2f}; "
+              f"{entry:7.1f} ms per entry")
+
+
+if __name__ == "__main__":
+    main()
