@@ -344,7 +344,7 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
         cap_sph *= 2   # each random sphere's support sphere follows it
     cap_coll = 32 * num.max_jumps + 2 * num.max_collisions + 64
     jumps = np.empty((num.max_jumps + 1 if records != "none" else 0, _lay.N_JUMP))
-    path = np.empty((400 * num.max_jumps + 2000 if record_path and keep else 0, _lay.N_PATH))
+    cap_path = 400 * num.max_jumps + 2000 if record_path and keep else 0
     if not keep:   # one bed-entry row, reused; no collision or sphere rows
         cap_coll, cap_sect, cap_sph = 0, 1, 0
     final = np.empty(1 + _lay.N_STATE)
@@ -355,16 +355,25 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
         eddy_key = int(rng.integers(0, 2 ** 53))
         model[_lay.M_EDDY_KEY] = float(eddy_key)
     start = rng.bit_generator.state
-    # a full record buffer is no physics: run again from the same random state with larger buffers
-    for grow in (1, 8, 64):
-        coll = np.empty((grow * cap_coll, _lay.N_COLL))
-        sects = np.empty((grow * cap_sect, _lay.N_SECT))
-        sph = np.empty((grow * cap_sph, _lay.N_SPH))
+    # a full record buffer is no physics: run again from the same random state with the full buffers larger (those
+    # more than half used), as large as the run needs (a grain that eddies re-entrain again and again collides
+    # without end); the step budget bounds them
+    rows = {"n_coll": cap_coll, "n_sect": cap_sect, "n_sph": cap_sph, "n_path": cap_path}
+    while True:
+        coll = np.empty((rows["n_coll"], _lay.N_COLL))
+        sects = np.empty((rows["n_sect"], _lay.N_SECT))
+        sph = np.empty((rows["n_sph"], _lay.N_SPH))
+        path = np.empty((rows["n_path"], _lay.N_PATH))
         st = _lay.new_run_state()
         _tr.run_trajectory(y0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, st, final)
         out = dict(zip(_lay.RUN.names, st.item()))   # one read of the record (its attributes are slow in Python)
         if out["reason"] != _lay.FAIL_BUFFER:
             break
+        full = [k for k, n in rows.items() if n and out[k] > n // 2] or [k for k, n in rows.items() if n]
+        if any(rows[k] > 8 * num.max_steps + 10_000 for k in full):
+            break
+        for k in full:
+            rows[k] *= 8
         rng.bit_generator.state = start
     counters = {name: int(out[field]) for name, field in RUN_COUNTERS.items()}
     regimes = {name: (float(out[f"t_{name}"]), float(out[f"x_{name}"])) for name, _ in _lay.REGIMES}
