@@ -99,8 +99,9 @@ def main():
     for name, r in res.items():
         per = {w: 1e6 * r[w] / (r["steps"] * r["rounds"]) for w in ("script", "bare")}
         entry = 1e3 * r["script"] / (r["entries"] * r["rounds"])
+        ratio = per["script"] / per["bare"]
         print(f"  {name:20s} {r['entries']:3d} entries, {r['steps'] / r['entries']:8.0f} steps each: scene script "
-              f"{per['script']:6.1f} µs/step, bare {per['bare']:5.1f} µs/step, ratio {per['script'] / per['bare']:5.2f}; "
+              f"{per['script']:6.1f} µs/step, bare {per['bare']:5.1f} µs/step, ratio {ratio:5.2f}; "
               f"{entry:7.1f} ms per entry")
 
 

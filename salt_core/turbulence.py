@@ -7,8 +7,8 @@ at the grain's centre height y_k, and there:
 - its fluctuation is (σ_u n_0, σ_v n_1, σ_w n_2), with n_j standard normal draws of eddy k and the open-channel
   intensities of Nezu (1977) and Nezu & Nakagawa (1993), σ_i = c_i u* exp(-η/h): c_u = 2.30, c_v = 1.27 (vertical),
   c_w = 1.63 (lateral), η = y - y_ref the height above the log law's origin (held in [y_r, h]) and h the flow depth;
-- its size is Prandtl's mixing length l_e = c_l κ η and its lifetime τ_e = c_τ l_e / σ, σ = ((σ_u² + σ_v² + σ_w²)/3)^½
-  (= (2k/3)^½, k the turbulent kinetic energy);
+- its size is Prandtl's mixing length l_e = c_l κ η and its lifetime τ_e = c_τ l_e / σ, with
+  σ = ((σ_u² + σ_v² + σ_w²)/3)^½ (= (2k/3)^½, k the turbulent kinetic energy);
 - the grain crosses it in t_c = -τ_p ln(1 - l_e / (τ_p |u_r|)) (infinite where l_e >= τ_p |u_r|: the eddy carries
   the grain along), u_r the grain's velocity relative to the mean flow at birth and τ_p = 4 (ρ_s/ρ_f + C_m) d /
   (3 C_D |u_r|) its drag response time. Gosman & Ioannides take u_r with the fluctuation; without it an eddy's
