@@ -23,7 +23,7 @@ from comparisons import literature as lit
 from comparisons import sticking
 from comparisons.protocol import Part, Task
 from comparisons.sections import Check, Figure, Preset, Section, Table, figure_png, part_seed_sequence
-from comparisons.stats import CONFIDENCE, mean_interval, newcombe_interval, welch
+from comparisons.stats import CONFIDENCE, VERDICTS, mean_interval, newcombe_interval, welch
 
 KEY = "turbulence"
 TITLE = "Turbulent fluctuations: what the eddies change"
@@ -141,23 +141,23 @@ def _ensembles(setup: TurbulenceSetup, results, setting: str) -> list:
 def dispersion_exponent(paths, bins: int = DISPERSION_BINS):
     """α of var Z ∝ X^α over the runs' cumulative paths (X, Z after each jump): the least-squares slope of
     ln var(Z) against ln X over equal bins of X (each with at least 2 points), NaN with fewer than 3 bins."""
+    from salt_core.analysis import binned_variance
+
     x = np.concatenate([np.asarray(p[0], dtype=float) for p in paths]) if paths else np.zeros(0)
     z = np.concatenate([np.asarray(p[1], dtype=float) for p in paths]) if paths else np.zeros(0)
-    ok = np.isfinite(x) & np.isfinite(z) & (x > 0)
-    x, z = x[ok], z[ok]
+    keep = x > 0
+    x, z = x[keep], z[keep]
     if len(x) < 6:
         return math.nan
-    edges = np.linspace(0.0, float(x.max()), bins + 1)
-    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, bins - 1)
-    lx, lv = [], []
-    for k in range(bins):
-        sel = idx == k
-        if sel.sum() >= 2 and z[sel].var(ddof=1) > 0:
-            lx.append(math.log(float(x[sel].mean())))
-            lv.append(math.log(float(z[sel].var(ddof=1))))
-    if len(lx) < 3:
+    b = binned_variance(x, z, bins)
+    pts = [(math.log(xm), math.log(v)) for xm, v, n in zip(b["x_mean_m"], b["variance_m2"], b["n"])
+           if n >= 2 and v > 0]
+    if len(pts) < 3:
         return math.nan
-    return float(np.polyfit(lx, lv, 1)[0])
+    # the least-squares slope written out in a fixed order (a BLAS solve rounds by the CPU's vector set)
+    mx = sum(p[0] for p in pts) / len(pts)
+    my = sum(p[1] for p in pts) / len(pts)
+    return sum((p[0] - mx) * (p[1] - my) for p in pts) / sum((p[0] - mx) ** 2 for p in pts)
 
 
 def dispersion_interval(paths, rng, n_boot: int, confidence: float = CONFIDENCE):
@@ -254,7 +254,7 @@ def _relation_table(relation_checks) -> Table:
 
 
 def lit_verdict(check: Check) -> str:
-    return {True: "pass", False: "fail", None: "undecided"}[check.passed]
+    return VERDICTS[check.passed]
 
 
 def _onsets(setup: TurbulenceSetup, results, rng):

@@ -21,7 +21,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 
 __all__ = ["JUMP_QUANTITIES", "mean_ci", "wilson_interval", "jump_statistics", "summarize", "ensemble_summary",
-           "lateral_dispersion", "regime_shares"]
+           "lateral_dispersion", "binned_variance", "regime_shares"]
 
 # jump quantities summarised, with their units (columns of salt_core.saltation.JUMP_COLUMNS)
 JUMP_QUANTITIES = {"length": "m", "lateral_shift": "m", "duration": "s", "height": "m", "mean_velocity": "m/s",
@@ -224,8 +224,13 @@ def lateral_dispersion(runs: Sequence, bins: int | Sequence[float] = 10) -> dict
             continue
         xs.append(np.cumsum(_column(jumps, "length")))
         zs.append(np.cumsum(_column(jumps, "lateral_shift")))
-    x = np.concatenate(xs) if xs else np.zeros(0)
-    z = np.concatenate(zs) if zs else np.zeros(0)
+    return binned_variance(np.concatenate(xs) if xs else np.zeros(0), np.concatenate(zs) if zs else np.zeros(0), bins)
+
+
+def binned_variance(x, z, bins: int | Sequence[float] = 10) -> dict[str, list]:
+    """The sample variance of ``z`` in bins of ``x`` (the finite pairs; ``bins`` as in :func:`lateral_dispersion`):
+    ``x_edges_m``, ``x_mean_m``, ``variance_m2``, ``n``, NaN where a bin has fewer than 2 points."""
+    x, z = np.asarray(x, dtype=float), np.asarray(z, dtype=float)
     ok = np.isfinite(x) & np.isfinite(z)
     x, z = x[ok], z[ok]
     if isinstance(bins, (int, np.integer)) and not isinstance(bins, bool):
