@@ -367,7 +367,10 @@ def fixed_bed_run(entry, spec, params, path=()):
     kept_index = {b.index for b in kept}
     dropped = [b.index for b in spec.bed if b.index not in kept_index]
     spec = replace(spec, bed=tuple(kept))
-    run = simulate(params, np.random.default_rng(0), state0=entry.state0, bed=[b.centre for b in kept])
+    eddy = getattr(entry, "eddy", None)
+    if eddy is not None:   # the eddy the random-bed run was in at the entry, and the later ones by index, as in YADE
+        eddy = (eddy[0], eddy[1], eddy[2] - entry.t0, eddy[3])
+    run = simulate(params, np.random.default_rng(0), state0=entry.state0, bed=[b.centre for b in kept], eddy=eddy)
     outcomes, _ = entry_outcomes(run.sectors)
     t_end = float(run.sectors[0, SECT_T_EXIT]) if outcomes else math.nan
     t_end = t_end if math.isfinite(t_end) else run.t_end

@@ -227,6 +227,8 @@ CONFIG = Layout("run configuration", "P", (
     ("jump_flight", "m", "least horizontal flight between impacts that is a jump (0: a jump leaves the bed zone)"),
     ("support", "m", "depth of the support layer's centres below the sector level y0 (0: no support layer)"),
     ("stuck_time", "s", "with eddies: a rest this long ends the run stuck"),
+    ("eddy_index", "", "with eddies: the eddy the run starts in (fluctuation in the model vector; -1: draw eddy 0)"),
+    ("eddy_end", "s", "with eddies: when the eddy the run starts in ends"),
 ), count="N_CFG")
 
 #: The contact context of the enduring-contact modes (:mod:`salt_core.motion`).

@@ -121,6 +121,8 @@ def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=ma
     cfg[_lay.P_KEEP_ALL] = float(keep_all)
     cfg[_lay.P_SUPPORT] = support_depth(params)
     cfg[_lay.P_STUCK_TIME] = params.flow.stuck_time
+    cfg[_lay.P_EDDY_INDEX] = -1.0
+    cfg[_lay.P_EDDY_END] = math.inf
     if params.jumps.definition == "flight":
         cfg[_lay.P_JUMP_FLIGHT] = params.jumps.flight_min_rel * d_s
     return cfg
@@ -292,7 +294,7 @@ RECORDS = ("all", "jumps", "none")
 
 
 def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_max=math.inf,
-             bed=None, records="all") -> Trajectory:
+             bed=None, records="all", eddy=None) -> Trajectory:
     """Run one trajectory.
 
     Parameters
@@ -314,6 +316,11 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
         jump records alone, with the counters and regimes: memory then does not grow with the time in the bed
         zone, the collisions or the spheres drawn (long runs, long stays in the zone). ``"none"``: the counters and
         regimes alone, in a memory that does not grow with the run.
+    eddy : tuple, optional
+        With ``flow.turbulence = "eddies"``: start inside a given eddy, (run key, eddy index, when it ends [s, the
+        run starts at 0], (u', v', w') [m/s]), as ``BedEntry.eddy`` gives it (with its end less the entry's t0),
+        so that a run from another run's state sees the same eddies; the later eddies follow by index. Default: a
+        new key from ``rng`` and eddy 0 at the start.
     """
     if not isinstance(params, SaltationParams):
         raise TypeError(f"`params` must be a SaltationParams (got {type(params).__name__})")
@@ -350,7 +357,9 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     final = np.empty(1 + _lay.N_STATE)
     model, atol = model_vector(params), absolute_tolerances(params)
     eddy_key = 0
-    if params.flow.turbulence == "eddies":
+    if eddy is not None:
+        eddy_key = _start_eddy(eddy, params, model, cfg)
+    elif params.flow.turbulence == "eddies":
         # the run's eddy key: eddy k's draws are a function of it and k alone (salt_core.turbulence)
         eddy_key = int(rng.integers(0, 2 ** 53))
         model[_lay.M_EDDY_KEY] = float(eddy_key)
@@ -383,6 +392,27 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
                       sectors=sects[:out["n_sect"] if keep else 0], spheres=sph[:out["n_sph"]],
                       path=path[:out["n_path"]], counters=counters, regimes=regimes, params=params, state0=y0,
                       fixed_bed=bed is not None, eddy_key=eddy_key)
+
+
+def _start_eddy(eddy, params, model, cfg) -> int:
+    """Put the eddy a run starts in (``simulate``'s ``eddy``) into ``model`` and ``cfg``; returns the run key."""
+    if params.flow.turbulence != "eddies":
+        raise ValueError(f"`eddy` needs flow.turbulence = 'eddies' (got {params.flow.turbulence!r})")
+    try:
+        key, index, end, fluct = eddy
+        fluct = [float(c) for c in fluct]
+        ok = (float(key) == int(key) and 0 <= int(key) < 2 ** 53 and float(index) == int(index) and int(index) >= 0
+              and float(end) > 0.0 and len(fluct) == 3 and all(math.isfinite(c) for c in fluct))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"`eddy` must be (key: an integer in [0, 2**53), index: an integer >= 0, end: a time > 0 s, "
+                         f"(u', v', w'): three finite velocities in m/s) (got {eddy!r})")
+    model[_lay.M_EDDY_KEY] = float(int(key))
+    model[_lay.M_TURB_U:_lay.M_TURB_U + 3] = fluct
+    cfg[_lay.P_EDDY_INDEX] = float(int(index))
+    cfg[_lay.P_EDDY_END] = float(end)
+    return int(key)
 
 
 @dataclass(frozen=True)

@@ -41,8 +41,9 @@ from salt_core.layouts import (C_MU, C_RC, C_UREG, ENTRY_PASSED, ENTRY_STUCK, FA
                                FAIL_NONE, FAIL_NONFINITE, FAIL_STEP_BUDGET, FAIL_STEP_UNDERFLOW, FAILED, M_D,
                                M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE, M_RHO_S, M_SHEAR_LIFT_ON, M_SPIN_TORQUE_ON,
                                M_TURB_U, M_TURB_V, M_TURB_W, M_TURBULENCE_ON, M_Y_R, MAX_JUMPS, MODE_FREE,
-                               MODE_GROOVE, MODE_ROLL, MODE_SLIDE, N_CTX, P_BETA0, P_STUCK_TIME,
-                               P_COLLAPSE_DT, P_DB, P_E, P_H_MAX, P_JUMP_FLIGHT, P_KIND, P_MAX_COLL, P_MAX_EXT,
+                               MODE_GROOVE, MODE_ROLL, MODE_SLIDE, N_CTX, P_BETA0, P_STUCK_TIME, P_EDDY_END,
+                               P_EDDY_INDEX, P_COLLAPSE_DT, P_DB, P_E, P_H_MAX, P_JUMP_FLIGHT, P_KIND, P_MAX_COLL,
+                               P_MAX_EXT,
                                P_MAX_JUMPS, P_MAX_STEPS, P_MU, P_MU_F, P_RECORD_PATH, P_RINGS, P_RTOL, P_SUPPORT, P_T0,
                                P_T_MAX, P_V_REST, P_WET, P_Y_HIGH, P_Y_LOW, PASSED_THROUGH, RUNNING, SECT_COLLISIONS,
                                SECT_Y, STUCK, SUSPENDED, TIME_LIMIT)
@@ -153,7 +154,15 @@ def _begin(st, y, model, flight, cfg, break_on):
     st.turb_u = st.turb_v = st.turb_w = 0.0
     st.resting = False
     if model[M_TURBULENCE_ON] != 0.0:
-        next_eddy(st, y, model, flight)
+        if cfg[P_EDDY_INDEX] >= 0.0:
+            # a run that starts inside a given eddy (another model's entry): its fluctuation is in the model vector
+            st.n_eddies = int(cfg[P_EDDY_INDEX]) + 1
+            st.t_eddy = cfg[P_EDDY_END]
+            st.turb_u = flight[M_TURB_U] = model[M_TURB_U]
+            st.turb_v = flight[M_TURB_V] = model[M_TURB_V]
+            st.turb_w = flight[M_TURB_W] = model[M_TURB_W]
+        else:
+            next_eddy(st, y, model, flight)
 
 
 @kernel

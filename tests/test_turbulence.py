@@ -147,6 +147,45 @@ def test_zero_intensities_are_the_mean_flow_with_other_steps():
     assert zero.final_state[:3] == pytest.approx(calm.final_state[:3], abs=1e-6)
 
 
+def test_a_run_started_inside_an_entrys_eddy_repeats_that_entry_on_its_spheres():
+    """simulate(..., eddy=entry.eddy): a fixed-bed run from a random-bed run's entry state, in the eddy the grain
+    was in there and the later ones by index, hits the same spheres at the same times (the DEM cross-check's
+    salt_core side); with a new key of its own it goes its own way on many of them."""
+    from salt_core.saltation import COLLISION_COLUMNS, bed_entries
+
+    p = SaltationParams().replace(flow={**EDDIES, "u_star": 0.06})
+    col = COLLISION_COLUMNS.index
+    same, new_key_same, worst = 0, 0, 0.0
+    entries = bed_entries(p, 3, 30)
+    for e in entries:
+        key, index, end, fluct = e.eddy
+        for eddy in ((key, index, end - e.t0, fluct), None):
+            run = simulate(p, 0, state0=e.state0, bed=e.sector.centres, eddy=eddy, record_path=False)
+            c = run.collisions[run.collisions[:, col("sector")] == 0]
+            hit = c[:, col("sphere")].tolist() == e.collisions[:, col("sphere")].tolist()
+            if eddy is None:
+                new_key_same += hit
+            elif hit:
+                same += 1
+                worst = max(worst, float(np.abs(c[:, col("t")] + e.t0 - e.collisions[:, col("t")]).max()))
+    assert same == len(entries) and worst < 1e-6
+    assert new_key_same < 0.8 * len(entries)
+
+
+@pytest.mark.parametrize("eddy, message", [
+    ((KEY, 0, 0.1, (0.0, 0.0, 0.0)), "`eddy` needs flow.turbulence = 'eddies' (got 'none')"),
+    ((KEY, -1, 0.1, (0.0, 0.0, 0.0)), "`eddy` must be (key: an integer in [0, 2**53), index: an integer >= 0"),
+    ((KEY, 0, 0.0, (0.0, 0.0, 0.0)), "end: a time > 0 s"),
+    ((KEY, 0, 0.1, (0.0, math.nan, 0.0)), "(u', v', w'): three finite velocities in m/s) (got "),
+    ((KEY, 0, 0.1), "`eddy` must be (key"),
+])
+def test_a_run_refuses_an_eddy_it_cannot_start_in(eddy, message):
+    flow = {} if "needs" in message else EDDIES
+    with pytest.raises(ValueError) as err:
+        simulate(SaltationParams().replace(flow=flow), 0, eddy=eddy)
+    assert message in str(err.value)
+
+
 def _pocket_run(intensity, stuck_time=1.0, u_star=0.04, seed=10):
     """A grain set down in the pocket (1e-7 m above its resting height): the mean flow at u* = 0.04 m/s cannot move
     it (without eddies it is stuck at once)."""
