@@ -1,8 +1,9 @@
 """YADE's cost per step in the project's scenes against the bare step of the same scenes, side by side in one run.
 
 Two sets of real scenes: the DEM cross-check's bed entries (comparisons.dem_runs: u* = 0.07 m/s, tc = 3e-5 s,
-dt = tc/50, dt_free = 1e-5 s, the force every free step) and the sticking part's near the onset (rolling and
-resting grains: tc = 2e-4 s, dt = tc/25, dt_free = 5e-5 s, the force every 4th near step). In one YADE process,
+dt = tc/50, dt_free = 1e-5 s) and the sticking part's near the onset (rolling and resting grains: tc = 2e-4 s,
+dt = tc/25, dt_free = 5e-5 s, the force every 4th near step), each with the fluid force refreshed at every
+free-flight step and held over 10 (cross-check) or 4 (sticking) of them, as the report runs them. In one YADE process,
 alternating round by round: each scene run by the scene script (``run_scene``: the checks, the contact log, the
 fluid force in Python), and the same scene built again and stepped bare for as many steps (``O.step()`` in a Python
 loop at its contact dt: the cost of YADE's own engines, the floor of any script that steps from Python). Prints
@@ -16,6 +17,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,7 +43,13 @@ def _specs(n):
     u_star = 0.62 * fixed.base.critical_shear_velocity          # near the onset: grains roll, rest and hop
     entries = sticking._entries_from(sticking._entries_task(setup, 0, 1, u_star))[:n]
     stick = [sticking.exported_entry(setup, 0, 1, u_star, e, None)[0][0] for e in entries]
-    return {"cross-check entries": [s.to_json() for s in cross], "sticking entries": [s.to_json() for s in stick]}
+    # the fluid force in free flight: refreshed every free step, and held over several at their mean time
+    held = {"cross-check entries": (cross, 1e-5, 1e-4), "sticking entries": (stick, 5e-5, 2e-4)}
+    out = {}
+    for name, (specs, every, interval) in held.items():
+        out[f"{name}, force every free step"] = [replace(s, force_interval=every).to_json() for s in specs]
+        out[f"{name}, held {interval:g} s"] = [replace(s, force_interval=interval).to_json() for s in specs]
+    return out
 
 
 def _inside_yade(path, rounds):
@@ -100,7 +108,7 @@ def main():
         per = {w: 1e6 * r[w] / (r["steps"] * r["rounds"]) for w in ("script", "bare")}
         entry = 1e3 * r["script"] / (r["entries"] * r["rounds"])
         ratio = per["script"] / per["bare"]
-        print(f"  {name:20s} {r['entries']:3d} entries, {r['steps'] / r['entries']:8.0f} steps each: scene script "
+        print(f"  {name:45s} {r['entries']:3d} entries, {r['steps'] / r['entries']:8.0f} steps each: scene script "
               f"{per['script']:6.1f} µs/step, bare {per['bare']:5.1f} µs/step, ratio {ratio:5.2f}; "
               f"{entry:7.1f} ms per entry")
 

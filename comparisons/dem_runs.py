@@ -100,7 +100,7 @@ class DemSetup:
     margin_rings: int = 1
     contact_inertia: str = "M"
     dt_free: float = 1e-5
-    force_interval: float = 1e-5
+    force_interval: float = 1e-4
     near_force_steps: int = 1
     sample_dt: float = 1e-4
     timeout: float = 300.0

@@ -176,21 +176,22 @@ def impact_errors(result, params):
     return abs(th_dem - th_w), abs(r_dem - r_w) / r_w
 
 
-#: The DEM schemes of the work-precision table: (label, tc [s], dt = tc/k, dt_free [s] or None, near_force_steps).
-#: The first is the every-step loop (every step at dt, the fluid force at every step), the cost reference; with
-#: dt_free set, the fluid force is refreshed every dt_free of free flight and every near_force_steps steps near the
-#: bed (SceneSpec).
+#: The DEM schemes of the work-precision table: (label, tc [s], dt = tc/k, dt_free [s] or None, near_force_steps,
+#: force_interval [s]). The first is the every-step loop (every step at dt, the fluid force at every step), the cost
+#: reference; with dt_free set, the fluid force is refreshed every force_interval of free flight (held over its
+#: steps at their mean time) and every near_force_steps steps near the bed (SceneSpec).
 DEM_SCHEMES = (
-    ("every step", 3e-5, 50, None, 1),
-    ("cross-check", 3e-5, 50, 1e-5, 1),
-    ("dt_free 1e-5, force every 4th near step", 3e-5, 50, 1e-5, 4),
-    ("dt_free 1e-5, force every 16th near step", 3e-5, 50, 1e-5, 16),
-    ("dt_free 5e-5", 3e-5, 50, 5e-5, 1),
-    ("dt_free 5e-5, force every 4th near step", 3e-5, 50, 5e-5, 4),
-    ("tc 1e-4", 1e-4, 50, 1e-5, 1),
-    ("tc 1e-5", 1e-5, 50, 1e-5, 1),
-    ("dt tc/20", 3e-5, 20, 1e-5, 1),
-    ("dt tc/200", 3e-5, 200, 1e-5, 1),
+    ("every step", 3e-5, 50, None, 1, 0.0),
+    ("cross-check", 3e-5, 50, 1e-5, 1, 1e-4),
+    ("dt_free 1e-5, force every free step", 3e-5, 50, 1e-5, 1, 1e-5),
+    ("dt_free 1e-5, force every 4th near step", 3e-5, 50, 1e-5, 4, 1e-5),
+    ("dt_free 1e-5, force every 16th near step", 3e-5, 50, 1e-5, 16, 1e-5),
+    ("dt_free 5e-5", 3e-5, 50, 5e-5, 1, 5e-5),
+    ("dt_free 5e-5, force every 4th near step", 3e-5, 50, 5e-5, 4, 5e-5),
+    ("tc 1e-4", 1e-4, 50, 1e-5, 1, 1e-4),
+    ("tc 1e-5", 1e-5, 50, 1e-5, 1, 1e-4),
+    ("dt tc/20", 3e-5, 20, 1e-5, 1, 1e-4),
+    ("dt tc/200", 3e-5, 200, 1e-5, 1, 1e-4),
 )
 
 
@@ -201,11 +202,11 @@ def dem_entry_scenes(params, entries, seeds, schemes=DEM_SCHEMES):
     from yade_scenes.export import scene_from_bed_entry
 
     specs, owner = [], []
-    for j, (label, tc, k, dt_free, near) in enumerate(schemes):
+    for j, (label, tc, k, dt_free, near, held) in enumerate(schemes):
         for n, (entry, seed) in enumerate(zip(entries, seeds)):
             spec = scene_from_bed_entry(entry, params, name=f"wp{j}-e{n}", margin_seed=seed, tc=tc, dt=tc / k,
                                         t_max=0.25, contact_inertia="M", dt_free=dt_free,
-                                        force_interval=dt_free or 0.0, near_force_steps=near)
+                                        force_interval=held, near_force_steps=near)
             specs.append(dataclasses.replace(spec, stop_after_collisions=1))
             owner.append(j)
     return specs, owner
@@ -216,12 +217,13 @@ def dem_work_precision(results, owner, params, schemes=DEM_SCHEMES) -> list:
     rebound-speed errors of the first collision against Walton's impulse on the DEM's incoming state
     (:func:`impact_errors`; median and p95), and the cost per entry relative to the first scheme's."""
     rows = []
-    for j, (label, tc, k, dt_free, near) in enumerate(schemes):
+    for j, (label, tc, k, dt_free, near, held) in enumerate(schemes):
         mine = [r for r, o in zip(results, owner) if o == j]
         errors = [e for e in (impact_errors(r, params) for r in mine) if e is not None]
         steps = sum(r.n_steps for r in mine)
         wall = sum(r.wall_time for r in mine)
-        rows.append({"label": label, "tc": tc, "k": k, "dt_free": dt_free, "near": near, "entries": len(mine),
+        rows.append({"label": label, "tc": tc, "k": k, "dt_free": dt_free, "near": near, "held": held,
+                     "entries": len(mine),
                      "compared": len(errors), "steps": steps / max(len(mine), 1),
                      "entry": wall / max(len(mine), 1), "step": wall / max(steps, 1),
                      "angle": [e[0] for e in errors], "ratio": [e[1] for e in errors]})
@@ -514,12 +516,14 @@ def _tables_and_figures(section, m) -> None:
     if wp_rows:
         section.tables.append(Table(
             title="YADE work and precision on bed entries: force refresh, free-flight step, tc and dt",
-            columns=["scheme", "tc [s]", "dt", "dt_free [s]", "force every k-th near step", "entries",
+            columns=["scheme", "tc [s]", "dt", "dt_free [s]", "force held in free flight [s]",
+                     "force every k-th near step", "entries",
                      "steps per entry", "µs per step", "ms per entry", "cheaper than every step",
                      "|Δ rebound angle| vs Walton, median / p95 [deg]",
                      "|Δ rebound speed| / speed vs Walton, median / p95"],
             rows=[[r["label"], f"{r['tc']:.0e}", f"tc/{r['k']}", "= dt" if r["dt_free"] is None
-                   else f"{r['dt_free']:.0e}", r["near"], f"{r['compared']} of {r['entries']}",
+                   else f"{r['dt_free']:.0e}", "every step" if r["dt_free"] is None else f"{r['held']:.0e}",
+                   r["near"], f"{r['compared']} of {r['entries']}",
                    f"{r['steps']:.0f}", f"{r['step'] * 1e6:.1f}", f"{r['entry'] * 1e3:.1f}",
                    f"{r['cheaper']:.1f}x", _median_p95(r["angle"], ".3f"), _median_p95(r["ratio"], ".2e")]
                   for r in wp_rows],

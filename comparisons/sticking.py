@@ -122,7 +122,7 @@ class StickingSetup:
     t_max: float = 3.0
     margin_rings: int = 1
     dt_free: float = 5e-5
-    force_interval: float = 5e-5
+    force_interval: float = 2e-4
     near_force_steps: int = 4
     sample_dt: float = 2e-3
     fan_reach: float = 32.0

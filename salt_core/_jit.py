@@ -7,7 +7,9 @@ which the tests use to check that both paths agree.
 Numba's on-disk cache keys a kernel on its own file only: a kernel that inlines a callee from another module
 would keep running the callee's old code after that module changed. So the cache lives in a directory named by
 a hash of the source of every module that defines kernels, and an edit to any of them compiles everything afresh
-(modules without kernels, such as the Python shells, do not count, unless kernels read their constants).
+(modules without kernels, such as the Python shells, do not count, unless kernels read their constants). Inside
+it the kernels are filed by module name, not by where the checkout lies: another clone or worktree of the same
+sources finds them compiled.
 """
 
 import hashlib
@@ -49,6 +51,36 @@ except ImportError:  # YADE's python, or a minimal install
     _numba = None
 except OSError:      # an unreadable home: run with numba's default cache location
     import numba as _numba
+
+
+def _file_kernels_by_module():
+    """Put the package's kernels in the cache directory itself (numba's own locator files them under a hash of
+    the checkout's absolute path, so that each clone compiled everything again)."""
+    try:
+        from numba.core import caching
+    except ImportError:
+        return
+    here = os.path.dirname(os.path.abspath(__file__))
+
+    class PackageCacheLocator(caching.UserProvidedCacheLocator):
+        def __init__(self, py_func, py_file):
+            super().__init__(py_func, py_file)
+            self._cache_path = os.path.join(caching.config.CACHE_DIR, "salt_core")
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if os.path.dirname(os.path.abspath(py_file)) != here:
+                return None
+            return super().from_function(py_func, py_file)
+
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)   # (older numba: _CacheImpl)
+    classes = getattr(impl, "_locator_classes", None)
+    if isinstance(classes, list) and not any(c.__name__ == "PackageCacheLocator" for c in classes):
+        classes.insert(0, PackageCacheLocator)
+
+
+if _numba is not None:
+    _file_kernels_by_module()
 
 HAVE_NUMBA = _numba is not None
 #: whether kernels run compiled (numba installed and NUMBA_DISABLE_JIT unset)

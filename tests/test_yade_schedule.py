@@ -87,7 +87,7 @@ def test_single_impact_cheap_loop_matches_every_step_within_the_phase_scatter(ru
 
 
 def test_pocket_landing_cheap_loop_rests_where_the_every_step_loop_rests(runs):
-    (spec, ref), (_, cheap) = runs["pocket"], runs["pocket_dt_free_force_interval_near_force_steps"]
+    (_, ref), (_, cheap) = runs["pocket"], runs["pocket_dt_free_force_interval_near_force_steps"]
     assert ref.status == cheap.status == "stuck", (ref.message, cheap.message, cheap.stderr)
     assert len(ref.open_contacts) == len(cheap.open_contacts) == 3
     # the resting place is the pocket's: the same to a micrometre, and over the pocket's centre
@@ -118,6 +118,30 @@ def test_a_grain_held_in_the_pocket_is_stuck_while_it_still_spins(tmp_path):
     # stuck long before the spin is gone: it still turns at most of its start rate
     assert res.t_final < 0.3
     assert np.linalg.norm(res.final_state[6:9]) > 100.0
+
+
+def test_a_force_held_over_free_steps_is_the_force_at_their_mean_time(tmp_path):
+    """A 0.1 s free flight in a strong log-law flow (no bed), lifting, spinning and turning: the fluid force held
+    over k = 10 and 40 free-flight steps (evaluated at the state predicted (k - 1)/2 steps ahead, where the mean of
+    the held steps' kicks wants it) against the force at every step. Held at the start of its interval it would be
+    first order: 3.4e-5 m off after 0.1 s at k = 10 (measured); at the mean time it is within 1e-6 m."""
+    find_yade()
+
+    def flight(k):
+        return SceneSpec(name=f"flight{k}", d_s=D, rho_s=RHO, state0=(0.0, 3 * D, 0.0, 0.1, 0.3, 0.05, 0.0, 0.0, 20.0),
+                         bed=(), model=water(0.1), contact=ContactLaw(e=0.65, mu=0.1, beta0=0.0, tc=TC), dt=TC / 50,
+                         t_max=0.1, zone=None, contact_inertia="M", dt_free=1e-5, force_interval=k * 1e-5)
+
+    every, ten, forty = run_scenes([flight(1), flight(10), flight(40)], tmp_path, processes=2, timeout=300)
+    ref = np.asarray(every.final_state)
+    assert every.status == ten.status == forty.status == "time_limit"
+    assert every.counters["force_evaluations"] == 10_000 and ten.counters["force_evaluations"] == 1_000
+    errors = []
+    for held in (ten, forty):
+        f = np.asarray(held.final_state)
+        errors.append((np.linalg.norm(f[:3] - ref[:3]), np.linalg.norm(f[3:6] - ref[3:6]) / np.linalg.norm(ref[3:6])))
+    assert errors[0][0] < 1e-6 and errors[0][1] < 3e-5
+    assert errors[1][0] < 5e-6 and errors[1][0] > errors[0][0]
 
 
 def test_free_flight_step_is_refused_below_the_contact_step():

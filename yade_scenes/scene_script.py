@@ -652,7 +652,17 @@ class SceneRun:
         """The fluid force at this state, when it is due."""
         interval = self.interval_free if self.far else self.interval_near
         if self.impose and (self.changed or interval == 0.0 or self.t - self.t_force >= interval * (1.0 - 1e-9)):
-            self.f, self.tq = self.force_torque(self.x, self.v, self.w)
+            x, v, w = self.x, self.v, self.w
+            h = 0.5 * (interval - self.dt) if self.far else 0.0
+            if h > 0.0:
+                # the kicks of the held force's k steps want the force at their times: their mean is the force
+                # (k - 1)/2 steps ahead, predicted along this acceleration (second order, as the leap-frog)
+                acc, alpha = self.acc, self.alpha
+                x = (x[0] + h * (v[0] + 0.5 * h * acc[0]), x[1] + h * (v[1] + 0.5 * h * acc[1]),
+                     x[2] + h * (v[2] + 0.5 * h * acc[2]))
+                v = (v[0] + h * acc[0], v[1] + h * acc[1], v[2] + h * acc[2])
+                w = (w[0] + h * alpha[0], w[1] + h * alpha[1], w[2] + h * alpha[2])
+            self.f, self.tq = self.force_torque(x, v, w)
             self._impose(self.f, self.tq)
             self.t_force = self.t
             self.counters["force_evaluations"] += 1
