@@ -274,7 +274,8 @@ def fmt_interval(mean: float, lo: float, hi: float) -> str:
 
 # -- this part --------------------------------------------------------------------------------------------------------
 
-def _sizes_and_stages(preset):
+def sizes_and_stages(preset):
+    """The literature points of ``preset``: grain sizes d [m] (d_s = d_b) and transport stages u*/u*c."""
     sizes = preset.pick(tiny=(1e-3,), quick=(0.5e-3, 1e-3, 5e-3), full=(0.5e-3, 1e-3, 2e-3, 5e-3))
     stages = preset.pick(tiny=(1.5, 2.5), quick=(1.25, 1.5, 2.0, 2.5, 3.0),
                          full=(1.2, 1.35, 1.5, 1.75, 2.0, 2.5, 3.0, 3.5))
@@ -431,12 +432,12 @@ def run(preset, workdir) -> Section:
 
 
 def _points(setup: LiteratureSetup):
-    sizes, stages = _sizes_and_stages(Preset(setup.preset))
+    sizes, stages = sizes_and_stages(Preset(setup.preset))
     return build_points(sizes, stages, setup.max_jumps)
 
 
 def _analyse(section, preset, setup: LiteratureSetup, points, ensembles) -> Section:
-    sizes, stages = _sizes_and_stages(preset)
+    sizes, stages = sizes_and_stages(preset)
     n_runs, max_jumps = setup.n_runs, setup.max_jumps
     stats = [point_statistics(runs) for runs in ensembles]
 

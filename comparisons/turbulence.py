@@ -48,7 +48,7 @@ class TurbulenceSetup:
 
 
 def _points(setup: TurbulenceSetup, setting: str):
-    sizes, stages = lit._sizes_and_stages(Preset(setup.preset))
+    sizes, stages = lit.sizes_and_stages(Preset(setup.preset))
     points = lit.build_points(sizes, stages, setup.max_jumps)
     return [(p.replace(flow={"turbulence": setting}), caught) for p, caught in points]
 
