@@ -271,6 +271,62 @@ def test_a_yade_flight_meets_the_same_eddies_as_salt_core(tmp_path):
     assert np.abs(np.array(res[1].final_state[:6]) - x_ana).max() > 1e-2 * scale
 
 
+def _pocket_scene(intensity, rest_drift, key=77):
+    """salt_core's run and the YADE scene of a grain set down in the pocket under eddies of ``intensity``
+    (u* = 0.04 m/s, stuck after a rest of 0.3 s), eddy 0 the same in both."""
+    from salt_core.dynamics import centre_flow
+    from yade_scenes.spec import BedSphere, ContactLaw, SceneSpec, StopRules
+
+    p = SaltationParams().replace(flow={"u_star": 0.04, **EDDIES, "intensity_u": intensity, "stuck_time": 0.3,
+                                        "intensity_v": intensity, "intensity_w": intensity},
+                                  numerics={"t_max": 2.0})
+    model = model_vector(p)
+    model[tb.M_EDDY_KEY] = float(key)
+    state0 = np.array([0.0, Y_REST + 1e-7, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    life = tb.begin_eddy(0, state0, centre_flow(state0[1], model)[0], model)
+    fluct = (model[M_TURB_U], model[M_TURB_V], model[M_TURB_W])
+    model[M_TURB_U] = model[M_TURB_V] = model[M_TURB_W] = 0.0
+    run = simulate(p, 0, bed=POCKET, state0=state0, eddy=(key, 0, life, fluct))
+    spec = SceneSpec(name=f"pocket {intensity} {rest_drift}", d_s=0.005, rho_s=2650.0, state0=tuple(state0),
+                     gravity=p.gravity_vector, model=tuple(model),
+                     bed=tuple(BedSphere(index=k, centre=c, d=0.005) for k, c in enumerate(POCKET)),
+                     contact=ContactLaw(e=0.65, mu=0.1, beta0=0.0, tc=2e-4), dt=2e-4 / 25, t_max=2.0,
+                     zone=(-0.005, 0.015), stop=StopRules(stuck_time=0.3, rest_drift=rest_drift),
+                     eddies=(key, 0, life, fluct), contact_inertia="M", dt_free=5e-5, force_interval=2e-4,
+                     near_force_steps=4)
+    return run, spec
+
+
+@pytest.mark.yade
+def test_a_dem_grain_that_rocks_in_its_pocket_at_eddy_changes_rests_within_its_drift(tmp_path):
+    """Under eddies whose force changes come as steps, salt_core's rigid contacts hold the grain at every change
+    (no re-entrainment, stuck after 0.3 s of rest); the DEM's soft contacts answer each step with an overshoot
+    that opens a contact for a moment. Counted as a break of the rest, that puts the DEM's stuck later; with the
+    rest held while the centre stays within 0.01 d_s of its place (the export's rule with eddies) it is stuck
+    when salt_core is."""
+    from yade_scenes.runner import find_yade, run_scenes
+
+    find_yade()
+    run, strict = _pocket_scene(1.0, None)
+    _, drifting = _pocket_scene(1.0, 5e-5)
+    assert run.status == "stuck" and run.counters["reentrainments"] == 0
+    assert run.t_end == pytest.approx(0.3, abs=0.01)
+    res_strict, res_drift = run_scenes([strict, drifting], tmp_path, processes=2, timeout=600)
+    assert res_strict.status == res_drift.status == "stuck", (res_strict.message, res_drift.message)
+    assert len(res_strict.collisions) > 20 and res_strict.t_final > 0.5       # it rocked, and rested later
+    assert res_drift.t_final == pytest.approx(run.t_end, abs=0.01)
+    assert "the centre within 5e-05 m of one place" in res_drift.message
+    assert np.allclose(res_drift.final_state[:3], run.final_state[:3], atol=5e-6)
+
+
+@pytest.mark.parametrize("drift", [0.0, -1e-5, math.inf, "5e-5"])
+def test_a_rest_drift_must_be_a_positive_distance(drift):
+    from yade_scenes.spec import StopRules
+
+    with pytest.raises(ValueError, match=r"`rest_drift` must be a positive finite number \[m\] \(got "):
+        StopRules(rest_drift=drift)
+
+
 def test_a_scene_refuses_eddies_it_cannot_impose():
     from yade_scenes.spec import SceneSpec
 

@@ -319,3 +319,10 @@ def test_a_bed_entry_exports_its_sector_and_refuses_what_the_dem_cannot_impose()
         scene_from_bed_entry(entry, p.replace(forces={"basset": True}), name="e0")
     with pytest.raises(ValueError, match=r"yade-export cannot reproduce `contact.wet` = true"):
         scene_from_bed_entry(entry, p.replace(contact={"wet": True}), name="e0")
+    # calm flow: the rest is the contact unbroken; with eddies salt_core's rest time, and the drift of a rest
+    assert scene.stop.rest_drift is None and scene.eddies is None
+    windy = p.replace(flow={"turbulence": "eddies", "stuck_time": 0.4})
+    entry = bed_entries(windy, 4, 1)[0]
+    scene = scene_from_bed_entry(entry, windy, name="e0")
+    assert scene.eddies == entry.eddy and scene.stop.stuck_time == 0.4
+    assert scene.stop.rest_drift == pytest.approx(0.01 * windy.particle.diameter)

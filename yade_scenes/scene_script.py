@@ -564,14 +564,20 @@ class SceneRun:
         # at rest is the centre at rest, as in salt_core: a grain held in a pocket while the flow spins it only
         # grinds there
         speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+        drift = stop.get("rest_drift")
+        if drift and self.slow_since is not None:
+            r = self.rest_at
+            if (x[0] - r[0]) ** 2 + (x[1] - r[1]) ** 2 + (x[2] - r[2]) ** 2 > drift * drift:
+                self.slow_since = None       # moved on: a rest begins again where it is
         if active and speed < stop["stuck_speed"]:
             if self.slow_since is None:
-                self.slow_since = t
+                self.slow_since, self.rest_at = t, x
             if t - self.slow_since >= stop["stuck_time"]:
                 self.status = "stuck"
-                self.message = f"in contact and slower than {stop['stuck_speed']} m/s for {stop['stuck_time']} s"
+                self.message = (f"in contact and slower than {stop['stuck_speed']} m/s for {stop['stuck_time']} s"
+                                + (f", the centre within {drift:g} m of one place" if drift else ""))
                 return True
-        else:
+        elif not drift:
             self.slow_since = None
         if zone is not None and not active:
             if x[1] > zone[1] and v[1] > 0.0:

@@ -140,14 +140,21 @@ class StopRules:
     stuck_speed [m/s], stuck_time [s]: *stuck* when the particle has been in contact with the bed without a break
     and the speed |v| of its centre has stayed below ``stuck_speed`` for ``stuck_time`` (salt_core's rest: a spin
     left in a pocket, with the centre at rest, does not move the grain on).
+    rest_drift [m] or None: the rest goes on while the centre stays within this distance of where it began, even
+    where a contact opens for a moment or the speed rises (a grain that rocks in its pocket as the eddies change
+    the force); it is stuck when it is again in contact and slow at the end of ``stuck_time``. None: the rule
+    above.
     """
 
     stuck_speed: float = 2e-3
     stuck_time: float = 0.02
+    rest_drift: float | None = None
 
     def __post_init__(self):
         _positive("stuck_speed", self.stuck_speed, "m/s")
         _positive("stuck_time", self.stuck_time, "s")
+        if self.rest_drift is not None:
+            _positive("rest_drift", self.rest_drift, "m")
 
     def to_json(self) -> dict:
         return asdict(self)
