@@ -227,6 +227,7 @@ CONFIG = Layout("run configuration", "P", (
     ("jump_flight", "m", "least horizontal flight between impacts that is a jump (0: a jump leaves the bed zone)"),
     ("support", "m", "depth of the support layer's centres below the sector level y0 (0: no support layer)"),
     ("stuck_time", "s", "with eddies: a rest this long ends the run stuck"),
+    ("rest_drift", "m", "with eddies: a rest goes on across a move that ends within this distance of its start"),
     ("eddy_index", "", "with eddies: the eddy the run starts in (fluctuation in the model vector; -1: draw eddy 0)"),
     ("eddy_end", "s", "with eddies: when the eddy the run starts in ends"),
 ), count="N_CFG")
@@ -323,6 +324,9 @@ RUN = Layout("loop state", "R", (
     ("t_eddy", "f8", "s", "when the current eddy ends"),
     ("resting", "?", "", "at rest, held by the spheres it touches, until an eddy change moves it"),
     ("rest_since", "f8", "s", "when the present rest began"),
+    ("rest_x", "f8", "m", "where the present rest began (inf before the first)"),
+    ("rest_y", "f8", "m", "where the present rest began"),
+    ("rest_z", "f8", "m", "where the present rest began"),
     ("n_reentrained", "i8", "", "rests that an eddy ended (the grain moved again)"),
     ("turb_u", "f8", "m/s", "the current eddy's fluctuation, streamwise"),
     ("turb_v", "f8", "m/s", "the current eddy's fluctuation, vertical"),

@@ -177,6 +177,10 @@ class Flow(_Group):
                               source="Gosman & Ioannides 1983; docs/model.md §2.1")
     stuck_time: float = _p(0.5, "s", "eddies: a grain at rest this long is stuck (rest is tested again at every "
                                      "eddy change)", (0.0, 1e4, True, True), source="docs/model.md §2.1")
+    rest_drift: float = _p(0.01, "d_s", "eddies: a rest goes on across a re-entrainment after which the grain "
+                                        "rests again within this distance of where the rest began (a grain "
+                                        "rattling in its pocket); 0: every re-entrainment ends it",
+                           (0.0, 1.0, True, True), source="docs/model.md §2.1")
 
 
 @dataclass(frozen=True)

@@ -121,6 +121,7 @@ def config_vector(params: SaltationParams, *, t0=0.0, record_path=True, h_max=ma
     cfg[_lay.P_KEEP_ALL] = float(keep_all)
     cfg[_lay.P_SUPPORT] = support_depth(params)
     cfg[_lay.P_STUCK_TIME] = params.flow.stuck_time
+    cfg[_lay.P_REST_DRIFT] = params.flow.rest_drift * d_s
     cfg[_lay.P_EDDY_INDEX] = -1.0
     cfg[_lay.P_EDDY_END] = math.inf
     if params.jumps.definition == "flight":

@@ -42,8 +42,8 @@ from salt_core.layouts import (C_MU, C_RC, C_UREG, ENTRY_PASSED, ENTRY_STUCK, FA
                                M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE, M_RHO_S, M_SHEAR_LIFT_ON, M_SPIN_TORQUE_ON,
                                M_TURB_U, M_TURB_V, M_TURB_W, M_TURBULENCE_ON, M_Y_R, MAX_JUMPS, MODE_FREE,
                                MODE_GROOVE, MODE_ROLL, MODE_SLIDE, N_CTX, P_BETA0, P_STUCK_TIME, P_EDDY_END,
-                               P_EDDY_INDEX, P_COLLAPSE_DT, P_DB, P_E, P_H_MAX, P_JUMP_FLIGHT, P_KIND, P_MAX_COLL,
-                               P_MAX_EXT,
+                               P_REST_DRIFT, P_EDDY_INDEX, P_COLLAPSE_DT, P_DB, P_E, P_H_MAX, P_JUMP_FLIGHT, P_KIND,
+                               P_MAX_COLL, P_MAX_EXT,
                                P_MAX_JUMPS, P_MAX_STEPS, P_MU, P_MU_F, P_RECORD_PATH, P_RINGS, P_RTOL, P_SUPPORT, P_T0,
                                P_T_MAX, P_V_REST, P_WET, P_Y_HIGH, P_Y_LOW, PASSED_THROUGH, RUNNING, SECT_COLLISIONS,
                                SECT_Y, STUCK, SUSPENDED, TIME_LIMIT)
@@ -153,6 +153,7 @@ def _begin(st, y, model, flight, cfg, break_on):
     st.t_eddy = math.inf
     st.turb_u = st.turb_v = st.turb_w = 0.0
     st.resting = False
+    st.rest_x = st.rest_y = st.rest_z = math.inf
     if model[M_TURBULENCE_ON] != 0.0:
         if cfg[P_EDDY_INDEX] >= 0.0:
             # a run that starts inside a given eddy (another model's entry): its fluctuation is in the model vector
@@ -493,7 +494,13 @@ def settle(st, y, cfg, model, sects):
         if not st.resting:
             account(st, st.t, y[0])
             st.resting = True
-            st.rest_since = st.t
+            # a grain that rattles in its pocket and comes to rest again near where it began rests on
+            drift = cfg[P_REST_DRIFT]
+            if not ((y[0] - st.rest_x) ** 2 + (y[1] - st.rest_y) ** 2 + (y[2] - st.rest_z) ** 2 < drift * drift):
+                st.rest_since = st.t
+                st.rest_x = y[0]
+                st.rest_y = y[1]
+                st.rest_z = y[2]
             for i in range(3, 9):
                 y[i] = 0.0
         if st.t - st.rest_since >= cfg[P_STUCK_TIME]:

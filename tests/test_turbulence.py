@@ -186,13 +186,13 @@ def test_a_run_refuses_an_eddy_it_cannot_start_in(eddy, message):
     assert message in str(err.value)
 
 
-def _pocket_run(intensity, stuck_time=1.0, u_star=0.04, seed=10):
+def _pocket_run(intensity, stuck_time=1.0, u_star=0.04, seed=10, **more):
     """A grain set down in the pocket (1e-7 m above its resting height): the mean flow at u* = 0.04 m/s cannot move
     it (without eddies it is stuck at once)."""
     flow = {"u_star": u_star}
     if intensity is not None:
         flow.update(turbulence="eddies", intensity_u=intensity, intensity_v=intensity, intensity_w=intensity,
-                    stuck_time=stuck_time)
+                    stuck_time=stuck_time, **more)
     p = SaltationParams().replace(flow=flow, numerics={"t_max": 5.0})
     return simulate(p, np.random.default_rng(seed), bed=POCKET, state0=[0.0, Y_REST + 1e-7, 0.0, 0, 0, 0, 0, 0, 0])
 
@@ -220,6 +220,19 @@ def test_a_strong_eddy_sets_a_resting_grain_moving_out_of_its_pocket():
     assert run.regimes["rest"][0] > 0.0                     # it had come to rest first
     assert run.final_state[0] > 0.005                        # carried downstream, out of the pocket
     assert run.status == "passed_through"                    # over the edge of the three-sphere bed
+
+
+def test_a_grain_rattling_in_its_pocket_rests_on_within_its_drift():
+    """Under eddies of intensity 2.0 the held test fails now and then: the grain is re-entrained, rattles and comes
+    to rest again in the same pocket. With rest_drift 0 each such move ends its rest, so that it never rests 0.3 s
+    in a row; with the default (0.01 d_s) the rest goes on across them and it is stuck after 0.3 s, where it
+    began."""
+    strict = _pocket_run(2.0, stuck_time=0.3, rest_drift=0.0)
+    assert strict.status != "stuck" and strict.counters["reentrainments"] > 20
+    drift = _pocket_run(2.0, stuck_time=0.3)
+    assert drift.status == "stuck" and drift.counters["reentrainments"] >= 1
+    assert drift.t_end == pytest.approx(0.3, abs=0.01)
+    assert drift.final_state[:3] == pytest.approx([0.0, Y_REST, 0.0], abs=0.0001 * 0.005)
 
 
 def test_stuck_time_zero_is_the_calm_flow_definition_of_stuck():

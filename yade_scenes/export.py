@@ -149,10 +149,6 @@ def scene_from_entry(*, name, sector, state0, model, contact, d_s, rho_s, zone, 
     )
 
 
-#: With eddies: how far [d_s] a DEM grain's centre may move in a rest (StopRules.rest_drift).
-REST_DRIFT_REL = 0.01
-
-
 def scene_from_bed_entry(entry, params, *, name, margin_seed=0, **options) -> SceneSpec:
     """:func:`scene_from_entry` for a ``salt_core.saltation.BedEntry`` (its ``sector``, ``t0``, ``state0`` and, with
     eddies, ``eddy``) of a run with ``params`` (salt_core.params.SaltationParams: model vector, contact, particle,
@@ -170,10 +166,10 @@ def scene_from_bed_entry(entry, params, *, name, margin_seed=0, **options) -> Sc
     if eddy is not None:
         from salt_core.layouts import M_EDDY_KEY
         model[M_EDDY_KEY] = float(eddy[0])
-        # with eddies, salt_core's stuck is a rest of flow.stuck_time: so is the scene's, and a DEM grain that
-        # rocks in its pocket at each eddy change (a contact opening for a moment) rests on
-        stop = StopRules(stuck_time=params.flow.stuck_time or StopRules().stuck_time,
-                         rest_drift=REST_DRIFT_REL * params.particle.diameter)
+        # with eddies, salt_core's stuck is a rest of flow.stuck_time within flow.rest_drift of one place: so is
+        # the scene's (a DEM grain also rocks in its pocket at each eddy change, a contact opening for a moment)
+        drift = params.flow.rest_drift * params.particle.diameter
+        stop = StopRules(stuck_time=params.flow.stuck_time or StopRules().stuck_time, rest_drift=drift or None)
         options = {"eddies": eddy, "stop": stop, **options}
     return scene_from_entry(
         name=name, sector=entry.sector, state0=entry.state0, model=model,
