@@ -507,7 +507,7 @@ def register(subparsers) -> None:
                     "beds) and write a self-contained DIR/index.html. Exits 0 when the report was written, "
                     "whether or not its checks pass.")
     p.add_argument("--preset", choices=PRESET_NAMES, default=default.name,
-                   help="size of the runs: tiny (tests), quick (default, about 10 minutes on 2 cores), full")
+                   help="size of the runs: tiny (tests), quick (default, about 8 minutes on 2 cores), full")
     p.add_argument("--seed", type=seed_argument, default=default.seed, metavar="S",
                    help=f"root seed of every part's random streams (default {default.seed})")
     p.add_argument("--processes", type=integer_argument("--processes", 1), default=default.processes, metavar="P",
