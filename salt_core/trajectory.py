@@ -157,11 +157,7 @@ def _begin(st, y, model, flight, cfg, break_on):
     if model[M_TURBULENCE_ON] != 0.0:
         if cfg[P_EDDY_INDEX] >= 0.0:
             # a run that starts inside a given eddy (another model's entry): its fluctuation is in the model vector
-            st.n_eddies = int(cfg[P_EDDY_INDEX]) + 1
-            st.t_eddy = cfg[P_EDDY_END]
-            st.turb_u = flight[M_TURB_U] = model[M_TURB_U]
-            st.turb_v = flight[M_TURB_V] = model[M_TURB_V]
-            st.turb_w = flight[M_TURB_W] = model[M_TURB_W]
+            enter_eddy(st, model, flight, int(cfg[P_EDDY_INDEX]) + 1, cfg[P_EDDY_END])
         else:
             next_eddy(st, y, model, flight)
 
@@ -171,11 +167,18 @@ def next_eddy(st, y, model, flight):
     """The next eddy, born at the state ``y`` at ``st.t``: its fluctuation into ``model`` and ``flight`` (the
     stepper's copy), the time it ends into ``st.t_eddy``."""
     life = begin_eddy(st.n_eddies, y, centre_flow(y[1], model)[0], model)
+    enter_eddy(st, model, flight, st.n_eddies + 1, st.t + life)
+
+
+@kernel
+def enter_eddy(st, model, flight, n_eddies, t_end):
+    """The eddy whose fluctuation ``model`` holds becomes the current one: into ``flight`` (the stepper's copy)
+    and the loop state, with ``n_eddies`` drawn so far and its end ``t_end`` [s]."""
     flight[M_TURB_U] = model[M_TURB_U]
     flight[M_TURB_V] = model[M_TURB_V]
     flight[M_TURB_W] = model[M_TURB_W]
-    st.n_eddies += 1
-    st.t_eddy = st.t + life
+    st.n_eddies = n_eddies
+    st.t_eddy = t_end
     st.turb_u = model[M_TURB_U]
     st.turb_v = model[M_TURB_V]
     st.turb_w = model[M_TURB_W]
