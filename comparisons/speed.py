@@ -103,6 +103,85 @@ def fastest_runs(params, seeds, repeats=TIMING_REPEATS):
     return runs, best
 
 
+FLOOR_TARGET = 0.75   # project target: the share of a jump's time that its integrator steps alone take
+KERNEL_CALLS = 200_000
+KERNEL_REPEATS = 5
+
+
+def _timing_kernels():
+    """Compiled loops that time one Dormand–Prince step and one right-hand side from given states (numba; built
+    on first use, a second or two)."""
+    import numba
+
+    from salt_core.integrate import dp5_step
+    from salt_core.motion import MODE_FREE, N_CTX, rhs
+
+    @numba.njit
+    def time_steps(n, states, model, atol, rtol, h):
+        ctx = np.zeros(N_CTX)
+        f0 = np.empty(states.shape)
+        for k in range(states.shape[0]):
+            rhs(MODE_FREE, states[k], model, ctx, f0[k])
+        K = np.empty((7, states.shape[1]))
+        y_new = np.empty(states.shape[1])
+        work = np.empty(states.shape[1])
+        acc = 0.0
+        for i in range(n):
+            k = i % states.shape[0]
+            acc += dp5_step(MODE_FREE, states[k], f0[k], h, model, ctx, atol, rtol, K, y_new, work)
+        return acc   # (returned, so that no step is optimised away)
+
+    @numba.njit
+    def time_rhs(n, states, model):
+        ctx = np.zeros(N_CTX)
+        out = np.empty(states.shape[1])
+        acc = 0.0
+        for i in range(n):
+            rhs(MODE_FREE, states[i % states.shape[0]], model, ctx, out)
+            acc += out[3]
+        return acc
+
+    return time_steps, time_rhs
+
+
+def _flight_states(runs):
+    """The ends of the runs' free flights: every take-off (after a collision) and every entry into the bed zone, so
+    that the drag law is timed on both sides of Re = 1000 as the runs meet them."""
+    take_offs = [np.concatenate([c[lay.COLL_X:lay.COLL_Z + 1], c[lay.COLL_VX_AFTER:lay.COLL_WZ_AFTER + 1]])
+                 for r in runs for c in r.collisions]
+    entries = [s[lay.SECT_X:lay.SECT_X + 9] for r in runs for s in r.sectors]
+    return np.ascontiguousarray(take_offs + entries)
+
+
+def _per_call(fun, *args):
+    """Seconds per call of a timing loop: the fastest of KERNEL_REPEATS runs of KERNEL_CALLS calls (CPU time)."""
+    fun(10, *args)
+    best = math.inf
+    for _ in range(KERNEL_REPEATS):
+        t0 = time.process_time()
+        fun(KERNEL_CALLS, *args)
+        best = min(best, time.process_time() - t0)
+    return best / KERNEL_CALLS
+
+
+def step_floor(runs, params, seconds):
+    """Where the time of ``runs`` (of ``params``, which took ``seconds`` of CPU time) goes: their integrator steps
+    per jump (rejected ones included), the cost of one Dormand–Prince step and of one right-hand side on the
+    states of their flights, and the share of the runs' time that their steps alone would take (the floor share:
+    1 would be a loop with no cost but its steps). The step is timed in this process, beside the runs."""
+    from salt_core.saltation import absolute_tolerances, model_vector
+
+    n_jumps = sum(len(r.jumps) for r in runs)
+    steps = sum(r.counters["steps"] + r.counters["rejected_steps"] for r in runs)
+    states = _flight_states(runs)
+    model, atol = model_vector(params), absolute_tolerances(params)
+    time_steps, time_rhs = _timing_kernels()
+    t_step = _per_call(time_steps, states, model, atol, params.numerics.rtol, 2e-3)
+    t_rhs = _per_call(time_rhs, states, model)
+    return SimpleNamespace(jumps=n_jumps, steps_per_jump=steps / max(n_jumps, 1), t_step=t_step, t_rhs=t_rhs,
+                           t_jump=seconds / max(n_jumps, 1), share=steps * t_step / seconds)
+
+
 def salt_core_point(params, seeds, truth_method, truth_rtol):
     """salt_core runs at ``params`` from the seeds (SeedSequences), their replays, and the timing.
 
@@ -118,11 +197,11 @@ def salt_core_point(params, seeds, truth_method, truth_rtol):
 def steady_rate(params, seeds, jumps):
     """Jumps per CPU second of salt_core alone over runs of ``jumps`` jumps from the seeds, released at the fluid
     velocity (so that the release and the shell's per-run cost weigh little): the fastest of STEADY_REPEATS rounds
-    (:func:`fastest_runs`)."""
+    (:func:`fastest_runs`); the jumps, and where their time goes (:func:`step_floor`)."""
     p = params.replace(start={"velocity_rel": 1.0}, numerics={"max_jumps": jumps})
     runs, best = fastest_runs(p, seeds, STEADY_REPEATS)
     n_jumps = sum(len(run.jumps) for run in runs)
-    return n_jumps / sum(best), n_jumps
+    return n_jumps / sum(best), n_jumps, step_floor(runs, p, sum(best))
 
 
 def ivp_point(runs, truths, method, rtol):
@@ -410,12 +489,11 @@ def _measure(preset, workdir, section):
 
     # (after the runs above: YADE's process and those of the parts before this one have finished)
     with Timer(section.timings, "salt_core steady rate"):
-        rate, rate_jumps = steady_rate(base, seeds, size["rate_jumps"])
+        rate, rate_jumps, floor = steady_rate(base, seeds, size["rate_jumps"])
 
     return SimpleNamespace(size=size, base=base, default_rtol=default_rtol, ss=ss, seeds=seeds, salt=salt, ivp=ivp,
                            yade_rows=yade_rows, yade_error=yade_error, startup=startup, wp_rows=wp_rows,
-                           landing_speed=landing_speed, rate=rate,
-                           rate_jumps=rate_jumps)
+                           landing_speed=landing_speed, rate=rate, rate_jumps=rate_jumps, floor=floor)
 
 
 def _checks(section, m, uses) -> SimpleNamespace:
@@ -454,6 +532,16 @@ def _checks(section, m, uses) -> SimpleNamespace:
                "locates them inside one compiled loop"))
     rate_text = (f"{rate:,.0f} jumps/s".replace(",", " ") + f" on one core ({rate_jumps} jumps in {len(seeds)} "
                  f"runs of up to {size['rate_jumps']} at the default rtol, released at the fluid velocity)")
+    floor = m.floor
+    section.checks.append(Check(
+        name="salt_core's loop against its step floor (the share of a jump's time its integrator steps take)",
+        value=f"{floor.share:.2f} ({floor.steps_per_jump:.1f} steps a jump at {floor.t_step * 1e9:.0f} ns, "
+              f"{floor.t_rhs * 1e9:.0f} ns a right-hand side: {floor.steps_per_jump * floor.t_step * 1e6:.1f} of "
+              f"the {floor.t_jump * 1e6:.1f} µs a jump)",
+        tolerance=f">= {FLOOR_TARGET:g} (a ratio of two times measured in this process, side by side)",
+        passed=bool(floor.share >= FLOOR_TARGET),
+        detail="the rest of a jump's time: event location, the contact search, drawing and extending the "
+               "sectors, the loop's bookkeeping and the Python shell of each run"))
     dem = _dem_costs(uses)
     if dem is not None:
         section.checks.append(Check(

@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -326,7 +327,7 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     if not isinstance(params, SaltationParams):
         raise TypeError(f"`params` must be a SaltationParams (got {type(params).__name__})")
     rng = np.random.default_rng(rng) if not isinstance(rng, np.random.Generator) else rng
-    y0 = initial_state(params) if state0 is None else np.asarray(state0, dtype=float).copy()
+    y0 = (_initial_state(params) if state0 is None else np.asarray(state0, dtype=float)).copy()
     if y0.shape != (9,) or not np.isfinite(y0).all():
         raise ValueError(f"`state0` must be 9 finite numbers (x, y, z [m], v [m/s], omega [rad/s]) (got {y0!r})")
     if not (isinstance(h_max, (int, float, np.integer, np.floating)) and h_max > 0):
@@ -334,7 +335,8 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     if records not in RECORDS:
         raise ValueError(f"`records` must be one of {', '.join(map(repr, RECORDS))} (got {records!r})")
     keep = records == "all"
-    cfg = config_vector(params, record_path=record_path and keep, h_max=h_max, keep_all=keep)
+    cfg, model, atol, n_base = _packed(params, record_path and keep, float(h_max), keep)
+    cfg, model = cfg.copy(), model.copy()   # (a run with eddies writes its key and start eddy into them)
     y_low = cfg[_lay.P_Y_LOW]
     if y0[1] < y_low:
         raise ValueError(f"`state0` y = {y0[1]:.6g} m is below the bed: the particle centre must lie above the "
@@ -345,7 +347,7 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
                          f"is state0[3:6] in m/s")
     num = params.numerics
     fixed = np.empty((0, 3)) if bed is None else fixed_bed(bed, params)
-    n_base = max(len(_bed.base_sites(_bed.BED_KINDS[params.bed.kind], params.bed.rings)), fixed.shape[0])
+    n_base = max(n_base, fixed.shape[0])
     cap_sect = 4 * num.max_jumps + 64
     cap_sph = cap_sect * n_base + 10 * (2 * params.bed.rings + 1) * (num.max_extensions + 8 * num.max_jumps + 64)
     if params.bed.support_layer and bed is None:
@@ -356,7 +358,6 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
     if not keep:   # one bed-entry row, reused; no collision or sphere rows
         cap_coll, cap_sect, cap_sph = 0, 1, 0
     final = np.empty(1 + _lay.N_STATE)
-    model, atol = model_vector(params), absolute_tolerances(params)
     eddy_key = 0
     if eddy is not None:
         eddy_key = _start_eddy(eddy, params, model, cfg)
@@ -376,23 +377,45 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
         path = np.empty((rows["n_path"], _lay.N_PATH))
         st = _lay.new_run_state()
         _tr.run_trajectory(y0, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, st, final)
-        out = dict(zip(_lay.RUN.names, st.item()))   # one read of the record (its attributes are slow in Python)
-        if out["reason"] != _lay.FAIL_BUFFER:
+        out = st.item()   # one read of the record (its attributes are slow in Python), read by field position
+        if out[_RUN_AT["reason"]] != _lay.FAIL_BUFFER:
             break
-        full = [k for k, n in rows.items() if n and out[k] > n // 2] or [k for k, n in rows.items() if n]
+        full = [k for k, n in rows.items() if n and out[_RUN_AT[k]] > n // 2] or [k for k, n in rows.items() if n]
         if any(rows[k] > 8 * num.max_steps + 10_000 for k in full):
             break
         for k in full:
             rows[k] *= 8
         rng.bit_generator.state = start
-    counters = {name: int(out[field]) for name, field in RUN_COUNTERS.items()}
-    regimes = {name: (float(out[f"t_{name}"]), float(out[f"x_{name}"])) for name, _ in _lay.REGIMES}
-    return Trajectory(status=STATUS_NAMES[int(out["status"])], reason=FAIL_MESSAGES[int(out["reason"])],
+    at = _RUN_AT
+    counters = {name: int(out[at[field]]) for name, field in RUN_COUNTERS.items()}
+    regimes = {name: (float(out[at[f"t_{name}"]]), float(out[at[f"x_{name}"]])) for name, _ in _lay.REGIMES}
+    return Trajectory(status=STATUS_NAMES[int(out[at["status"]])], reason=FAIL_MESSAGES[int(out[at["reason"]])],
                       t_end=float(final[0]), final_state=final[1:].copy(),
-                      jumps=jumps[:out["n_jumps"]], collisions=coll[:out["n_coll"] if keep else 0],
-                      sectors=sects[:out["n_sect"] if keep else 0], spheres=sph[:out["n_sph"]],
-                      path=path[:out["n_path"]], counters=counters, regimes=regimes, params=params, state0=y0,
+                      jumps=jumps[:out[at["n_jumps"]]], collisions=coll[:out[at["n_coll"]] if keep else 0],
+                      sectors=sects[:out[at["n_sect"]] if keep else 0], spheres=sph[:out[at["n_sph"]]],
+                      path=path[:out[at["n_path"]]], counters=counters, regimes=regimes, params=params, state0=y0,
                       fixed_bed=bed is not None, eddy_key=eddy_key)
+
+
+
+@functools.lru_cache(maxsize=64)
+def _initial_state(params: SaltationParams) -> np.ndarray:
+    """:func:`initial_state`, once per parameter set (a start from another run's take-off runs that run)."""
+    return initial_state(params)
+
+
+#: the position of each field of the loop state in ``RUN``'s item tuple
+_RUN_AT = {name: i for i, name in enumerate(_lay.RUN.names)}
+
+
+@functools.lru_cache(maxsize=64)
+def _packed(params: SaltationParams, record_path: bool, h_max: float, keep: bool):
+    """The vectors a run of ``params`` packs (configuration, model, absolute tolerances) and the base sector's
+    sphere count: the same for every run of a parameter set, so packed once (the caller copies what a run
+    writes)."""
+    cfg = config_vector(params, record_path=record_path, h_max=h_max, keep_all=keep)
+    n_base = len(_bed.base_sites(_bed.BED_KINDS[params.bed.kind], params.bed.rings))
+    return cfg, model_vector(params), absolute_tolerances(params), n_base
 
 
 def _start_eddy(eddy, params, model, cfg) -> int:

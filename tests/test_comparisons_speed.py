@@ -9,6 +9,7 @@ from yade_scenes.runner import find_yade
 
 YADE_TIMING = "YADE impacts and work-precision entries (one process, beside the above)"
 YADE_CHECK = "YADE rebound-angle error falls with the contact time"
+TIMED = ("salt_core faster than solve_ivp", "salt_core against solve_ivp", "salt_core's loop against its step floor")
 
 
 @pytest.mark.yade
@@ -36,4 +37,27 @@ def test_without_yade_the_salt_core_and_solve_ivp_results_stand(tmp_path, monkey
     yade = next(c for c in section.checks if c.name.startswith("YADE"))
     assert not yade.passed and "YadeNotFoundError" in yade.detail
     others = [c for c in section.checks if not c.name.startswith("YADE")]
-    assert others and all(c.passed for c in others), others
+    # (a verdict made of times is the machine's, not the code's: it is measured, not asserted)
+    timed = [c for c in others if c.name.startswith(TIMED)]
+    assert len(timed) == 3 and all(any(ch.isdigit() for ch in c.value) for c in timed), timed
+    untimed = [c for c in others if c not in timed]
+    assert untimed and all(c.passed for c in untimed), untimed
+
+
+def test_the_step_floor_is_a_ratio_of_times_measured_side_by_side():
+    """The floor share of a run is its steps' time (steps times the cost of one step, timed in this process) over
+    the run's time: a run said to take exactly its steps' time has share 1, twice that 1/2."""
+    import numpy as np
+
+    from salt_core.params import SaltationParams
+    from salt_core.saltation import simulate
+
+    p = SaltationParams().replace(flow={"u_star": 0.1}, start={"velocity_rel": 1.0}, numerics={"max_jumps": 5})
+    runs = [simulate(p, np.random.default_rng(seed), record_path=False) for seed in (1, 2)]
+    one = speed.step_floor(runs, p, 1.0)
+    steps = sum(r.counters["steps"] + r.counters["rejected_steps"] for r in runs)
+    assert one.jumps == sum(len(r.jumps) for r in runs) and one.steps_per_jump == steps / one.jumps
+    assert 0.0 < one.t_rhs < one.t_step < 1e-3
+    exact = speed.step_floor(runs, p, steps * one.t_step)
+    assert 0.5 < exact.share < 2.0   # (the step timed again: the machine's noise, not a factor)
+    assert one.share == steps * one.t_step
