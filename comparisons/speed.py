@@ -103,6 +103,7 @@ def fastest_runs(params, seeds, repeats=TIMING_REPEATS):
     return runs, best
 
 
+BARE_TARGET = 2.0    # project target: YADE's scenes as the scene script runs them against YADE's bare step
 FLOOR_TARGET = 0.75   # project target: the share of a jump's time that its integrator steps alone take
 KERNEL_CALLS = 200_000
 KERNEL_REPEATS = 5
@@ -401,16 +402,33 @@ def _dem_costs(uses):
             "ratio": yade / salt}
 
 
-def yade_timing(impacts, wp_specs, workdir):
-    """(SceneResults of ``impacts`` and then ``wp_specs``, YADE's start-up [s], wall time [s]) from one YADE
-    process, run from a process of its own beside the report's salt_core and solve_ivp timing (each on its own
-    core). Its first scene, a copy of the first impact, pays the first-call costs inside YADE and is left out."""
+def yade_timing(impacts, wp_specs, workdir, bare_of=()):
+    """(SceneResults of ``impacts`` and then ``wp_specs``, YADE's start-up [s], wall time [s], the bare costs of the
+    entries ``bare_of`` (indices into ``wp_specs``; :func:`bare_costs`)) from YADE processes run from a process of
+    its own beside the report's salt_core and solve_ivp timing (each on its own core). Its first scene, a copy of
+    the first impact, pays the first-call costs inside YADE and is left out."""
     warm = dataclasses.replace(impacts[0], name="warm-up")
     t0 = time.perf_counter()
     results = run_scenes([warm] + list(impacts) + list(wp_specs), workdir, processes=1, timeout=120.0,
                          reuse=False, local=True)   # timed here: never read from the cache, never sent elsewhere
     wall = time.perf_counter() - t0
-    return results[1:], max(0.0, wall - sum(r.wall_time for r in results)), wall
+    wp_results = results[1 + len(impacts):]
+    bare = bare_costs([wp_specs[i] for i in bare_of], [wp_results[i] for i in bare_of], workdir)
+    return results[1:], max(0.0, wall - sum(r.wall_time for r in results)), wall, bare
+
+
+def bare_costs(specs, results, workdir):
+    """YADE's bare step on the scenes ``specs`` that gave ``results``: each built again and stepped by plain
+    ``O.step()`` as many times as its run took (SceneSpec.bare_steps), in one YADE process. Returns (seconds per
+    step of the runs as the scene script ran them, seconds per bare step), or None if none ran."""
+    ran = [(s, r) for s, r in zip(specs, results) if r.n_steps > 0 and r.status != "failed"]
+    if not ran:
+        return None
+    bare = [dataclasses.replace(s, name=f"{s.name}-bare", bare_steps=r.n_steps) for s, r in ran]
+    done = run_scenes(bare, workdir, processes=1, timeout=120.0, reuse=False, local=True)
+    steps = sum(r.n_steps for _, r in ran)
+    bare_seconds = sum(r.counters.get("bare_seconds", math.nan) for r in done)
+    return sum(r.wall_time for _, r in ran) / steps, bare_seconds / steps
 
 
 def _fmt(x, spec=".2e"):
@@ -437,7 +455,7 @@ def _measure(preset, workdir, section):
 
     # ---- salt_core over its tolerance, with YADE's scenes beside it -------------------------------------------
     salt, default_runs, default_truths = [], None, None
-    yade_rows, yade_error, startup, wp_rows, yade_job = [], "", math.nan, [], None
+    yade_rows, yade_error, startup, wp_rows, yade_job, bare = [], "", math.nan, [], None, None
     dem_params = dem_runs.dem_params()
     wp_seeds = ss.spawn(size["dem_entries"] + 1)
     wp_entries = bed_entries(dem_params, np.random.default_rng(wp_seeds[0]), size["dem_entries"])
@@ -459,7 +477,8 @@ def _measure(preset, workdir, section):
                     landing_speed = float(np.median(portable.norms(coll[:, lay.COLL_VX:lay.COLL_VZ + 1])))
                     specs, keys = impact_scenes(base, landing_speed, size["tcs"], size["dt_fractions"])
                     wp_specs, wp_owner = dem_entry_scenes(dem_params, wp_entries, wp_seeds[1:])
-                    yade_job = pool.submit(yade_timing, specs, wp_specs, workdir / "yade")
+                    yade_job = pool.submit(yade_timing, specs, wp_specs, workdir / "yade",
+                                           [i for i, o in enumerate(wp_owner) if o == 0])
             salt.sort(key=lambda point: point["rtol"], reverse=True)
 
         # ---- the solve_ivp path on the default runs ------------------------------------------------------------
@@ -473,7 +492,7 @@ def _measure(preset, workdir, section):
         # ---- YADE: one impact over tc and dt, and the work-precision entries ------------------------------------
         with Timer(section.timings, "waiting for YADE after the solve_ivp replays"):
             try:
-                results, startup, wall = yade_job.result()
+                results, startup, wall, bare = yade_job.result()
                 section.timings["YADE impacts and work-precision entries (one process, beside the above)"] = wall
                 wp_rows = dem_work_precision(results[len(specs):], wp_owner, dem_params)
                 for (regime, tc, k), res in zip(keys, results[:len(specs)]):
@@ -493,7 +512,8 @@ def _measure(preset, workdir, section):
 
     return SimpleNamespace(size=size, base=base, default_rtol=default_rtol, ss=ss, seeds=seeds, salt=salt, ivp=ivp,
                            yade_rows=yade_rows, yade_error=yade_error, startup=startup, wp_rows=wp_rows,
-                           landing_speed=landing_speed, rate=rate, rate_jumps=rate_jumps, floor=floor)
+                           landing_speed=landing_speed, rate=rate, rate_jumps=rate_jumps, floor=floor,
+                           bare=bare)
 
 
 def _checks(section, m, uses) -> SimpleNamespace:
@@ -551,6 +571,16 @@ def _checks(section, m, uses) -> SimpleNamespace:
             tolerance="ratio > 1 (measured in the report's DEM cross-check run)", passed=bool(dem["ratio"] > 1),
             detail=f"{dem['n']} entries of the rebound and sequences parts, timed by this report's rebound part; "
                    f"salt_core's time holds each run on the fixed bed to its end"))
+    if m.bare is not None:
+        script, bare = m.bare
+        section.checks.append(Check(
+            name="YADE's cross-check entries against YADE's bare step on the same scenes",
+            value=f"{script / bare:.2f}x ({script * 1e6:.1f} µs a step as the scene script runs them, "
+                  f"{bare * 1e6:.1f} µs a plain O.step())",
+            tolerance=f"<= {BARE_TARGET:g}x (a ratio of two times measured in one process)",
+            passed=bool(script / bare <= BARE_TARGET),
+            detail=f"{m.size['dem_entries']} entries of the cross-check scheme; the scene script's time holds the "
+                   f"scene's build, its checks, the fluid force and the contact log"))
     finest = max(size["dt_fractions"])
     sliding = sorted((r for r in yade_rows if r["regime"] == "sliding" and r["k"] == finest
                       and r["angle"] is not None), key=lambda r: r["tc"])

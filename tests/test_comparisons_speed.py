@@ -25,6 +25,8 @@ def test_yade_runs_beside_the_timing_and_its_results_come_back(tmp_path):
     assert any(t.title.startswith("YADE work and precision") for t in section.tables)
     check = next(c for c in section.checks if c.name.startswith(YADE_CHECK))
     assert check.passed, check
+    bare = next(c for c in section.checks if c.name.startswith("YADE's cross-check entries against YADE's bare"))
+    assert float(bare.value.split("x")[0]) > 0.0 and "µs a plain O.step()" in bare.value, bare   # (measured)
     # the rtols come out in their order, although the default one ran first
     flight = next(t for t in section.tables if t.title == "Work and precision of the flight integration")
     rtols = [float(row[1].split()[1]) for row in flight.rows if row[0] == "salt_core"]
@@ -61,3 +63,23 @@ def test_the_step_floor_is_a_ratio_of_times_measured_side_by_side():
     exact = speed.step_floor(runs, p, steps * one.t_step)
     assert 0.5 < exact.share < 2.0   # (the step timed again: the machine's noise, not a factor)
     assert one.share == steps * one.t_step
+
+
+def test_a_bare_scene_is_built_and_stepped_and_nothing_else(tmp_path):
+    """SceneSpec.bare_steps: YADE's own step on a scene, the floor the speed part holds the scene script against."""
+    import dataclasses
+
+    from yade_scenes.runner import run_scenes
+    from yade_scenes.spec import BedSphere, SceneSpec
+
+    find_yade()
+    spec = SceneSpec(name="fall", d_s=0.005, rho_s=2650.0, state0=(0.0, 0.02, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0, 0.0),
+                     bed=(BedSphere(index=0, centre=(0.0, 0.0, 0.0), d=0.005),), dt=2e-7, t_max=0.005)
+    ran, bare = run_scenes([spec, dataclasses.replace(spec, name="fall-bare", bare_steps=250)], tmp_path,
+                           processes=1, reuse=False, local=True)
+    assert ran.status != "bare" and ran.n_steps > 0
+    assert bare.status == "bare" and bare.n_steps == 250 and bare.collisions == []
+    assert 0.0 < bare.counters["bare_seconds"] <= bare.wall_time
+    with pytest.raises(ValueError, match=r"^`bare_steps` must be an integer >= 0 steps \(0: the scene as it runs\) "
+                                         r"\(got -1\)$"):
+        dataclasses.replace(spec, bare_steps=-1)

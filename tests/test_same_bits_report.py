@@ -19,7 +19,8 @@ HERE = Path(__file__).resolve().parent
 TIMED_COLUMNS = ("CPU time per jump [µs]", "wall time [ms]", "µs per step", "ms per entry", "cheaper than every step",
                  "YADE wall time per scene [s]")
 TIMED_CHECKS = ("salt_core faster than solve_ivp", "salt_core against solve_ivp: the project's speed target",
-                "salt_core per bed entry against YADE per entry", "salt_core's loop against its step floor")
+                "salt_core per bed entry against YADE per entry", "salt_core's loop against its step floor",
+                "YADE's cross-check entries against YADE's bare step")
 
 
 def report(out, env, *options):

@@ -383,6 +383,8 @@ def run_scene(scene):
         os.abort()
     while scene.get("crash") == "hang":
         time.sleep(1.0)
+    if scene.get("bare_steps"):
+        return bare_run(scene)
     run = SceneRun(scene)
     while True:
         n = run.check()
@@ -390,6 +392,19 @@ def run_scene(scene):
             break
         run.advance(n)
     return run.result()
+
+
+def bare_run(scene):
+    """The scene built and stepped ``bare_steps`` times by plain ``O.step()`` at its contact dt: YADE's own cost."""
+    from yade import O
+
+    build_scene(scene)
+    O.dt = scene["dt"]
+    n = int(scene["bare_steps"])
+    t0 = time.perf_counter()
+    for _ in range(n):
+        O.step()
+    return {"status": "bare", "n_steps": n, "counters": {"bare_seconds": time.perf_counter() - t0}}
 
 
 class SceneRun:

@@ -183,6 +183,9 @@ class SceneSpec:
     stop : stuck criterion; stop_after_collisions : end after this many completed contacts (0: never) — status
         ``collisions``, used by calibration and impact tests.
     sample_dt : record the state every sample_dt seconds (0: no trajectory).
+    bare_steps : with n > 0, the scene is only built and stepped n times by plain ``O.step()`` at ``dt``, nothing
+        else (no checks, no fluid force, no log): the cost of YADE's own step on it, the floor of any script
+        that steps from Python (the record's ``counters["bare_seconds"]``; status "bare").
     crash : fault injection for tests: "raise" raises inside the scene, "abort" calls os.abort() (kills YADE),
         "hang" sleeps forever (the launcher's timeout kills the process).
     contact_inertia : "m" (default): I = m d²/10 always. "M": I = M d²/10 while the particle touches the bed, so
@@ -238,6 +241,7 @@ class SceneSpec:
     force_interval: float = 0.0
     near_force_steps: int = 1
     near_gap: float | None = None
+    bare_steps: int = 0
     bed_on_demand: bool = False
     eddies: tuple | None = None
 
@@ -269,6 +273,9 @@ class SceneSpec:
             object.__setattr__(self, "zone", zone)
         if self.crash not in CRASH_MODES:
             raise ValueError(f"`crash` must be one of {CRASH_MODES} (got {self.crash!r})")
+        if not (isinstance(self.bare_steps, int) and not isinstance(self.bare_steps, bool) and self.bare_steps >= 0):
+            raise ValueError(f"`bare_steps` must be an integer >= 0 steps (0: the scene as it runs) "
+                             f"(got {self.bare_steps!r})")
         if self.contact_inertia not in ("m", "M"):
             raise ValueError(f"`contact_inertia` must be 'm' or 'M' (got {self.contact_inertia!r})")
         if self.flow_engine not in ("python", "native"):
@@ -445,6 +452,7 @@ class SceneSpec:
             "force_interval": self.force_interval,
             "near_force_steps": self.near_force_steps,
             "near_gap": self.near_gap,
+            **({"bare_steps": self.bare_steps} if self.bare_steps else {}),
             "bed_on_demand": self.bed_on_demand,
             "eddies": None if self.eddies is None else list(self.eddies[:3]) + [list(self.eddies[3])],
             "derived": {"mass": self.mass, "yade_mass": self.yade_mass, "inertia": self.inertia,
