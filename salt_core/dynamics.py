@@ -387,19 +387,32 @@ def derivatives(state, model, out):
 @kernel
 def particle_reynolds(state, model):
     """Particle Reynolds number |u(y) - v| d / nu [-] of the state (the one the drag law reads)."""
-    if model[M_TURBULENCE_ON] != 0.0:
-        urx = (centre_flow(state[1], model)[0] + model[M_TURB_U]) - state[3]
-        return relative_speed_and_reynolds(urx, model[M_TURB_V] - state[4], model[M_TURB_W] - state[5], model[M_D],
-                                           model[M_NU])[1]
-    urx = centre_flow(state[1], model)[0] - state[3]
-    return relative_speed_and_reynolds(urx, -state[4], -state[5], model[M_D], model[M_NU])[1]
+    return particle_reynolds_in(state, model, centre_flow(state[1], model)[0])
 
 
 @kernel
 def rotational_reynolds(state, model):
     """Rotational Reynolds number |Omega_r| (d/2)^2 / nu [-] of the state, Omega_r = omega - curl(u)/2 (the one the
     spin torque reads)."""
-    orz = state[8] + 0.5 * centre_flow(state[1], model)[1]
+    return rotational_reynolds_in(state, model, centre_flow(state[1], model)[1])
+
+
+@kernel
+def particle_reynolds_in(state, model, u):
+    """:func:`particle_reynolds` in the mean flow ``u`` [m/s] at the centre (given: the event functions of a step's
+    end evaluate the flow there once for both Reynolds numbers)."""
+    if model[M_TURBULENCE_ON] != 0.0:
+        urx = (u + model[M_TURB_U]) - state[3]
+        return relative_speed_and_reynolds(urx, model[M_TURB_V] - state[4], model[M_TURB_W] - state[5], model[M_D],
+                                           model[M_NU])[1]
+    urx = u - state[3]
+    return relative_speed_and_reynolds(urx, -state[4], -state[5], model[M_D], model[M_NU])[1]
+
+
+@kernel
+def rotational_reynolds_in(state, model, du_dy):
+    """:func:`rotational_reynolds` in the mean flow's gradient ``du_dy`` [1/s] at the centre (given)."""
+    orz = state[8] + 0.5 * du_dy
     return spin_and_rotational_reynolds(state[6], state[7], orz, model[M_D], model[M_NU])[1]
 
 

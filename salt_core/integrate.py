@@ -160,7 +160,13 @@ def dense_state(y0, h, K, s, out):
 @kernel
 def dense_coefficients(h, K, Q):
     """The dense-output polynomial of a step, into ``Q`` (9, 4), for many evaluations by :func:`dense_eval`."""
-    for i in range(Q.shape[0]):
+    dense_coefficients_rows(h, K, Q, Q.shape[0])
+
+
+@kernel
+def dense_coefficients_rows(h, K, Q, n):
+    """The rows 0..n-1 of :func:`dense_coefficients` (a use that reads only the first n components)."""
+    for i in range(n):
         Q[i, 0], Q[i, 1], Q[i, 2], Q[i, 3] = _dense_coefficients_of(h, K, i)
 
 

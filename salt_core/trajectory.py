@@ -29,14 +29,14 @@ from salt_core.contact_modes import (after_collision, at_rest_in_contact, follow
                                      touching_spheres)
 from salt_core.detect import (MAX_CANDIDATES, MAX_TOUCHING, STEP_REACH, TOUCH_TOL, TRAVEL_FRACTION,
                               first_gap_root, gather_touching, lift_clear, path_misses, path_speed_bound)
-from salt_core.dynamics import centre_flow, history_size
+from salt_core.dynamics import centre_flow, history_size, particle_reynolds_in, rotational_reynolds_in
 from salt_core.events import (DRAG_BY_SIDE, DRAG_HELD, DRAG_OWN, EV_APEX, EV_BOTTOM, EV_CONTACT, EV_DRAG_BREAK,
                               EV_EDDY, EV_ENTRY, EV_EXIT, EV_GRIP, EV_KINK, EV_LIFT, EV_NONE, EV_SLIP, EXCURSION_BAND,
                               KINK_AIM, KINK_REDO, MAX_STALLED, SINGULAR_ROOM, dense_ready, excursion_across,
                               finite_state, flow_has_kinks, in_hold_band, kink_level, locate_scalar, no_progress,
                               on_flow_branch_above, restart, scalar_event, time_to_level)
 from salt_core.forces import SPIN_RE_CROSSING, drag_branch, drag_jump_reynolds
-from salt_core.integrate import dense_eval, dp5_step, next_step_size
+from salt_core.integrate import dense_coefficients_rows, dense_eval, dp5_step, next_step_size
 from salt_core.layouts import (C_MU, C_RC, C_UREG, ENTRY_PASSED, ENTRY_STUCK, FAIL_BUFFER, FAIL_COLLISION_CAP,
                                FAIL_NONE, FAIL_NONFINITE, FAIL_STEP_BUDGET, FAIL_STEP_UNDERFLOW, FAILED, M_D,
                                M_DRAG_LAW, M_DRAG_ON, M_FLOW_SIDE, M_RHO_S, M_SHEAR_LIFT_ON, M_SPIN_TORQUE_ON,
@@ -319,13 +319,20 @@ def _break_events(st, y, y_new, K, Q, model, flight, ctx, cfg, slip, ev9, break_
     """The drag law's jump and the spin torque's kink, in free flight (in enduring contact the motion can follow a
     break, and its steps would end at every one of them): (s_ev, ev, q_ready)."""
     mode = st.mode
+    if mode != MODE_FREE or not (break_on[0] or break_on[1]):
+        return s_ev, ev, q_ready
+    # both event functions at the step's end (scalar_event's values, to the bit) from one evaluation of the flow
+    u_end, du_dy_end = centre_flow(y_new[1], model)
     for b in range(2):
-        if not (break_on[b] and mode == MODE_FREE and not (b == 0 and st.drag_rule == DRAG_HELD)):
+        if not (break_on[b] and not (b == 0 and st.drag_rule == DRAG_HELD)):
             continue
         g0 = break_prev[b]
         if g0 != g0:
             g0 = scalar_event(EV_DRAG_BREAK + b, mode, y, model, ctx, cfg, slip)
-        break_end[b] = scalar_event(EV_DRAG_BREAK + b, mode, y_new, model, ctx, cfg, slip)
+        if b == 0:
+            break_end[b] = particle_reynolds_in(y_new, model, u_end) - drag_jump_reynolds(model[M_DRAG_LAW])
+        else:
+            break_end[b] = rotational_reynolds_in(y_new, model, du_dy_end) - SPIN_RE_CROSSING
         break_prev[b] = np.nan
         if b == 0:
             # the step integrated the branch of its side of the drag's jump (restart): an end on the other side is
@@ -719,7 +726,10 @@ def _loop(st, model, cfg, atol, rng, fixed, coll, jumps, sects, sph, path, final
         s_ev, ev = _eddy_event(st, s_ev, ev)
         ev_k = -1
         if st.in_zone:
-            q_ready = dense_ready(q_ready, st.h, K, Q)
+            if not q_ready:
+                # the contact search reads the position and the velocity: the rest of the dense output waits for a
+                # use (an event, the zone exit, the apex), which builds it whole
+                dense_coefficients_rows(st.h, K, Q, 6)
             s_ev, ev, ev_k, redo = _sphere_events(st, y, Q, rc, travel, rng, cfg, fixed, base, sites, centres,
                                                   ids, grid, cand, sph, sects, ev6, s_ev, ev)
             if st.status != RUNNING:
