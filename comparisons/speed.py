@@ -420,7 +420,8 @@ def yade_timing(impacts, wp_specs, workdir, bare_of=()):
 def bare_costs(specs, results, workdir):
     """YADE's bare step on the scenes ``specs`` that gave ``results``: each built again and stepped by plain
     ``O.step()`` as many times as its run took (SceneSpec.bare_steps), in one YADE process. Returns (seconds per
-    step of the runs as the scene script ran them, seconds per bare step), or None if none ran."""
+    step of the runs as the scene script ran them, less the scene's build, which the bare run times; seconds per
+    bare step), or None if none ran."""
     ran = [(s, r) for s, r in zip(specs, results) if r.n_steps > 0 and r.status != "failed"]
     if not ran:
         return None
@@ -428,7 +429,8 @@ def bare_costs(specs, results, workdir):
     done = run_scenes(bare, workdir, processes=1, timeout=120.0, reuse=False, local=True)
     steps = sum(r.n_steps for _, r in ran)
     bare_seconds = sum(r.counters.get("bare_seconds", math.nan) for r in done)
-    return sum(r.wall_time for _, r in ran) / steps, bare_seconds / steps
+    build_seconds = sum(r.counters.get("build_seconds", math.nan) for r in done)
+    return (sum(r.wall_time for _, r in ran) - build_seconds) / steps, bare_seconds / steps
 
 
 def _fmt(x, spec=".2e"):
@@ -579,8 +581,9 @@ def _checks(section, m, uses) -> SimpleNamespace:
                   f"{bare * 1e6:.1f} µs a plain O.step())",
             tolerance=f"<= {BARE_TARGET:g}x (a ratio of two times measured in one process)",
             passed=bool(script / bare <= BARE_TARGET),
-            detail=f"{m.size['dem_entries']} entries of the cross-check scheme; the scene script's time holds the "
-                   f"scene's build, its checks, the fluid force and the contact log"))
+            detail=f"{m.size['dem_entries']} entries of the cross-check scheme, the whole exported bed in the scene; "
+                   f"the scene script's time holds its checks, the fluid force and the contact log (the scene's "
+                   f"build left out of both)"))
     finest = max(size["dt_fractions"])
     sliding = sorted((r for r in yade_rows if r["regime"] == "sliding" and r["k"] == finest
                       and r["angle"] is not None), key=lambda r: r["tc"])

@@ -79,7 +79,7 @@ def test_a_bare_scene_is_built_and_stepped_and_nothing_else(tmp_path):
                            processes=1, reuse=False, local=True)
     assert ran.status != "bare" and ran.n_steps > 0
     assert bare.status == "bare" and bare.n_steps == 250 and bare.collisions == []
-    assert 0.0 < bare.counters["bare_seconds"] <= bare.wall_time
+    assert 0.0 < bare.counters["bare_seconds"] + bare.counters["build_seconds"] <= bare.wall_time
     with pytest.raises(ValueError, match=r"^`bare_steps` must be an integer >= 0 steps \(0: the scene as it runs\) "
                                          r"\(got -1\)$"):
         dataclasses.replace(spec, bare_steps=-1)

@@ -398,13 +398,15 @@ def bare_run(scene):
     """The scene built and stepped ``bare_steps`` times by plain ``O.step()`` at its contact dt: YADE's own cost."""
     from yade import O
 
+    t0 = time.perf_counter()
     build_scene(scene)
     O.dt = scene["dt"]
     n = int(scene["bare_steps"])
-    t0 = time.perf_counter()
+    t1 = time.perf_counter()
     for _ in range(n):
         O.step()
-    return {"status": "bare", "n_steps": n, "counters": {"bare_seconds": time.perf_counter() - t0}}
+    return {"status": "bare", "n_steps": n,
+            "counters": {"build_seconds": t1 - t0, "bare_seconds": time.perf_counter() - t1}}
 
 
 class SceneRun:

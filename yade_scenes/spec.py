@@ -185,7 +185,8 @@ class SceneSpec:
     sample_dt : record the state every sample_dt seconds (0: no trajectory).
     bare_steps : with n > 0, the scene is only built and stepped n times by plain ``O.step()`` at ``dt``, nothing
         else (no checks, no fluid force, no log): the cost of YADE's own step on it, the floor of any script
-        that steps from Python (the record's ``counters["bare_seconds"]``; status "bare").
+        that steps from Python (the record's ``counters["bare_seconds"]``, and ``"build_seconds"`` the scene's
+        build; status "bare").
     crash : fault injection for tests: "raise" raises inside the scene, "abort" calls os.abort() (kills YADE),
         "hang" sleeps forever (the launcher's timeout kills the process).
     contact_inertia : "m" (default): I = m d²/10 always. "M": I = M d²/10 while the particle touches the bed, so
