@@ -397,7 +397,6 @@ def simulate(params: SaltationParams, rng, *, state0=None, record_path=True, h_m
                       fixed_bed=bed is not None, eddy_key=eddy_key)
 
 
-
 @functools.lru_cache(maxsize=64)
 def _initial_state(params: SaltationParams) -> np.ndarray:
     """:func:`initial_state`, once per parameter set (a start from another run's take-off runs that run)."""
