@@ -7,9 +7,11 @@ free-flight step and held over 10 (cross-check) or 4 (sticking) of them, as the 
 alternating round by round: each scene run by the scene script (``run_scene``: the checks, the contact log, the
 fluid force in Python), and the same scene built again and stepped bare for as many steps (``O.step()`` in a Python
 loop at its contact dt: the cost of YADE's own engines, the floor of any script that steps from Python). Prints
-µs per step of each, their ratio, and ms per entry.
+µs per step of each, their ratio, and ms per entry. With ``--old SCRIPT`` another version of the scene script (a
+copy of an earlier one) runs in the same alternation, and each scene's record of both is compared as JSON (the
+wall time left out).
 
-Run: .venv/bin/python benchmarks/yade_step_cost.py [entries [rounds]]   (defaults 12, 2)
+Run: .venv/bin/python benchmarks/yade_step_cost.py [--old SCRIPT] [entries [rounds]]   (defaults 12, 2)
 """
 
 import json
@@ -52,45 +54,64 @@ def _specs(n):
     return out
 
 
-def _inside_yade(path, rounds):
-    """Runs under YADE's Python: the timings of both ways for each set."""
+def _load_script(path, name):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _inside_yade(path, rounds, old=None):
+    """Runs under YADE's Python: the timings of each way for each set (and the records compared)."""
     sys.path.insert(0, str(ROOT))
-    sys.path.insert(0, str(ROOT / "yade_scenes"))
-    import scene_script as ss
+    ss = _load_script(ROOT / "yade_scenes" / "scene_script.py", "scene_script")
     ss.load_yade("/usr/bin/yade")
     from yade import O
 
+    scripts = {"script": ss}
+    if old:
+        scripts["old"] = _load_script(old, "scene_script_old")
     sets = json.loads(Path(path).read_text())
     out = {}
     for name, scenes in sets.items():
-        t = {"script": 0.0, "bare": 0.0}
-        steps = 0
+        t = {way: 0.0 for way in (*scripts, "bare")}
+        steps = same = 0
+        n_of = {}
         for r in range(rounds):
-            for sc in scenes:
-                for way in (("script", "bare") if r % 2 == 0 else ("bare", "script")):
-                    if way == "script":
+            for k, sc in enumerate(scenes):
+                ways = [*scripts, "bare"]
+                records = {}
+                for way in (ways if r % 2 == 0 else ways[::-1]):
+                    if way in scripts:
                         t0 = time.perf_counter()
-                        rec = ss.run_scene(sc)
+                        rec = scripts[way].run_scene(sc)
                         t[way] += time.perf_counter() - t0
-                        n = rec["n_steps"]
+                        n_of.setdefault(k, rec["n_steps"])
+                        records[way] = json.dumps(rec, sort_keys=True)
                     else:
                         ss.build_scene(sc)
                         O.dt = sc["dt"]
                         t0 = time.perf_counter()
-                        for _ in range(n):
+                        for _ in range(n_of[k]):
                             O.step()
                         t[way] += time.perf_counter() - t0
-                steps += n if r == 0 else 0
-        out[name] = {"entries": len(scenes), "steps": steps, "rounds": rounds, **t}
+                steps += n_of[k] if r == 0 else 0
+                same += len(set(records.values())) == 1
+        out[name] = {"entries": len(scenes), "steps": steps, "rounds": rounds, "same": same, **t}
     print(json.dumps(out))
 
 
 def main():
     if sys.argv[1:2] == ["--inside"]:
-        return _inside_yade(sys.argv[2], int(sys.argv[3]))
+        return _inside_yade(sys.argv[2], int(sys.argv[3]), *sys.argv[4:5])
     from yade_scenes.runner import clean_environment, find_yade
 
     argv = [a for a in sys.argv[1:]]
+    old = []
+    if argv[:1] == ["--old"]:
+        old, argv = [str(Path(argv[1]).resolve())], argv[2:]
     n = int(argv[0]) if argv else 12
     rounds = int(argv[1]) if len(argv) > 1 else 2
     with tempfile.TemporaryDirectory() as tmp:
@@ -98,19 +119,24 @@ def main():
         path.write_text(json.dumps(_specs(n)))
         yade = find_yade()
         python = open(yade, "rb").readline()[2:].decode().strip()
-        proc = subprocess.run([python, __file__, "--inside", str(path), str(rounds)], env=clean_environment(),
+        proc = subprocess.run([python, __file__, "--inside", str(path), str(rounds), *old], env=clean_environment(),
                               capture_output=True, text=True, timeout=3600)
     if proc.returncode:
         raise SystemExit(proc.stderr[-3000:])
     res = json.loads(proc.stdout.strip().splitlines()[-1])
     print(f"{rounds} rounds, alternating; the bare step: O.step() in a Python loop on the same scene at its dt")
     for name, r in res.items():
-        per = {w: 1e6 * r[w] / (r["steps"] * r["rounds"]) for w in ("script", "bare")}
-        entry = 1e3 * r["script"] / (r["entries"] * r["rounds"])
-        ratio = per["script"] / per["bare"]
-        print(f"  {name:45s} {r['entries']:3d} entries, {r['steps'] / r['entries']:8.0f} steps each: scene script "
-              f"{per['script']:6.1f} µs/step, bare {per['bare']:5.1f} µs/step, ratio {ratio:5.2f}; "
-              f"{entry:7.1f} ms per entry")
+        ways = [w for w in ("old", "script") if w in r]
+        per = {w: 1e6 * r[w] / (r["steps"] * r["rounds"]) for w in (*ways, "bare")}
+        for w in ways:
+            entry = 1e3 * r[w] / (r["entries"] * r["rounds"])
+            label = "old script" if w == "old" else "scene script"
+            print(f"  {name:45s} {r['entries']:3d} entries, {r['steps'] / r['entries']:8.0f} steps each: {label} "
+                  f"{per[w]:6.1f} µs/step, bare {per['bare']:5.1f} µs/step, ratio {per[w] / per['bare']:5.2f}; "
+                  f"{entry:7.1f} ms per entry")
+        if old:
+            print(f"  {name:45s} records of both scripts identical in {r['same']} of "
+                  f"{r['entries'] * r['rounds']} runs")
 
 
 if __name__ == "__main__":

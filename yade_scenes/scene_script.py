@@ -188,34 +188,64 @@ def build_scene(scene):
 
 
 class Contacts:
-    """The open contacts of the particle and the closed ones, with their log records (see the module docstring)."""
+    """The open contacts of the particle and the closed ones, with their log records (see the module docstring).
+
+    The particle's only possible partners are bed spheres (the bed's masks keep bed spheres from interacting), and an
+    interaction is real once its geometry exists until YADE resets it. So while ``O.interactions.countReal()`` equals
+    the number of open contacts and each of their interactions is still real with a positive depth, the set of
+    overlaps :meth:`touching` would find is the open one: :meth:`follow` then reads their depth and force from the
+    objects kept (``watch``) without walking the interactions. Anything else (a real interaction more or fewer, one
+    reset, a depth not positive, bed spheres that interact) walks them as :meth:`touching` does."""
 
     def __init__(self, pid, bed_of, t0):
         from yade import O
 
         self.pid, self.bed_of, self.t0 = pid, bed_of, t0
         self.interactions = O.interactions
+        self.count_real = O.interactions.countReal
         self.active = {}      # bed body id -> open collision record
         self.closed = []
+        self.watch = []       # (record, interaction, geometry, physics) of each open contact
 
     def touching(self):
-        """{bed body id: (interaction, penetration depth)} of the contacts whose geometry shows an overlap after
-        the last step."""
+        """{bed body id: (interaction, geometry, penetration depth)} of the contacts whose geometry shows an
+        overlap after the last step."""
         now = {}
         pid = self.pid
         for inter in self.interactions.withBody(pid):
             if inter.isReal:
-                depth = inter.geom.penetrationDepth
+                geom = inter.geom
+                depth = geom.penetrationDepth
                 if depth > 0.0:
-                    now[inter.id1 if inter.id2 == pid else inter.id2] = (inter, depth)
+                    now[inter.id1 if inter.id2 == pid else inter.id2] = (inter, geom, depth)
         return now
+
+    def follow(self, t) -> bool:
+        """After a step at time t: the open contacts' depth and force when the set of overlaps is the open one
+        (see the class docstring), True; False when only :meth:`touching` can tell (records then partly updated
+        with the same values :meth:`update` gives them)."""
+        watch = self.watch
+        if self.count_real() != len(watch):
+            return False
+        for rec, inter, geom, phys in watch:
+            if not inter.isReal:
+                return False
+            depth = geom.penetrationDepth
+            if not depth > 0.0:
+                return False
+            if depth > rec["max_penetration"]:
+                rec["max_penetration"] = depth
+            if phys.normalForce.norm() > 0.0:
+                rec["t_force_end"] = self.t0 + t
+        return True
 
     def update(self, now, t, state):
         """Open and close records for the overlaps ``now`` seen at time t (``state()`` gives x, v, w there);
         True when a contact began or ended."""
         changed = False
         x = v = w = None
-        for other, (inter, depth) in now.items():
+        watch = []
+        for other, (inter, geom, depth) in now.items():
             rec = self.active.get(other)
             if rec is None:
                 if x is None:
@@ -231,8 +261,10 @@ class Contacts:
                 changed = True
             if depth > rec["max_penetration"]:
                 rec["max_penetration"] = depth
-            if inter.phys.normalForce.norm() > 0.0:
+            phys = inter.phys
+            if phys.normalForce.norm() > 0.0:
                 rec["t_force_end"] = self.t0 + t
+            watch.append((rec, inter, geom, phys))
         for other in [o for o in self.active if o not in now]:
             if x is None:
                 x, v, w = state()
@@ -240,6 +272,7 @@ class Contacts:
             rec.update(t_end=self.t0 + t, position_after=list(x), v_after=list(v), w_after=list(w))
             self.closed.append(rec)
             changed = True
+        self.watch = watch
         return changed
 
 
@@ -734,23 +767,30 @@ class SceneRun:
             self.t += dt
         self.step += quiet
         self.counters["steps_near"] += quiet
+        t, follow = self.t, contacts.follow
+        done = 0
         for _ in range(n - quiet):
             xb, vb, wb = st.pos, st.vel * 1.0, st.angVel * 1.0  # vel and angVel are references: copy
+            O.step()
+            done += 1
+            if follow(t):
+                t += dt
+                continue
 
             def state_before():
                 vs, ws = from_yade(vb, native), from_yade(wb, native)
                 return (from_yade(xb, native), tuple(vs[k] + 0.5 * dt * acc_free[k] for k in range(3)),
                         tuple(ws[k] + 0.5 * dt * alpha_free[k] for k in range(3)))
 
-            O.step()
-            self.step += 1
-            self.counters["steps_near"] += 1
             now = contacts.touching()
-            if (now or contacts.active) and contacts.update(now, self.t, state_before):
+            if (now or contacts.active) and contacts.update(now, t, state_before):
                 self.changed = True
-                self.t += dt
+                t += dt
                 break
-            self.t += dt
+            t += dt
+        self.t = t
+        self.step += done
+        self.counters["steps_near"] += done
 
     def result(self) -> dict:
         """The scene's record."""
