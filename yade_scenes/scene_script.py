@@ -94,8 +94,9 @@ def to_yade(v, native):
 
 
 def from_yade(v, native):
-    """Inverse of :func:`to_yade`, for a tuple or a YADE Vector3 (indexing: tuple(Vector3) is 10x slower)."""
-    a, b, c = v[0], v[1], v[2]
+    """Inverse of :func:`to_yade`, for a tuple or a YADE Vector3 (its components in one call: indexing costs three,
+    tuple(Vector3) is 10x slower)."""
+    a, b, c = v if v.__class__ is tuple else v.__getinitargs__()
     return (a, c, -b) if native else (a, b, c)
 
 
@@ -205,7 +206,9 @@ class Contacts:
         self.count_real = O.interactions.countReal
         self.active = {}      # bed body id -> open collision record
         self.closed = []
-        self.watch = []       # (record, interaction, geometry, physics) of each open contact
+        # (record, interaction, geometry, the norm of its normal force) of each open contact: the force is a
+        # reference into the interaction's physics, its norm() that of the force after each step
+        self.watch = []
 
     def touching(self):
         """{bed body id: (interaction, geometry, penetration depth)} of the contacts whose geometry shows an
@@ -227,7 +230,7 @@ class Contacts:
         watch = self.watch
         if self.count_real() != len(watch):
             return False
-        for rec, inter, geom, phys in watch:
+        for rec, inter, geom, force_norm in watch:
             if not inter.isReal:
                 return False
             depth = geom.penetrationDepth
@@ -235,7 +238,7 @@ class Contacts:
                 return False
             if depth > rec["max_penetration"]:
                 rec["max_penetration"] = depth
-            if phys.normalForce.norm() > 0.0:
+            if force_norm() > 0.0:
                 rec["t_force_end"] = self.t0 + t
         return True
 
@@ -261,10 +264,10 @@ class Contacts:
                 changed = True
             if depth > rec["max_penetration"]:
                 rec["max_penetration"] = depth
-            phys = inter.phys
-            if phys.normalForce.norm() > 0.0:
+            force_norm = inter.phys.normalForce.norm
+            if force_norm() > 0.0:
                 rec["t_force_end"] = self.t0 + t
-            watch.append((rec, inter, geom, phys))
+            watch.append((rec, inter, geom, force_norm))
         for other in [o for o in self.active if o not in now]:
             if x is None:
                 x, v, w = state()
@@ -435,12 +438,17 @@ class SceneRun:
         self.pid, self.bed_of, insert = build_scene(scene)
         self.native = scene.get("flow_engine") == "native"
         self.st = O.bodies[self.pid].state
+        # vel and angVel are references into the state (pos is a copy): their components as they are now
+        self.vel_now, self.angvel_now = self.st.vel.__getinitargs__, self.st.angVel.__getinitargs__
+        self.forces = O.forces
         self.dt_contact = scene["dt"]
         self.dt_free = scene.get("dt_free") or self.dt_contact
         self.interval_free = scene.get("force_interval") or 0.0
         self.interval_near = ((scene.get("near_force_steps") or 1) * self.dt_contact if self.interval_free
                               else 0.0)
         self.near_gap = scene["derived"]["near_gap"]
+        self.free_step = self.dt_free > self.dt_contact
+        self.t_max = scene["t_max"]
         self.t0 = scene["t0"]
         self.g = scene["gravity"]
         self.g_norm = math.sqrt(sum(c * c for c in self.g))
@@ -449,6 +457,8 @@ class SceneRun:
         self.inertia_contact = scene["derived"].get("inertia_contact", self.inertia)
         self.zone = scene["zone"]
         self.stop = scene["stop"]
+        self.rest_drift = self.stop.get("rest_drift")
+        self.rest_span = 0.05 * self.stop["stuck_time"]   # the longest span in contact
         self.n_stop = scene["stop_after_collisions"]
         self.sample_dt = scene["sample_dt"]
         self.centres = self.reach = None
@@ -497,8 +507,10 @@ class SceneRun:
         return (float(f[0]), float(f[1]), float(f[2])), (float(f[3]), float(f[4]), float(f[5]))
 
     def _impose(self, f, tq) -> None:
-        self.O.forces.setPermF(self.pid, to_yade(f, self.native))
-        self.O.forces.setPermT(self.pid, to_yade(tq, self.native))
+        if self.native:
+            f, tq = to_yade(f, True), to_yade(tq, True)
+        self.forces.setPermF(self.pid, f)
+        self.forces.setPermT(self.pid, tq)
 
     def _start(self) -> None:
         scene, native, st, g = self.scene, self.native, self.st, self.g
@@ -548,9 +560,10 @@ class SceneRun:
         """The synchronised state of this step (and a trajectory sample); the active contacts."""
         native, st, dt = self.native, self.st, self.dt
         self.counters["checks"] += 1
-        self.x = x = from_yade(st.pos, native)
-        vh = from_yade(st.vel, native)
-        wh = from_yade(st.angVel, native)
+        x, vh, wh = st.pos.__getinitargs__(), self.vel_now(), self.angvel_now()
+        if native:
+            x, vh, wh = from_yade(x, True), from_yade(vh, True), from_yade(wh, True)
+        self.x = x
         measured_from = self.measured_from
         # (the per-component expressions written out: this runs once a step in free flight)
         if measured_from is not None and measured_from[0] == self.step - 1:
@@ -596,8 +609,8 @@ class SceneRun:
         x, v, t, stop, zone = self.x, self.v, self.t, self.stop, self.zone
         # at rest is the centre at rest, as in salt_core: a grain held in a pocket while the flow spins it only
         # grinds there
-        speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
-        drift = stop.get("rest_drift")
+        self.speed = speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+        drift = self.rest_drift
         if drift and self.slow_since is not None:
             r = self.rest_at
             if (x[0] - r[0]) ** 2 + (x[1] - r[1]) ** 2 + (x[2] - r[2]) ** 2 > drift * drift:
@@ -622,7 +635,7 @@ class SceneRun:
         if self.n_stop and not active and len(self.contacts.closed) >= self.n_stop:
             self.status = "collisions"
             return True
-        if t >= self.scene["t_max"] - 0.5 * self.dt:
+        if t >= self.t_max - 0.5 * self.dt:
             self.status = "time_limit"
             return True
         return False
@@ -645,7 +658,7 @@ class SceneRun:
                 gap, self.gap_exact = bound[0], bound[0] == bound[1]
         self.gap_now = gap
         self.gap_high = gap if self.gap_exact else bound[1]
-        vel = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+        vel = self.speed   # (_ended's)
         near = self.near_gap + 2.0 * vel * self.dt_free
         if off_edge and not active:
             self.status, self.message = "left_bed", ("went over the edge of the exported bed (margin too small for "
@@ -658,8 +671,7 @@ class SceneRun:
         """The contact's step near the bed, the free-flight one elsewhere, and the inertia of the mode; True when
         the step changed."""
         st, native = self.st, self.native
-        want_far = self.dt_free > self.dt_contact and not active and self._gap_above(gap, near if self.far
-                                                                                     else 1.5 * near)
+        want_far = self.free_step and not active and self._gap_above(gap, near if self.far else 1.5 * near)
         new_dt = self.dt_free if want_far else self.dt_contact
         switched = new_dt != self.dt
         if switched:
@@ -717,13 +729,22 @@ class SceneRun:
         # (native: HydroForceEngine's force is known only as measured, at every step)
         self.acc_free, self.alpha_free = acc_free, _ = ((self.acc, self.alpha) if self.native
                                                         else self._free_accelerations())
-        span = min(self.scene["t_max"], self.eddy_end) - t
-        if self.impose or self.native:
-            span = min(span, self.t_force + interval - t if self.impose else 0.0)
+        # (``if a < span: span = a`` is min(span, a))
+        span = min(self.t_max, self.eddy_end) - t
+        if self.impose:
+            a = self.t_force + interval - t
+            if a < span:
+                span = a
+        elif self.native and 0.0 < span:
+            span = 0.0
         if self.sample_dt:
-            span = min(span, self.next_sample - t)
+            a = self.next_sample - t
+            if a < span:
+                span = a
         if active:
-            span = min(span, 0.05 * self.stop["stuck_time"])
+            a = self.rest_span
+            if a < span:
+                span = a
         else:
             a_max = math.sqrt(acc_free[0] * acc_free[0] + acc_free[1] * acc_free[1]
                               + acc_free[2] * acc_free[2]) + self.g_norm
@@ -767,10 +788,10 @@ class SceneRun:
             self.t += dt
         self.step += quiet
         self.counters["steps_near"] += quiet
-        t, follow = self.t, contacts.follow
+        t, follow, vel_now, angvel_now = self.t, contacts.follow, self.vel_now, self.angvel_now
         done = 0
         for _ in range(n - quiet):
-            xb, vb, wb = st.pos, st.vel * 1.0, st.angVel * 1.0  # vel and angVel are references: copy
+            xb, vb, wb = st.pos, vel_now(), angvel_now()
             O.step()
             done += 1
             if follow(t):
