@@ -7,7 +7,11 @@ free-flight step and held over 10 (cross-check) or 4 (sticking) of them, as the 
 alternating round by round: each scene run by the scene script (``run_scene``: the checks, the contact log, the
 fluid force in Python), and the same scene built again and stepped bare for as many steps (``O.step()`` in a Python
 loop at its contact dt: the cost of YADE's own engines, the floor of any script that steps from Python). Prints
-µs per step of each, their ratio, and ms per entry. With ``--old SCRIPT`` another version of the scene script (a
+µs per step of each, their ratio, and ms per entry. The bare scene of a ``bed_on_demand`` entry (the sticking part's)
+holds the particle alone (its bed spheres enter only as the script runs): each round also steps bare the scene with
+the bed spheres the script's run had inserted at its end ("bare, its bed"), and runs the script once more with its
+own ``O.step()`` calls timed ("its steps": YADE's engines on the script's scene, bed and contacts included, between
+the script's Python, the floor of any script that steps from Python). With ``--old SCRIPT`` another version of the scene script (a
 copy of an earlier one) runs in the same alternation, and each scene's record of both is compared as JSON (the
 wall time left out).
 
@@ -63,6 +67,38 @@ def _load_script(path, name):
     return module
 
 
+class _StepClock:
+    """Stands for ``O`` in a SceneRun: its step() timed, everything else passed on."""
+
+    def __init__(self, omega):
+        object.__setattr__(self, "omega", omega)
+        object.__setattr__(self, "time", 0.0)
+
+    def step(self):
+        t0 = time.perf_counter()
+        self.omega.step()
+        object.__setattr__(self, "time", self.time + time.perf_counter() - t0)
+
+    def __getattr__(self, name):
+        return getattr(self.omega, name)
+
+    def __setattr__(self, name, value):
+        setattr(self.omega, name, value)
+
+
+def _own_steps(ss, sc, omega):
+    """Seconds the script's own O.step() calls take on ``sc`` (run_scene's loop, its steps timed), and the bed
+    spheres in its scene at the end."""
+    run = ss.SceneRun(sc)
+    run.O = clock = _StepClock(omega)
+    while True:
+        n = run.check()
+        if n is None:
+            break
+        run.advance(n)
+    return clock.time, list(run.bed_of.values())
+
+
 def _inside_yade(path, rounds, old=None):
     """Runs under YADE's Python: the timings of each way for each set (and the records compared)."""
     sys.path.insert(0, str(ROOT))
@@ -76,12 +112,12 @@ def _inside_yade(path, rounds, old=None):
     sets = json.loads(Path(path).read_text())
     out = {}
     for name, scenes in sets.items():
-        t = {way: 0.0 for way in (*scripts, "bare")}
+        t = {way: 0.0 for way in (*scripts, "own", "bare", "bare_bed")}
         steps = same = 0
-        n_of = {}
+        n_of, bed_of = {}, {}
         for r in range(rounds):
             for k, sc in enumerate(scenes):
-                ways = [*scripts, "bare"]
+                ways = [*scripts, "own", "bare", "bare_bed"]
                 records = {}
                 for way in (ways if r % 2 == 0 else ways[::-1]):
                     if way in scripts:
@@ -90,8 +126,12 @@ def _inside_yade(path, rounds, old=None):
                         t[way] += time.perf_counter() - t0
                         n_of.setdefault(k, rec["n_steps"])
                         records[way] = json.dumps(rec, sort_keys=True)
+                    elif way == "own":
+                        seconds, bed = _own_steps(ss, sc, O)
+                        t[way] += seconds
+                        bed_of.setdefault(k, bed)
                     else:
-                        ss.build_scene(sc)
+                        ss.build_scene(sc if way == "bare" else dict(sc, bed_on_demand=False, bed=bed_of[k]))
                         O.dt = sc["dt"]
                         t0 = time.perf_counter()
                         for _ in range(n_of[k]):
@@ -124,15 +164,18 @@ def main():
     if proc.returncode:
         raise SystemExit(proc.stderr[-3000:])
     res = json.loads(proc.stdout.strip().splitlines()[-1])
-    print(f"{rounds} rounds, alternating; the bare step: O.step() in a Python loop on the same scene at its dt")
+    print(f"{rounds} rounds, alternating; the bare step: O.step() in a Python loop on the same scene at its dt; "
+          f"its steps: the script's own O.step() calls")
     for name, r in res.items():
         ways = [w for w in ("old", "script") if w in r]
-        per = {w: 1e6 * r[w] / (r["steps"] * r["rounds"]) for w in (*ways, "bare")}
+        per = {w: 1e6 * r[w] / (r["steps"] * r["rounds"]) for w in (*ways, "own", "bare", "bare_bed")}
         for w in ways:
             entry = 1e3 * r[w] / (r["entries"] * r["rounds"])
             label = "old script" if w == "old" else "scene script"
             print(f"  {name:45s} {r['entries']:3d} entries, {r['steps'] / r['entries']:8.0f} steps each: {label} "
                   f"{per[w]:6.1f} µs/step, bare {per['bare']:5.1f} µs/step, ratio {per[w] / per['bare']:5.2f}; "
+                  f"bare, its bed {per['bare_bed']:5.1f}, ratio {per[w] / per['bare_bed']:5.2f}; "
+                  f"its steps {per['own']:5.1f}, ratio {per[w] / per['own']:5.2f}; "
                   f"{entry:7.1f} ms per entry")
         if old:
             print(f"  {name:45s} records of both scripts identical in {r['same']} of "

@@ -365,6 +365,7 @@ class OnDemandBed:
         self.top = float((centres[:, 1] + reach).max())
         self.anchor = None
         self.inside = numpy.zeros(0, dtype=numpy.int64)
+        self.inside_centres, self.inside_reach = centres[self.inside], reach[self.inside]
 
     def refresh(self, x):
         """Insert the spheres near ``x`` once the particle has moved REFRESH_STEP from the anchor; True if any."""
@@ -380,6 +381,7 @@ class OnDemandBed:
         self.pending[new] = False
         if new.size:
             self.inside = numpy.flatnonzero(~self.pending)
+            self.inside_centres, self.inside_reach = self.centres[self.inside], self.reach[self.inside]
         return bool(new.size)
 
     def gap(self, x):
@@ -387,7 +389,7 @@ class OnDemandBed:
 
     def distances(self, x):
         """:func:`bed_distances` over the spheres in the scene, the gap capped (see the class docstring)."""
-        gap, off, edge = bed_distances(x, self.centres[self.inside], self.reach[self.inside], self.top)
+        gap, off, edge = bed_distances(x, self.inside_centres, self.inside_reach, self.top)
         return min(gap, self.cap), off, edge
 
 
