@@ -6,14 +6,14 @@ dt = tc/25, dt_free = 5e-5 s, the force every 4th near step), each with the flui
 free-flight step and held over 10 (cross-check) or 4 (sticking) of them, as the report runs them. In one YADE process,
 alternating round by round: each scene run by the scene script (``run_scene``: the checks, the contact log, the
 fluid force in Python), and the same scene built again and stepped bare for as many steps (``O.step()`` in a Python
-loop at its contact dt: the cost of YADE's own engines, the floor of any script that steps from Python). Prints
+loop at its contact dt: YADE's own engines in a tight loop). Prints
 µs per step of each, their ratio, and ms per entry. The bare scene of a ``bed_on_demand`` entry (the sticking part's)
 holds the particle alone (its bed spheres enter only as the script runs): each round also steps bare the scene with
 the bed spheres the script's run had inserted at its end ("bare, its bed"), and runs the script once more with its
 own ``O.step()`` calls timed ("its steps": YADE's engines on the script's scene, bed and contacts included, between
-the script's Python, the floor of any script that steps from Python). With ``--old SCRIPT`` another version of the scene script (a
-copy of an earlier one) runs in the same alternation, and each scene's record of both is compared as JSON (the
-wall time left out).
+the script's Python, the floor of any script that steps from Python). With ``--old SCRIPT`` another version of
+the scene script (a copy of an earlier one) runs in the same alternation, and each scene's record of both is
+compared as JSON.
 
 Run: .venv/bin/python benchmarks/yade_step_cost.py [--old SCRIPT] [entries [rounds]]   (defaults 12, 2)
 """
