@@ -526,6 +526,7 @@ class SceneRun:
         self.inertia_now = self.inertia
         acc = tuple(f[k] / self.mass + g[k] for k in range(3))
         alpha = tuple(tq[k] / self.inertia_now for k in range(3))
+        self.acc_free, self.alpha_free = acc, alpha
         # leap-frog start: the stored velocity is the one half a step before t = 0
         self.O.dt = dt
         st.vel = to_yade([v[k] - 0.5 * dt * acc[k] for k in range(3)], native)
@@ -573,8 +574,11 @@ class SceneRun:
             v0, w0 = measured_from[1], measured_from[2]
             acc = ((vh[0] - v0[0]) / dt, (vh[1] - v0[1]) / dt, (vh[2] - v0[2]) / dt)
             alpha = ((wh[0] - w0[0]) / dt, (wh[1] - w0[1]) / dt, (wh[2] - w0[2]) / dt)
-        else:
+        elif native:
             acc, alpha = self._free_accelerations()
+        else:
+            # force, torque and inertia are those of the last check's span
+            acc, alpha = self.acc_free, self.alpha_free
         self.vh, self.wh, self.acc, self.alpha = vh, wh, acc, alpha
         h = 0.5 * dt
         self.v = v = (vh[0] + h * acc[0], vh[1] + h * acc[1], vh[2] + h * acc[2])
