@@ -94,8 +94,9 @@ def to_yade(v, native):
 
 
 def from_yade(v, native):
-    """Inverse of :func:`to_yade`, for a tuple or a YADE Vector3 (indexing: tuple(Vector3) is 10x slower)."""
-    a, b, c = v[0], v[1], v[2]
+    """Inverse of :func:`to_yade`, for a tuple or a YADE Vector3 (its components in one call: indexing costs three,
+    tuple(Vector3) is 10x slower)."""
+    a, b, c = v if v.__class__ is tuple else v.__getinitargs__()
     return (a, c, -b) if native else (a, b, c)
 
 
@@ -188,34 +189,66 @@ def build_scene(scene):
 
 
 class Contacts:
-    """The open contacts of the particle and the closed ones, with their log records (see the module docstring)."""
+    """The open contacts of the particle and the closed ones, with their log records (see the module docstring).
+
+    The particle's only possible partners are bed spheres (the bed's masks keep bed spheres from interacting), and an
+    interaction is real once its geometry exists until YADE resets it. So while ``O.interactions.countReal()`` equals
+    the number of open contacts and each of their interactions is still real with a positive depth, the set of
+    overlaps :meth:`touching` would find is the open one: :meth:`follow` then reads their depth and force from the
+    objects kept (``watch``) without walking the interactions. Anything else (a real interaction more or fewer, one
+    reset, a depth not positive, bed spheres that interact) walks them as :meth:`touching` does."""
 
     def __init__(self, pid, bed_of, t0):
         from yade import O
 
         self.pid, self.bed_of, self.t0 = pid, bed_of, t0
         self.interactions = O.interactions
+        self.count_real = O.interactions.countReal
         self.active = {}      # bed body id -> open collision record
         self.closed = []
+        # (record, interaction, geometry, the norm of its normal force) of each open contact: the force is a
+        # reference into the interaction's physics, its norm() that of the force after each step
+        self.watch = []
 
     def touching(self):
-        """{bed body id: (interaction, penetration depth)} of the contacts whose geometry shows an overlap after
-        the last step."""
+        """{bed body id: (interaction, geometry, penetration depth)} of the contacts whose geometry shows an
+        overlap after the last step."""
         now = {}
         pid = self.pid
         for inter in self.interactions.withBody(pid):
             if inter.isReal:
-                depth = inter.geom.penetrationDepth
+                geom = inter.geom
+                depth = geom.penetrationDepth
                 if depth > 0.0:
-                    now[inter.id1 if inter.id2 == pid else inter.id2] = (inter, depth)
+                    now[inter.id1 if inter.id2 == pid else inter.id2] = (inter, geom, depth)
         return now
+
+    def follow(self, t) -> bool:
+        """After a step at time t: the open contacts' depth and force when the set of overlaps is the open one
+        (see the class docstring), True; False when only :meth:`touching` can tell (records then partly updated
+        with the same values :meth:`update` gives them)."""
+        watch = self.watch
+        if self.count_real() != len(watch):
+            return False
+        for rec, inter, geom, force_norm in watch:
+            if not inter.isReal:
+                return False
+            depth = geom.penetrationDepth
+            if not depth > 0.0:
+                return False
+            if depth > rec["max_penetration"]:
+                rec["max_penetration"] = depth
+            if force_norm() > 0.0:
+                rec["t_force_end"] = self.t0 + t
+        return True
 
     def update(self, now, t, state):
         """Open and close records for the overlaps ``now`` seen at time t (``state()`` gives x, v, w there);
         True when a contact began or ended."""
         changed = False
         x = v = w = None
-        for other, (inter, depth) in now.items():
+        watch = []
+        for other, (inter, geom, depth) in now.items():
             rec = self.active.get(other)
             if rec is None:
                 if x is None:
@@ -231,8 +264,10 @@ class Contacts:
                 changed = True
             if depth > rec["max_penetration"]:
                 rec["max_penetration"] = depth
-            if inter.phys.normalForce.norm() > 0.0:
+            force_norm = inter.phys.normalForce.norm
+            if force_norm() > 0.0:
                 rec["t_force_end"] = self.t0 + t
+            watch.append((rec, inter, geom, force_norm))
         for other in [o for o in self.active if o not in now]:
             if x is None:
                 x, v, w = state()
@@ -240,6 +275,7 @@ class Contacts:
             rec.update(t_end=self.t0 + t, position_after=list(x), v_after=list(v), w_after=list(w))
             self.closed.append(rec)
             changed = True
+        self.watch = watch
         return changed
 
 
@@ -329,6 +365,7 @@ class OnDemandBed:
         self.top = float((centres[:, 1] + reach).max())
         self.anchor = None
         self.inside = numpy.zeros(0, dtype=numpy.int64)
+        self.inside_centres, self.inside_reach = centres[self.inside], reach[self.inside]
 
     def refresh(self, x):
         """Insert the spheres near ``x`` once the particle has moved REFRESH_STEP from the anchor; True if any."""
@@ -344,6 +381,7 @@ class OnDemandBed:
         self.pending[new] = False
         if new.size:
             self.inside = numpy.flatnonzero(~self.pending)
+            self.inside_centres, self.inside_reach = self.centres[self.inside], self.reach[self.inside]
         return bool(new.size)
 
     def gap(self, x):
@@ -351,7 +389,7 @@ class OnDemandBed:
 
     def distances(self, x):
         """:func:`bed_distances` over the spheres in the scene, the gap capped (see the class docstring)."""
-        gap, off, edge = bed_distances(x, self.centres[self.inside], self.reach[self.inside], self.top)
+        gap, off, edge = bed_distances(x, self.inside_centres, self.inside_reach, self.top)
         return min(gap, self.cap), off, edge
 
 
@@ -419,12 +457,17 @@ class SceneRun:
         self.pid, self.bed_of, insert = build_scene(scene)
         self.native = scene.get("flow_engine") == "native"
         self.st = O.bodies[self.pid].state
+        # vel and angVel are references into the state (pos is a copy): their components as they are now
+        self.vel_now, self.angvel_now = self.st.vel.__getinitargs__, self.st.angVel.__getinitargs__
+        self.forces = O.forces
         self.dt_contact = scene["dt"]
         self.dt_free = scene.get("dt_free") or self.dt_contact
         self.interval_free = scene.get("force_interval") or 0.0
         self.interval_near = ((scene.get("near_force_steps") or 1) * self.dt_contact if self.interval_free
                               else 0.0)
         self.near_gap = scene["derived"]["near_gap"]
+        self.free_step = self.dt_free > self.dt_contact
+        self.t_max = scene["t_max"]
         self.t0 = scene["t0"]
         self.g = scene["gravity"]
         self.g_norm = math.sqrt(sum(c * c for c in self.g))
@@ -433,6 +476,8 @@ class SceneRun:
         self.inertia_contact = scene["derived"].get("inertia_contact", self.inertia)
         self.zone = scene["zone"]
         self.stop = scene["stop"]
+        self.rest_drift = self.stop.get("rest_drift")
+        self.rest_span = 0.05 * self.stop["stuck_time"]   # the longest span in contact
         self.n_stop = scene["stop_after_collisions"]
         self.sample_dt = scene["sample_dt"]
         self.centres = self.reach = None
@@ -481,8 +526,10 @@ class SceneRun:
         return (float(f[0]), float(f[1]), float(f[2])), (float(f[3]), float(f[4]), float(f[5]))
 
     def _impose(self, f, tq) -> None:
-        self.O.forces.setPermF(self.pid, to_yade(f, self.native))
-        self.O.forces.setPermT(self.pid, to_yade(tq, self.native))
+        if self.native:
+            f, tq = to_yade(f, True), to_yade(tq, True)
+        self.forces.setPermF(self.pid, f)
+        self.forces.setPermT(self.pid, tq)
 
     def _start(self) -> None:
         scene, native, st, g = self.scene, self.native, self.st, self.g
@@ -496,6 +543,7 @@ class SceneRun:
         self.inertia_now = self.inertia
         acc = tuple(f[k] / self.mass + g[k] for k in range(3))
         alpha = tuple(tq[k] / self.inertia_now for k in range(3))
+        self.acc_free, self.alpha_free = acc, alpha
         # leap-frog start: the stored velocity is the one half a step before t = 0
         self.O.dt = dt
         st.vel = to_yade([v[k] - 0.5 * dt * acc[k] for k in range(3)], native)
@@ -532,9 +580,10 @@ class SceneRun:
         """The synchronised state of this step (and a trajectory sample); the active contacts."""
         native, st, dt = self.native, self.st, self.dt
         self.counters["checks"] += 1
-        self.x = x = from_yade(st.pos, native)
-        vh = from_yade(st.vel, native)
-        wh = from_yade(st.angVel, native)
+        x, vh, wh = st.pos.__getinitargs__(), self.vel_now(), self.angvel_now()
+        if native:
+            x, vh, wh = from_yade(x, True), from_yade(vh, True), from_yade(wh, True)
+        self.x = x
         measured_from = self.measured_from
         # (the per-component expressions written out: this runs once a step in free flight)
         if measured_from is not None and measured_from[0] == self.step - 1:
@@ -542,8 +591,11 @@ class SceneRun:
             v0, w0 = measured_from[1], measured_from[2]
             acc = ((vh[0] - v0[0]) / dt, (vh[1] - v0[1]) / dt, (vh[2] - v0[2]) / dt)
             alpha = ((wh[0] - w0[0]) / dt, (wh[1] - w0[1]) / dt, (wh[2] - w0[2]) / dt)
-        else:
+        elif native:
             acc, alpha = self._free_accelerations()
+        else:
+            # force, torque and inertia are those of the last check's span
+            acc, alpha = self.acc_free, self.alpha_free
         self.vh, self.wh, self.acc, self.alpha = vh, wh, acc, alpha
         h = 0.5 * dt
         self.v = v = (vh[0] + h * acc[0], vh[1] + h * acc[1], vh[2] + h * acc[2])
@@ -580,8 +632,8 @@ class SceneRun:
         x, v, t, stop, zone = self.x, self.v, self.t, self.stop, self.zone
         # at rest is the centre at rest, as in salt_core: a grain held in a pocket while the flow spins it only
         # grinds there
-        speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
-        drift = stop.get("rest_drift")
+        self.speed = speed = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+        drift = self.rest_drift
         if drift and self.slow_since is not None:
             r = self.rest_at
             if (x[0] - r[0]) ** 2 + (x[1] - r[1]) ** 2 + (x[2] - r[2]) ** 2 > drift * drift:
@@ -606,7 +658,7 @@ class SceneRun:
         if self.n_stop and not active and len(self.contacts.closed) >= self.n_stop:
             self.status = "collisions"
             return True
-        if t >= self.scene["t_max"] - 0.5 * self.dt:
+        if t >= self.t_max - 0.5 * self.dt:
             self.status = "time_limit"
             return True
         return False
@@ -629,7 +681,7 @@ class SceneRun:
                 gap, self.gap_exact = bound[0], bound[0] == bound[1]
         self.gap_now = gap
         self.gap_high = gap if self.gap_exact else bound[1]
-        vel = math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2)
+        vel = self.speed   # (_ended's)
         near = self.near_gap + 2.0 * vel * self.dt_free
         if off_edge and not active:
             self.status, self.message = "left_bed", ("went over the edge of the exported bed (margin too small for "
@@ -642,8 +694,7 @@ class SceneRun:
         """The contact's step near the bed, the free-flight one elsewhere, and the inertia of the mode; True when
         the step changed."""
         st, native = self.st, self.native
-        want_far = self.dt_free > self.dt_contact and not active and self._gap_above(gap, near if self.far
-                                                                                     else 1.5 * near)
+        want_far = self.free_step and not active and self._gap_above(gap, near if self.far else 1.5 * near)
         new_dt = self.dt_free if want_far else self.dt_contact
         switched = new_dt != self.dt
         if switched:
@@ -701,13 +752,22 @@ class SceneRun:
         # (native: HydroForceEngine's force is known only as measured, at every step)
         self.acc_free, self.alpha_free = acc_free, _ = ((self.acc, self.alpha) if self.native
                                                         else self._free_accelerations())
-        span = min(self.scene["t_max"], self.eddy_end) - t
-        if self.impose or self.native:
-            span = min(span, self.t_force + interval - t if self.impose else 0.0)
+        # (``if a < span: span = a`` is min(span, a))
+        span = min(self.t_max, self.eddy_end) - t
+        if self.impose:
+            a = self.t_force + interval - t
+            if a < span:
+                span = a
+        elif self.native and 0.0 < span:
+            span = 0.0
         if self.sample_dt:
-            span = min(span, self.next_sample - t)
+            a = self.next_sample - t
+            if a < span:
+                span = a
         if active:
-            span = min(span, 0.05 * self.stop["stuck_time"])
+            a = self.rest_span
+            if a < span:
+                span = a
         else:
             a_max = math.sqrt(acc_free[0] * acc_free[0] + acc_free[1] * acc_free[1]
                               + acc_free[2] * acc_free[2]) + self.g_norm
@@ -751,23 +811,30 @@ class SceneRun:
             self.t += dt
         self.step += quiet
         self.counters["steps_near"] += quiet
+        t, follow, vel_now, angvel_now = self.t, contacts.follow, self.vel_now, self.angvel_now
+        done = 0
         for _ in range(n - quiet):
-            xb, vb, wb = st.pos, st.vel * 1.0, st.angVel * 1.0  # vel and angVel are references: copy
+            xb, vb, wb = st.pos, vel_now(), angvel_now()
+            O.step()
+            done += 1
+            if follow(t):
+                t += dt
+                continue
 
             def state_before():
                 vs, ws = from_yade(vb, native), from_yade(wb, native)
                 return (from_yade(xb, native), tuple(vs[k] + 0.5 * dt * acc_free[k] for k in range(3)),
                         tuple(ws[k] + 0.5 * dt * alpha_free[k] for k in range(3)))
 
-            O.step()
-            self.step += 1
-            self.counters["steps_near"] += 1
             now = contacts.touching()
-            if (now or contacts.active) and contacts.update(now, self.t, state_before):
+            if (now or contacts.active) and contacts.update(now, t, state_before):
                 self.changed = True
-                self.t += dt
+                t += dt
                 break
-            self.t += dt
+            t += dt
+        self.t = t
+        self.step += done
+        self.counters["steps_near"] += done
 
     def result(self) -> dict:
         """The scene's record."""
