@@ -480,7 +480,7 @@ def _measure(preset, workdir, section):
                     specs, keys = impact_scenes(base, landing_speed, size["tcs"], size["dt_fractions"])
                     wp_specs, wp_owner = dem_entry_scenes(dem_params, wp_entries, wp_seeds[1:])
                     yade_job = pool.submit(yade_timing, specs, wp_specs, workdir / "yade",
-                                           [i for i, o in enumerate(wp_owner) if o == 0])
+                                           [i for i, o in enumerate(wp_owner) if DEM_SCHEMES[o][0] == "cross-check"])
             salt.sort(key=lambda point: point["rtol"], reverse=True)
 
         # ---- the solve_ivp path on the default runs ------------------------------------------------------------
