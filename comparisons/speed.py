@@ -19,6 +19,10 @@ Three work–precision measurements, each against its own exact reference:
   against the wall time of the scene inside YADE (``SceneResult.wall_time``; one YADE process, whose start-up is
   reported apart, running beside this process's salt_core and solve_ivp timing, each on a core of its own). One
   impact slides (45° from the normal), one sticks (15°); the transition is at 30° for the default e and μ.
+
+Two ratios of times measured side by side: salt_core's floor share (its steady-rate runs' integrator steps, each
+timed in this process, over the runs' time: :func:`step_floor`), and YADE's cost per step on the cross-check
+scheme's entries against its bare step on the same scenes (:func:`bare_costs`).
 """
 
 from __future__ import annotations
@@ -413,7 +417,10 @@ def yade_timing(impacts, wp_specs, workdir, bare_of=()):
                          reuse=False, local=True)   # timed here: never read from the cache, never sent elsewhere
     wall = time.perf_counter() - t0
     wp_results = results[1 + len(impacts):]
-    bare = bare_costs([wp_specs[i] for i in bare_of], [wp_results[i] for i in bare_of], workdir)
+    try:
+        bare = bare_costs([wp_specs[i] for i in bare_of], [wp_results[i] for i in bare_of], workdir)
+    except Exception:   # (the floor's measurement failing loses nothing measured before it)
+        bare = None
     return results[1:], max(0.0, wall - sum(r.wall_time for r in results)), wall, bare
 
 
@@ -579,7 +586,7 @@ def _checks(section, m, uses) -> SimpleNamespace:
             name="YADE's cross-check entries against YADE's bare step on the same scenes",
             value=f"{script / bare:.2f}x ({script * 1e6:.1f} µs a step as the scene script runs them, "
                   f"{bare * 1e6:.1f} µs a plain O.step())",
-            tolerance=f"<= {BARE_TARGET:g}x (a ratio of two times measured in one process)",
+            tolerance=f"<= {BARE_TARGET:g}x (a ratio of two times measured on the same scenes, one after the other)",
             passed=bool(script / bare <= BARE_TARGET),
             detail=f"{m.size['dem_entries']} entries of the cross-check scheme, the whole exported bed in the scene; "
                    f"the scene script's time holds its checks, the fluid force and the contact log (the scene's "
