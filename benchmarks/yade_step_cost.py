@@ -131,12 +131,10 @@ def _inside_yade(path, rounds, old=None):
                         t[way] += seconds
                         bed_of.setdefault(k, bed)
                     else:
-                        ss.build_scene(sc if way == "bare" else dict(sc, bed_on_demand=False, bed=bed_of[k]))
-                        O.dt = sc["dt"]
-                        t0 = time.perf_counter()
-                        for _ in range(n_of[k]):
-                            O.step()
-                        t[way] += time.perf_counter() - t0
+                        bare = dict(sc, bare_steps=n_of[k])
+                        if way == "bare_bed":
+                            bare.update(bed_on_demand=False, bed=bed_of[k])
+                        t[way] += ss.bare_run(bare)["counters"]["bare_seconds"]
                 steps += n_of[k] if r == 0 else 0
                 same += len(set(records.values())) == 1
         out[name] = {"entries": len(scenes), "steps": steps, "rounds": rounds, "same": same, **t}

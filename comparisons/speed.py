@@ -28,6 +28,7 @@ scheme's entries against its bare step on the same scenes (:func:`bare_costs`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from types import SimpleNamespace
 import time
@@ -113,9 +114,10 @@ KERNEL_CALLS = 200_000
 KERNEL_REPEATS = 5
 
 
+@functools.lru_cache(maxsize=1)
 def _timing_kernels():
     """Compiled loops that time one Dormand–Prince step and one right-hand side from given states (numba; built
-    on first use, a second or two)."""
+    on first use, a second or two, then kept for the process)."""
     import numba
 
     from salt_core.integrate import dp5_step
